@@ -1,0 +1,27 @@
+"""shearzone-graph: the lattice model of wide shear zones in split-bottom granular flow.
+
+Reference implementation of Torok, Unger, Kertesz and Wolf, Phys. Rev. E 75,
+011305 (2007): the instantaneous shear band is the minimal-cost path on a
+random, self-organised strength field; the shear zone is the ensemble average.
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from .band import Band, band_from_nodes, path_cost
+from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
+                      available_engines, get_engine, minimal_band, register_engine)
+from .graph import RadialCutGraph, arc_weights
+from .scene import Scene
+from .strength import as_rng, strength_field, strength_from_xi, validate_strength
+
+try:
+    __version__ = _version("shearzone-graph")
+except PackageNotFoundError:  # running from a source tree without installing
+    __version__ = "0.1.0"
+
+__all__ = [
+    "Band", "DagEngine", "Engine", "EngineUnavailable", "NetworkxEngine", "RadialCutGraph",
+    "Scene", "ScipyEngine", "arc_weights", "as_rng", "available_engines", "band_from_nodes",
+    "get_engine", "minimal_band", "path_cost", "register_engine", "strength_field",
+    "strength_from_xi", "validate_strength", "__version__",
+]

@@ -1,0 +1,71 @@
+"""The instantaneous shear band: a minimal-cost path from the split point to a target."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .graph import arc_weights
+from .scene import Scene
+
+__all__ = ["Band", "band_from_nodes", "path_cost"]
+
+
+@dataclass(frozen=True)
+class Band:
+    """One instantaneous shear band.
+
+    Attributes
+    ----------
+    sites : ndarray of int, shape (k, 2)
+        ``(r, h)`` rows in path order, source ``(R_s, 0)`` first, target last.
+    cost : float
+        ``S``, the band's cost as reported by the engine that found it.
+    kind : {"open", "closed"}
+        ``open`` if it ends on the free surface, ``closed`` if on the axis
+        (the corner ``(0, H)`` counts as the axis).
+    end : tuple of int
+        The target site where the band ends.
+    touched_wall : bool
+        Whether any site lies on the lattice's outer radius ``R_max``
+        (free paths only; such bands may be cut by the finite lattice).
+    engine : str
+        Name of the engine that found it.
+    """
+
+    sites: np.ndarray
+    cost: float
+    kind: str
+    end: tuple
+    touched_wall: bool
+    engine: str = ""
+
+    def __len__(self) -> int:
+        return len(self.sites)
+
+
+def band_from_nodes(scene: Scene, nodes, cost: float, engine: str) -> Band:
+    """Build a :class:`Band` from flat node numbers (sink excluded)."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    r, h = scene.site(nodes)
+    sites = np.column_stack([r, h]).astype(np.int64)
+    end = (int(sites[-1, 0]), int(sites[-1, 1]))
+    kind = "closed" if end[0] == 0 else "open"
+    touched = bool(scene.paths == "free" and np.any(sites[:, 0] == scene.r_max))
+    sites.setflags(write=False)
+    return Band(sites=sites, cost=float(cost), kind=kind, end=end, touched_wall=touched,
+                engine=engine)
+
+
+def path_cost(scene: Scene, strength: np.ndarray, sites) -> float:
+    """Cost ``S`` of a site path, re-summed from the strengths under the scene's rule."""
+    sites = np.asarray(sites, dtype=np.int64)
+    if len(sites) < 2:
+        return 0.0
+    a, b = sites[:-1], sites[1:]
+    d = b - a
+    dl = np.sqrt((d ** 2).sum(axis=1).astype(np.float64))
+    ua = strength[a[:, 0], a[:, 1]]
+    ub = strength[b[:, 0], b[:, 1]]
+    return float(np.sum(arc_weights(scene.cost_rule, ua, ub, dl)))
