@@ -93,13 +93,14 @@ class NetworkxEngine(Engine):
 
 
 class DagEngine(Engine):
-    """Column sweep for directed scenes: dynamic programming on a DAG.
+    """Anti-diagonal sweep for directed scenes: dynamic programming on a DAG.
 
-    Directed moves never increase r, so columns are settled from ``r = R_s``
-    down to the axis. Within a column the only move is ``(0, +1)``, and the
-    recurrence ``D[h] = min(A[h], D[h-1] + w[h])`` is a min-plus prefix scan:
-    with ``C`` the running sum of the vertical weights,
-    ``D = C + minimum.accumulate(A - C)``, one numpy call per column.
+    Every directed move ``(dr, dh)`` (``dr <= 0 <= dh``) raises the anti-diagonal
+    index ``d = (R_s - r) + h`` by ``|dr| + dh >= 1``, so diagonals are settled in
+    order, each from earlier ones only: one vectorised min over the moves per
+    diagonal and no priority queue. Each site's cost is ``D[pred] + w`` in a
+    single addition, as in Dijkstra, so no running sums (and no cancellation
+    between them) enter the result.
     """
 
     name = "dag"
@@ -112,88 +113,63 @@ class DagEngine(Engine):
     def solve(self, graph: RadialCutGraph) -> Band:
         scene = graph.scene
         self.check(scene)
-        D, K, M, incoming = _dag_sweep(scene, graph.strength)
-        targets = scene.target_mask()
-        Dt = np.where(targets, D, np.inf)
-        t = int(np.argmin(Dt))
-        r, h = divmod(t, scene.fill_height + 1)
-        cost = Dt[r, h]
-        if not np.isfinite(cost):
-            raise RuntimeError("no path from the split point to a target (costs overflowed?)")
-        # Backtrack: vertical run down to K[r, h], then the recorded move.
-        rs = scene.split_radius
-        path = [(r, h)]
-        while (r, h) != (rs, 0):
-            k = int(K[r, h])
-            for hh in range(h - 1, k - 1, -1):
-                path.append((r, hh))
-            h = k
-            if (r, h) == (rs, 0):
-                break
-            dr, dh = incoming[int(M[r, h])]
-            r, h = r - dr, h - dh
-            path.append((r, h))
-        path.reverse()
-        nodes = scene.node(*np.array(path).T)
-        return band_from_nodes(scene, nodes, cost, self.name)
+        return _dag_band(scene, graph.strength, self.name)
 
 
-def _dag_sweep(scene: Scene, U: np.ndarray):
-    """Costs ``D[r, h]`` from the source over directed paths, with back-pointers.
-
-    ``K[r, h]``: the height where the vertical run ending at ``(r, h)`` starts;
-    ``M[r, k]``: which non-vertical move (index into ``incoming``) enters ``(r, k)``.
-    """
-    n_r, n_h = scene.shape
-    rs = scene.split_radius
-    rule = scene.cost_rule
-    moves = [tuple(m) for m in scene.moves]
-    incoming = [m for m in moves if m[0] < 0]            # from columns r - dr
-    # Vertical weights into (r, h) from (r, h - 1); tails at h - 1 <= H - 1 are live for r >= 1.
-    wv = np.full((n_r, n_h), np.inf)
-    wv[:, 1:] = arc_weights(rule, U[:, :-1], U[:, 1:], 1.0)
-    C = np.zeros((n_r, n_h))
-    np.cumsum(wv[:, 1:], axis=1, out=C[:, 1:])
-    # Weights into (r, h) for each non-vertical move, inf where the tail is off
-    # the lattice or is a target (targets are absorbing).
+def _dag_band(scene: Scene, U: np.ndarray, name: str) -> Band:
+    rs, H = scene.split_radius, scene.fill_height
+    n_h = H + 1
+    n_d = rs + H + 1
+    moves = [tuple(map(int, m)) for m in scene.moves]
+    r = np.arange(rs + 1)[:, None]
+    h = np.arange(n_h)[None, :]
+    dgrid = np.broadcast_to((rs - r) + h, (rs + 1, n_h))
+    hgrid = np.broadcast_to(h, (rs + 1, n_h))
     live = ~scene.target_mask()
-    Win = []
-    for dr, dh in incoming:
-        W = np.full((n_r, n_h), np.inf)
-        dl = float(np.hypot(dr, dh))
-        ut = U[-dr:, : n_h - dh]
-        uh = U[: n_r + dr, dh:]
-        w = arc_weights(rule, ut, uh, dl)
-        w = np.where(live[-dr:, : n_h - dh], w, np.inf)
-        W[: n_r + dr, dh:] = w
-        Win.append(W)
-    D = np.full((n_r, n_h), np.inf)
-    K = np.zeros((n_r, n_h), dtype=np.int32)
-    M = np.zeros((n_r, n_h), dtype=np.int8)
+    # Skewed weights: Wsk[i][d, h] = weight of move i into the site on diagonal d at height h.
+    Wsk = []
+    for dr, dh in moves:
+        W = np.full((rs + 1, n_h), np.inf)
+        ar = -dr
+        ut = U[ar:, : n_h - dh]
+        uh = U[: rs + 1 - ar, dh:]
+        w = arc_weights(scene.cost_rule, ut, uh, float(np.hypot(dr, dh)))
+        W[: rs + 1 - ar, dh:] = np.where(live[ar:, : n_h - dh], w, np.inf)
+        S = np.full((n_d, n_h), np.inf)
+        S[dgrid, hgrid] = W
+        Wsk.append(S)
+    lags = [(-dr) + dh for dr, dh in moves]
+    D = np.full((n_d, n_h), np.inf)
+    M = np.zeros((n_d, n_h), dtype=np.int8)
+    D[0, 0] = 0.0
     idx = np.arange(n_h)
-    # Source column: only the vertical run up from the split point.
-    D[rs] = C[rs] - C[rs, 0]
-    cand = np.empty((len(incoming), n_h))
-    for r in range(rs - 1, -1, -1):
+    cand = np.empty((len(moves), n_h))
+    for d in range(1, n_d):
         cand.fill(np.inf)
-        for i, (dr, dh) in enumerate(incoming):
-            rt = r - dr
-            if rt > rs:
-                continue
-            cand[i, dh:] = D[rt, : n_h - dh] + Win[i][r, dh:]
+        for i, (dr, dh) in enumerate(moves):
+            dp = d - lags[i]
+            if dp >= 0:
+                np.add(D[dp, : n_h - dh], Wsk[i][d, dh:], out=cand[i, dh:])
         m = np.argmin(cand, axis=0)
-        A = cand[m, idx]
-        M[r] = m
-        if r == 0:
-            D[0] = A          # the axis is all target: no vertical moves
-            K[0] = idx
-            continue
-        v = A - C[r]
-        run = np.minimum.accumulate(v)
-        D[r] = C[r] + run
-        # Latest k <= h attaining the running minimum: the shortest vertical run.
-        K[r] = np.maximum.accumulate(np.where(v <= run, idx, 0))
-    return D, K, M, incoming
+        M[d] = m
+        D[d] = cand[m, idx]
+    # Back to [r, h] and pick the cheapest target.
+    Drh = D[dgrid, hgrid]
+    Dt = np.where(scene.target_mask(), Drh, np.inf)
+    t = int(np.argmin(Dt))
+    r0, h0 = divmod(t, n_h)
+    cost = Dt[r0, h0]
+    if not np.isfinite(cost):
+        raise RuntimeError("no path from the split point to a target (costs overflowed?)")
+    path = [(r0, h0)]
+    rr, hh = r0, h0
+    while (rr, hh) != (rs, 0):
+        dr, dh = moves[int(M[(rs - rr) + hh, hh])]
+        rr, hh = rr - dr, hh - dh
+        path.append((rr, hh))
+    path.reverse()
+    nodes = scene.node(*np.array(path).T)
+    return band_from_nodes(scene, nodes, cost, name)
 
 
 _ENGINES = {"scipy": ScipyEngine, "networkx": NetworkxEngine, "dag": DagEngine}

@@ -1,0 +1,220 @@
+"""Conformance kit: validate any band engine against the reference.
+
+Use it to prove that your own engine agrees with the ``scipy`` oracle:
+
+>>> from shearzone_graph import Scene, strength_field, minimal_band
+>>> from shearzone_graph.testing import check_band, conformance, random_cases
+>>> cases = random_cases(n=5, rng=0)
+>>> report = conformance(lambda s, u: minimal_band(s, u, "networkx"), cases)
+>>> report.ok, report.n_cases
+(True, 5)
+
+What is checked:
+
+* :func:`check_band` validates a band *by its own merits*: it starts at the
+  split point, uses only the scene's moves, stays on the lattice, visits no
+  site twice, ends at the first target it enters, has the right kind, and its
+  reported cost equals the cost re-summed along its sites. Ties are
+  legitimate, so node lists are never compared between engines.
+* :func:`conformance` runs an engine callable on many ``(scene, strength)``
+  cases, checks every band, and reports the worst relative cost disagreement
+  with the reference engine.
+* :func:`brute_force_cost` enumerates every simple path on tiny lattices: an
+  oracle independent of Dijkstra.
+* hypothesis strategies :func:`scenes`, :func:`strength_fields` and
+  :func:`scenes_and_fields` generate inputs, including zero strengths and
+  exact ties.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .band import Band, path_cost
+from .engines import get_engine, minimal_band
+from .scene import COST_RULES, PATHS, STENCILS, Scene
+from .strength import as_rng, strength_field, validate_strength
+
+__all__ = ["check_band", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
+           "scenes", "strength_fields", "scenes_and_fields"]
+
+
+def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12) -> None:
+    """Raise ``AssertionError`` unless ``band`` is a valid band of ``scene`` with its stated cost."""
+    u = validate_strength(scene, strength)
+    s = np.asarray(band.sites)
+    assert s.ndim == 2 and s.shape[1] == 2 and len(s) >= 2, f"sites must be (k>=2, 2), got {s.shape}"
+    assert tuple(s[0]) == scene.source, f"band starts at {tuple(s[0])}, not the source {scene.source}"
+    n_r, n_h = scene.shape
+    assert np.all((s[:, 0] >= 0) & (s[:, 0] < n_r) & (s[:, 1] >= 0) & (s[:, 1] < n_h)), \
+        "band leaves the lattice"
+    steps = {tuple(m) for m in scene.moves}
+    for a, b in zip(s[:-1], s[1:]):
+        d = (int(b[0] - a[0]), int(b[1] - a[1]))
+        assert d in steps, f"step {d} from {tuple(a)} is not an allowed move of this scene"
+    nodes = scene.node(s[:, 0], s[:, 1])
+    assert len(np.unique(nodes)) == len(nodes), "band visits a site twice"
+    tmask = scene.target_mask()
+    on_target = tmask[s[:, 0], s[:, 1]]
+    assert on_target[-1], f"band ends at {tuple(s[-1])}, which is not a target"
+    assert not on_target[:-1].any(), "band passes through a target before its end (targets absorb)"
+    end = (int(s[-1, 0]), int(s[-1, 1]))
+    assert tuple(band.end) == end, f"band.end {band.end} is not its last site {end}"
+    kind = "closed" if end[0] == 0 else "open"
+    assert band.kind == kind, f"band.kind {band.kind!r} but it ends at {end} ({kind})"
+    recomputed = path_cost(scene, u, s)
+    assert np.isfinite(band.cost), f"band cost is not finite: {band.cost}"
+    assert np.isclose(band.cost, recomputed, rtol=rtol, atol=0.0), \
+        f"reported cost {band.cost!r} != cost re-summed along the band {recomputed!r}"
+
+
+@dataclass
+class ConformanceReport:
+    """Outcome of :func:`conformance`.
+
+    ``worst_rel`` is the largest ``|cost - reference| / max(|reference|, tiny)``
+    found, ``worst_case`` its index in the cases, and ``failures`` lists
+    ``(index, message)`` for bands that failed :func:`check_band` or exceeded
+    ``rtol``.
+    """
+
+    n_cases: int = 0
+    worst_rel: float = 0.0
+    worst_case: int | None = None
+    failures: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+def _as_callable(engine) -> Callable[[Scene, np.ndarray], Band]:
+    if callable(engine) and not isinstance(engine, str) and not hasattr(engine, "solve"):
+        return engine
+    eng = get_engine(engine)
+    return lambda s, u: minimal_band(s, u, eng)
+
+
+def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12) -> ConformanceReport:
+    """Run ``engine`` on ``(scene, strength)`` cases against ``reference``.
+
+    Parameters
+    ----------
+    engine : str, Engine or callable ``(scene, strength) -> Band``
+    cases : iterable of ``(Scene, ndarray)``
+    reference : str, Engine or callable
+        The oracle (default: scipy Dijkstra).
+    rtol : float
+        Relative cost tolerance.
+    """
+    run, ref = _as_callable(engine), _as_callable(reference)
+    rep = ConformanceReport()
+    for i, (scene, u) in enumerate(cases):
+        rep.n_cases += 1
+        want = ref(scene, u).cost
+        try:
+            band = run(scene, u)
+            check_band(scene, u, band, rtol=rtol)
+        except AssertionError as exc:
+            rep.failures.append((i, f"invalid band: {exc}"))
+            continue
+        rel = abs(band.cost - want) / max(abs(want), np.finfo(float).tiny)
+        if rel > rep.worst_rel or rep.worst_case is None:
+            rep.worst_rel, rep.worst_case = max(rel, rep.worst_rel), i
+        if rel > rtol:
+            rep.failures.append((i, f"cost {band.cost!r} vs reference {want!r} (rel {rel:.3g})"))
+    return rep
+
+
+def random_cases(n: int = 50, rng=None, max_radius: int = 12, max_height: int = 10,
+                 paths=None, **fixed) -> list:
+    """``n`` random ``(scene, strength)`` cases (all variants unless fixed)."""
+    rng = as_rng(rng)
+    out = []
+    for _ in range(n):
+        kw = dict(split_radius=int(rng.integers(1, max_radius + 1)),
+                  fill_height=int(rng.integers(1, max_height + 1)),
+                  disorder=float(rng.choice([0.0, 0.43, 0.5, 1.0, rng.random()])),
+                  stencil=int(rng.choice(STENCILS)),
+                  paths=paths or str(rng.choice(PATHS)),
+                  cost_rule=str(rng.choice(COST_RULES)))
+        kw.update(fixed)
+        s = Scene(**kw)
+        out.append((s, strength_field(s, rng)))
+    return out
+
+
+def brute_force_cost(scene: Scene, strength) -> float:
+    """Minimum cost over *all* simple paths from the source to a target (tiny lattices only)."""
+    u = validate_strength(scene, strength)
+    if scene.n_sites > 25:
+        raise ValueError(f"brute force is for lattices of <= 25 sites, got {scene.n_sites}")
+    n_r, n_h = scene.shape
+    tmask = scene.target_mask()
+    moves = [tuple(map(int, m)) for m in scene.moves]
+    best = [np.inf]
+    rs, _ = scene.source
+    seen = np.zeros(scene.shape, dtype=bool)
+
+    def dfs(r, h, cost):
+        if tmask[r, h]:
+            best[0] = min(best[0], cost)
+            return
+        seen[r, h] = True
+        for dr, dh in moves:
+            r2, h2 = r + dr, h + dh
+            if 0 <= r2 < n_r and 0 <= h2 < n_h and not seen[r2, h2]:
+                c = path_cost(scene, u, [(r, h), (r2, h2)])
+                dfs(r2, h2, cost + c)
+        seen[r, h] = False
+
+    dfs(rs, 0, 0.0)
+    return best[0]
+
+
+# --- hypothesis strategies -------------------------------------------------------
+def scenes(max_radius: int = 8, max_height: int = 6, **fixed):
+    """Strategy for small valid scenes; keyword arguments fix fields or give strategies."""
+    from hypothesis import strategies as st
+
+    def strat(name, default):
+        v = fixed.get(name, default)
+        return v if hasattr(v, "example") or hasattr(v, "map") else st.just(v)
+
+    return st.builds(
+        Scene,
+        split_radius=strat("split_radius", st.integers(1, max_radius)),
+        fill_height=strat("fill_height", st.integers(1, max_height)),
+        disorder=strat("disorder", st.one_of(st.sampled_from([0.0, 0.43, 1.0]),
+                                              st.floats(0.0, 1.0))),
+        stencil=strat("stencil", st.sampled_from(STENCILS)),
+        paths=strat("paths", st.sampled_from(PATHS)),
+        cost_rule=strat("cost_rule", st.sampled_from(COST_RULES)),
+        margin=strat("margin", st.one_of(st.none(), st.integers(1, 4))),
+    )
+
+
+def strength_fields(scene: Scene):
+    """Strategy for strength fields of ``scene``: drawn, tie-heavy integers, or arbitrary.
+
+    Built with ``.map`` (never ``.filter``): a seed becomes a drawn field; small
+    integers give exact ties and zeros; floats cover wide magnitudes.
+    """
+    from hypothesis import strategies as st
+    from hypothesis.extra import numpy as hnp
+
+    drawn = st.integers(0, 2**32 - 1).map(lambda seed: strength_field(scene, seed))
+    ties = hnp.arrays(np.int64, scene.shape, elements=st.integers(0, 3)).map(
+        lambda a: a.astype(np.float64))
+    scaled_ties = ties.map(lambda a: a * np.maximum(scene.u_max(), 1.0))
+    wide = hnp.arrays(np.float64, scene.shape,
+                      elements=st.floats(0.0, 1e6, allow_nan=False, allow_infinity=False))
+    return st.one_of(drawn, ties, scaled_ties, wide)
+
+
+def scenes_and_fields(**kw):
+    """Strategy for ``(scene, strength)`` pairs."""
+    return scenes(**kw).flatmap(lambda s: strength_fields(s).map(lambda u: (s, u)))

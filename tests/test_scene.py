@@ -1,0 +1,77 @@
+import math
+
+import numpy as np
+import pytest
+
+from shearzone_graph import Scene
+
+
+def test_defaults_and_derived_lattice():
+    s = Scene(split_radius=20, fill_height=10)
+    assert (s.disorder, s.stencil, s.paths, s.cost_rule, s.refresh) == (0.5, 8, "free", "midpoint", "nn")
+    assert s.r_max == 20 + max(3, 2, math.ceil(10 / 4))
+    assert s.shape == (s.r_max + 1, 11)
+    assert s.source == (20, 0)
+
+
+def test_directed_lattice_stops_at_split_radius():
+    s = Scene(split_radius=20, fill_height=10, paths="directed", margin=7)
+    assert s.r_max == 20 and s.shape == (21, 11)
+
+
+def test_outer_wall_and_margin():
+    assert Scene(split_radius=5, fill_height=3, outer_radius=9).r_max == 9
+    assert Scene(split_radius=5, fill_height=3, margin=1).r_max == 6
+
+
+def test_u_max_and_targets():
+    s = Scene(split_radius=3, fill_height=2, margin=1)
+    u = s.u_max()
+    assert u[2, 0] == 4 * 2 and u[3, 1] == 9 * 1
+    assert np.all(u[0] == 0) and np.all(u[:, -1] == 0)
+    t = s.target_mask()
+    assert t[0].all() and t[:, -1].all() and t.sum() == s.shape[1] + s.shape[0] - 1
+
+
+def test_moves():
+    assert len(Scene(split_radius=3, fill_height=2).moves) == 8
+    assert len(Scene(split_radius=3, fill_height=2, stencil=16).moves) == 16
+    d8 = {tuple(m) for m in Scene(split_radius=3, fill_height=2, paths="directed").moves}
+    assert d8 == {(-1, 0), (0, 1), (-1, 1)}
+    d16 = {tuple(m) for m in Scene(split_radius=3, fill_height=2, paths="directed", stencil=16).moves}
+    assert d16 == {(-1, 0), (0, 1), (-1, 1), (-1, 2), (-2, 1)}
+
+
+@pytest.mark.parametrize("field,value", [
+    ("split_radius", -3), ("split_radius", 0), ("split_radius", 2.5), ("split_radius", "4"),
+    ("fill_height", 0), ("fill_height", -1), ("disorder", 1.5), ("disorder", -0.1),
+    ("disorder", float("nan")), ("disorder", float("inf")), ("disorder", "0.5"),
+    ("stencil", 4), ("stencil", True), ("paths", "diagonal"), ("cost_rule", "mean"),
+    ("refresh", "all"), ("margin", 0), ("outer_radius", 3),
+])
+def test_invalid_fields_name_field_and_value(field, value):
+    kw = dict(split_radius=5, fill_height=3)
+    kw[field] = value
+    with pytest.raises(ValueError) as exc:
+        Scene(**kw)
+    msg = str(exc.value)
+    assert field in msg and repr(value) in msg
+
+
+def test_integral_float_accepted_and_frozen():
+    s = Scene(split_radius=5.0, fill_height=3)
+    assert s.split_radius == 5 and isinstance(s.split_radius, int)
+    with pytest.raises(Exception):
+        s.split_radius = 6
+
+
+def test_dict_round_trip_and_unknown_keys():
+    s = Scene(split_radius=7, fill_height=4, disorder=0.43, stencil=16, paths="directed")
+    assert Scene.from_dict(s.to_dict()) == s
+    with pytest.raises(ValueError, match="colour"):
+        Scene.from_dict({**s.to_dict(), "colour": 1})
+
+
+def test_too_large_lattice_refused():
+    with pytest.raises(ValueError, match="exceeds the limit"):
+        Scene(split_radius=100_000, fill_height=100_000)
