@@ -105,6 +105,9 @@ class DagEngine(Engine):
 
     name = "dag"
 
+    def __init__(self):
+        self._ws = None
+
     def unsupported(self, scene: Scene) -> str | None:
         if scene.paths != "directed":
             return "it needs paths='directed' (a free lattice has cycles; use 'scipy')"
@@ -113,63 +116,95 @@ class DagEngine(Engine):
     def solve(self, graph: RadialCutGraph) -> Band:
         scene = graph.scene
         self.check(scene)
-        return _dag_band(scene, graph.strength, self.name)
+        if self._ws is None or self._ws.scene != scene:
+            self._ws = _DagWorkspace(scene)
+        return self._ws.band(graph.strength, self.name)
 
 
-def _dag_band(scene: Scene, U: np.ndarray, name: str) -> Band:
-    rs, H = scene.split_radius, scene.fill_height
-    n_h = H + 1
-    n_d = rs + H + 1
-    moves = [tuple(map(int, m)) for m in scene.moves]
-    r = np.arange(rs + 1)[:, None]
-    h = np.arange(n_h)[None, :]
-    dgrid = np.broadcast_to((rs - r) + h, (rs + 1, n_h))
-    hgrid = np.broadcast_to(h, (rs + 1, n_h))
-    live = ~scene.target_mask()
-    # Skewed weights: Wsk[i][d, h] = weight of move i into the site on diagonal d at height h.
-    Wsk = []
-    for dr, dh in moves:
-        W = np.full((rs + 1, n_h), np.inf)
-        ar = -dr
-        ut = U[ar:, : n_h - dh]
-        uh = U[: rs + 1 - ar, dh:]
-        w = arc_weights(scene.cost_rule, ut, uh, float(np.hypot(dr, dh)))
-        W[: rs + 1 - ar, dh:] = np.where(live[ar:, : n_h - dh], w, np.inf)
-        S = np.full((n_d, n_h), np.inf)
-        S[dgrid, hgrid] = W
-        Wsk.append(S)
-    lags = [(-dr) + dh for dr, dh in moves]
-    D = np.full((n_d, n_h), np.inf)
-    M = np.zeros((n_d, n_h), dtype=np.int8)
-    D[0, 0] = 0.0
-    idx = np.arange(n_h)
-    cand = np.empty((len(moves), n_h))
-    for d in range(1, n_d):
-        cand.fill(np.inf)
-        for i, (dr, dh) in enumerate(moves):
-            dp = d - lags[i]
-            if dp >= 0:
-                np.add(D[dp, : n_h - dh], Wsk[i][d, dh:], out=cand[i, dh:])
-        m = np.argmin(cand, axis=0)
-        M[d] = m
-        D[d] = cand[m, idx]
-    # Back to [r, h] and pick the cheapest target.
-    Drh = D[dgrid, hgrid]
-    Dt = np.where(scene.target_mask(), Drh, np.inf)
-    t = int(np.argmin(Dt))
-    r0, h0 = divmod(t, n_h)
-    cost = Dt[r0, h0]
-    if not np.isfinite(cost):
-        raise RuntimeError("no path from the split point to a target (costs overflowed?)")
-    path = [(r0, h0)]
-    rr, hh = r0, h0
-    while (rr, hh) != (rs, 0):
-        dr, dh = moves[int(M[(rs - rr) + hh, hh])]
-        rr, hh = rr - dr, hh - dh
-        path.append((rr, hh))
-    path.reverse()
-    nodes = scene.node(*np.array(path).T)
-    return band_from_nodes(scene, nodes, cost, name)
+class _DagWorkspace:
+    """Index maps and buffers of the DAG sweep, allocated once per scene.
+
+    Skewed layout: row ``d`` holds the sites with ``(R_s - r) + h = d``,
+    indexed by ``h``, so each predecessor diagonal is a contiguous slice.
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        rs, H = scene.split_radius, scene.fill_height
+        self.n_h, self.n_d = n_h, n_d = H + 1, rs + H + 1
+        self.moves = [tuple(map(int, m)) for m in scene.moves]
+        self.lags = [(-dr) + dh for dr, dh in self.moves]
+        self.d_of = (rs - np.arange(rs + 1))[:, None] + np.arange(n_h)[None, :]
+        self.h_of = np.broadcast_to(np.arange(n_h), (rs + 1, n_h))
+        live = np.zeros((n_d, n_h), dtype=bool)
+        live[self.d_of, self.h_of] = ~scene.target_mask()
+        # inf where a tail is off the lattice or a target (targets absorb); a
+        # head off the diagonal's end then gets a weight from a dead (inf) D.
+        self.dead = np.where(live, 0.0, np.inf)
+        self.Usk = np.zeros((n_d, n_h))
+        self.tail = np.empty((n_d, n_h))
+        self.head = np.empty((n_d, n_h))
+        self.W = [np.full((n_d, n_h), np.inf) for _ in self.moves]
+        self.P = max(dh for _, dh in self.moves)     # dead columns padding D on the left
+        self.Dp = np.empty((n_d, n_h + self.P))
+        self.tmp = np.empty((len(self.moves), n_h))
+
+    def band(self, U: np.ndarray, name: str) -> Band:
+        scene = self.scene
+        rs, H = scene.split_radius, scene.fill_height
+        n_h, n_d, moves, lags, P = self.n_h, self.n_d, self.moves, self.lags, self.P
+        Usk = self.Usk
+        Usk[self.d_of, self.h_of] = U
+        if scene.cost_rule == "midpoint":
+            # the expression of arc_weights, (u_t/2 + u_h/2) dl, with inf for dead tails
+            np.multiply(Usk, 0.5, out=self.head)
+            np.add(self.head, self.dead, out=self.tail)
+        else:                                   # u_h dl, with inf for dead tails
+            self.head[...] = Usk
+            self.tail[...] = self.dead
+        Wsk = self.W
+        for (dr, dh), lag, W in zip(moves, lags, Wsk):
+            dst = W[lag:, dh:]
+            np.add(self.tail[: n_d - lag, : n_h - dh], self.head[lag:, dh:], out=dst)
+            dst *= float(np.hypot(dr, dh))
+        Dp = self.Dp
+        Dp.fill(np.inf)
+        D = Dp[:, P:]
+        D[0, 0] = 0.0
+        tmp = self.tmp
+        plan = [(i, lags[i], P - dh) for i, (dr, dh) in enumerate(moves)]
+        for d in range(1, n_d):
+            for i, lag, c0 in plan:
+                if d >= lag:
+                    np.add(Dp[d - lag, c0: c0 + n_h], Wsk[i][d], out=tmp[i])
+                else:
+                    tmp[i].fill(np.inf)
+            np.min(tmp, axis=0, out=D[d])
+        # Cheapest target: the axis (r = 0) and the surface (r >= 1, h = H).
+        r_s = np.arange(1, rs + 1)
+        cands = np.concatenate([D[rs + np.arange(n_h), np.arange(n_h)], D[rs - r_s + H, H]])
+        k = int(np.argmin(cands))
+        cost = cands[k]
+        r0, h0 = (0, k) if k < n_h else (int(r_s[k - n_h]), H)
+        if not np.isfinite(cost):
+            raise RuntimeError("no path from the split point to a target (costs overflowed?)")
+        # Backtrack: D[site] was formed as D[pred] + w in one addition, so the
+        # predecessor reproduces it exactly; the first such move wins ties.
+        path = [(r0, h0)]
+        rr, hh = r0, h0
+        while (rr, hh) != (rs, 0):
+            d = (rs - rr) + hh
+            for i, (dr, dh) in enumerate(moves):
+                dp = d - lags[i]
+                if dp >= 0 and hh - dh >= 0 and D[dp, hh - dh] + Wsk[i][d, hh] == D[d, hh]:
+                    break
+            else:  # pragma: no cover - would mean the sweep is inconsistent
+                raise RuntimeError(f"DAG backtrack lost its way at {(rr, hh)}")
+            rr, hh = rr - dr, hh - dh
+            path.append((rr, hh))
+        path.reverse()
+        nodes = scene.node(*np.array(path).T)
+        return band_from_nodes(scene, nodes, cost, name)
 
 
 _ENGINES = {"scipy": ScipyEngine, "networkx": NetworkxEngine, "dag": DagEngine}
