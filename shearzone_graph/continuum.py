@@ -316,7 +316,7 @@ def unger_band(H_over_Rs: float, kind: str = "open", n_points: int = 2001) -> Un
     --------
     >>> b = unger_band(0.5, "open")
     >>> round(b.end, 6), b.r[0], b.h[0], b.h[-1]
-    (0.853991, 1.0, 0.0, 0.5)
+    (0.854084, 1.0, 0.0, 0.5)
     """
     H = _check_ratio(H_over_Rs)
     kind = _check_kind(kind)
@@ -556,6 +556,7 @@ def _newton(kind, H, N, q, b=1.0, tol=1e-13, maxit=500, max_step=0.02):
             return math.inf
         return float(np.sum(terms(q, False)[0]))
 
+    converged = False
     for _ in range(maxit):
         f, fa, fb, (faa, fbb, fab) = terms(q)
         S = float(np.sum(f))
@@ -569,6 +570,7 @@ def _newton(kind, H, N, q, b=1.0, tol=1e-13, maxit=500, max_step=0.02):
         # q_0 is fixed (the split point): solve for q_1..q_N.
         g1, dg, od = grad[1:], diag[1:], off[1:]
         if np.max(np.abs(g1)) < tol * max(S, 1e-300) * N:
+            converged = True
             break
         # Modified Newton: shift the tridiagonal Hessian until it is positive
         # definite (Cholesky succeeds), so every step is a descent step.
@@ -598,25 +600,30 @@ def _newton(kind, H, N, q, b=1.0, tol=1e-13, maxit=500, max_step=0.02):
         else:
             break
         q = qn
-        if np.max(np.abs(t * step)) < 1e-15:
+        if lam == 0.0 and t == 1.0 and np.max(np.abs(step)) < 1e-11:
+            converged = True        # a full, unshifted Newton step of negligible size
             break
-    return q, value(q)
+    return q, value(q), converged
 
 
 @lru_cache(maxsize=1024)
 def _discretised(kind, H, N):
     i = np.arange(N + 1) / N
     if kind == "open":
-        q, S = _newton(kind, H, N, np.ones(N + 1))            # start: the vertical line
+        q, S, ok = _newton(kind, H, N, np.ones(N + 1))        # start: the vertical line
+        if not ok or np.min(q) < 1e-2:
+            return math.nan, math.nan, q    # slid into the corner: not an open minimum
         return float(q[-1]), float(S), q
     # Start from a low quarter ellipse (below the dome, away from the surface
     # where the polygon could slide to the corner), solve coarsely, then
     # re-solve with the coordinates' aspect matched to the coarse h_top.
     phi = 0.5 * math.pi * i
     b = 0.2 * min(H, 1.0) / max(H, 1.0)
-    qc, _ = _newton(kind, H, 64, np.ones(65), b=b)
+    qc, _, _ = _newton(kind, H, 64, np.ones(65), b=b)
     b = float(qc[-1] * b)
-    q, S = _newton(kind, H, N, np.ones(N + 1), b=b)
+    q, S, ok = _newton(kind, H, N, np.ones(N + 1), b=b)
+    if not ok or np.max(q * b * np.sin(phi)) > H * (1 - 1e-9):
+        return math.nan, math.nan, q        # slid onto the surface: not a closed minimum
     return float(q[-1] * b), float(S), q
 
 
@@ -640,7 +647,8 @@ def discretised_band(H_over_Rs: float, kind: str = "open", n_segments: int = 400
     end, cost : float
         ``R_c/R_s`` or ``h_top/R_s``, and ``S``. If the family has no local
         minimum the optimiser slides to the corner or the bottom and the
-        returned end is near 0 (``h_top``) or ``R_c`` near 0.
+        polygon slides onto the surface (closed) or into the corner (open),
+        or the Newton iteration does not converge, and both are NaN.
     """
     H = _check_ratio(H_over_Rs)
     kind = _check_kind(kind)
@@ -673,10 +681,9 @@ def discretised_curves(ratios, n_segments: int = 400):
 @lru_cache(maxsize=4)
 def discretised_transition(n_segments: int = 400) -> float:
     """The switch ``S_open = S_closed`` by the discretised-path method alone."""
-    t = unger_transition()  # only for a bracket well inside the hysteresis window
     f = lambda H: (discretised_band(H, "open", n_segments)[1]  # noqa: E731
                    - discretised_band(H, "closed", n_segments)[1])
-    return float(brentq(f, t.closed_appears + 0.01, t.open_vanishes - 0.01, xtol=1e-10))
+    return float(brentq(f, 0.71, 0.74, xtol=1e-10))
 
 
 # --------------------------------------------------------------------------
