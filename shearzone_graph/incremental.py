@@ -1,0 +1,432 @@
+"""Incremental engine: keep the cost-to-go field from one band to the next.
+
+The band is the shortest path from the split point to the super-sink. Instead
+of a fresh Dijkstra from the source for every band, :class:`IncrementalEngine`
+keeps ``D[v]``, the cost-to-go from every node ``v`` to the super-sink (one
+Dijkstra from the sink on the reversed graph), together with the shortest-path
+tree as successor pointers ``succ[v]``. The band is read off the pointers from
+the source, and ``D[source]`` is its cost.
+
+After a refresh (the dynamics calls ``graph.update(...)`` and then
+``engine.notify(positions)`` with the CSR positions rewritten) only the nodes
+whose cost-to-go the changed arcs can affect are recomputed, in one compiled
+pass:
+
+1. Classify each changed arc ``u -> v`` (old ``D`` values throughout): a tree
+   arc (``succ[u] == v``) with ``w + D[v] > D[u]`` got dearer, so ``u`` and its
+   whole subtree (every node whose tree path runs through ``u``) lose their
+   values; any arc with ``w + D[v] < D[u]`` is a decrease.
+2. Invalidate those subtrees (found through the reversed arcs, following
+   ``succ[y] == x``) and give each invalidated node its best value through
+   arcs into the still-valid region: the boundary.
+3. Apply the decreases, then run Dijkstra on the reversed graph from all
+   seeded nodes at once: values propagate outward only while they improve.
+
+Why this is exact: before step 3 every value is the cost of an existing path
+under the new weights (an upper bound), and every arc ``y -> x`` that may
+violate ``D[y] <= w + D[x]`` has ``y`` or ``x`` in the queue; Dijkstra ends
+with every arc consistent, and consistent upper bounds are the distances.
+Improvements are strict, so the successor pointers never close a cycle, even
+with zero-weight arcs.
+
+Weights are read from the graph's own arrays; the engine keeps a copy of them
+in reversed-CSR order, synchronised at the notified positions. A solve with no
+notification since the previous one (first call, another graph, or weights
+changed without telling) is safe: a new graph gets a full solve, and the same
+graph is scanned for changed weights (a full solve if many changed).
+
+The kernels are compiled with numba (the optional ``fast`` extra). Without
+numba, :meth:`IncrementalEngine.unsupported` says so and the engine refuses to
+run (:class:`~shearzone_graph.engines.EngineUnavailable`).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+
+import numpy as np
+import scipy.sparse as sp
+
+from .band import Band, band_from_nodes
+from .engines import Engine, EngineUnavailable, register_engine
+from .graph import RadialCutGraph
+from .scene import Scene
+
+__all__ = ["IncrementalEngine", "numba_missing", "ReversedGraph"]
+
+#: Full solve instead of an incremental one when more than this fraction of
+#: the arcs changed since the previous band.
+FULL_SOLVE_FRACTION = 0.1
+
+
+def numba_missing() -> str | None:
+    """``None`` if numba can be imported, else a sentence saying how to get it."""
+    if importlib.util.find_spec("numba") is None:
+        return ("it needs numba, which is not installed "
+                "(pip install 'shearzone-graph[fast]' or pip install numba)")
+    try:
+        _kernels()
+    except Exception as exc:  # pragma: no cover - a broken numba install
+        return f"numba is installed but its kernels failed to compile: {exc!r}"
+    return None
+
+
+class ReversedGraph:
+    """The reversed arcs of a :class:`RadialCutGraph`, built once per scene.
+
+    ``ptr``, ``tail`` and ``fwd`` list, for each node ``x``, the arcs ``y -> x``
+    entering it: ``tail[k] = y`` and ``fwd[k]`` its position in the forward CSR.
+    ``pos_of_fwd`` is the inverse map. ``csr`` is the transposed matrix, built
+    from explicit arrays (explicit zeros kept, ``nnz`` checked); its ``data``
+    is :attr:`weight`, the engine's copy of the weights in reversed order.
+    """
+
+    def __init__(self, graph: RadialCutGraph):
+        self.scene = graph.scene
+        self.n_nodes, self.n_arcs = graph.n_nodes, graph.n_arcs
+        order = np.argsort(graph.head, kind="stable")
+        self.fwd = order.astype(np.int64)
+        self.tail = graph.tail[order].astype(np.int64)
+        ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
+        np.cumsum(np.bincount(graph.head, minlength=self.n_nodes), out=ptr[1:])
+        self.ptr = ptr
+        self.pos_of_fwd = np.empty(self.n_arcs, dtype=np.int64)
+        self.pos_of_fwd[order] = np.arange(self.n_arcs, dtype=np.int64)
+        self.weight = np.ascontiguousarray(graph.weight[order], dtype=np.float64)
+        idx = np.int32 if self.n_nodes < 2**31 - 1 else np.int64
+        self.csr = sp.csr_matrix((self.weight, self.tail.astype(idx), ptr.astype(idx)),
+                                 shape=(self.n_nodes, self.n_nodes))
+        if self.csr.nnz != self.n_arcs or not np.shares_memory(self.csr.data, self.weight):
+            raise RuntimeError(f"reversed CSR lost arcs: nnz={self.csr.nnz}, expected "
+                               f"{self.n_arcs} (explicit zeros dropped?)")
+        # Forward structure, as contiguous int64 for the kernels.
+        self.fwd_ptr = np.ascontiguousarray(graph.indptr, dtype=np.int64)
+        self.fwd_head = np.ascontiguousarray(graph.head, dtype=np.int64)
+        self.fwd_tail = np.ascontiguousarray(graph.tail, dtype=np.int64)
+
+    def matches(self, graph: RadialCutGraph) -> bool:
+        return (graph.scene == self.scene and graph.n_arcs == self.n_arcs
+                and graph.n_nodes == self.n_nodes)
+
+
+class IncrementalEngine(Engine):
+    """Dynamic shortest paths to the targets, for free and directed scenes.
+
+    Parameters
+    ----------
+    trust_notify : bool
+        If true (default), after :meth:`notify` only the notified positions
+        are examined. If false, every solve also scans all weights for
+        changes (slower, for debugging callers that may forget a position).
+
+    Attributes
+    ----------
+    stats : dict
+        What the last :meth:`solve` did: ``mode`` (``"full"``,
+        ``"incremental"`` or ``"unchanged"``), ``changed_arcs``,
+        ``invalidated`` (nodes whose value was dropped), ``settled`` (nodes
+        popped from the queue, i.e. recomputed), ``n_nodes``.
+    """
+
+    name = "incremental"
+
+    def __init__(self, trust_notify: bool = True):
+        self.trust_notify = trust_notify
+        self._rev = None
+        self._graph = None
+        self._pending = []
+        self._notified = False
+        self.stats = {}
+
+    # --- Engine interface ---------------------------------------------------
+    def unsupported(self, scene: Scene) -> str | None:
+        return numba_missing()
+
+    def notify(self, positions) -> None:
+        self._pending.append(np.asarray(positions, dtype=np.int64).ravel())
+        self._notified = True
+
+    def solve(self, graph: RadialCutGraph) -> Band:
+        self.check(graph.scene)
+        k = _kernels()
+        if graph is not self._graph or self._rev is None or not self._rev.matches(graph):
+            self._attach(graph)
+            self._full(k)
+        else:
+            pos = self._changed_positions(k, graph)
+            if pos is None:
+                self._full(k)
+            elif pos.size == 0:
+                self.stats = dict(mode="unchanged", changed_arcs=0, invalidated=0, settled=0,
+                                  n_nodes=graph.n_nodes)
+            else:
+                self._incremental(k, pos)
+        self._pending.clear()
+        self._notified = False
+        return self._band(k, graph)
+
+    # --- state ----------------------------------------------------------------
+    def _attach(self, graph: RadialCutGraph) -> None:
+        if self._rev is None or not self._rev.matches(graph):
+            self._rev = ReversedGraph(graph)
+            n = graph.n_nodes
+            self.D = np.empty(n)
+            self.succ = np.empty(n, dtype=np.int64)
+            self._hkey = np.empty(n)
+            self._hnode = np.empty(n, dtype=np.int64)
+            self._hpos = np.full(n, -1, dtype=np.int64)
+            self._invalid = np.zeros(n, dtype=np.uint8)
+            self._queue = np.empty(n, dtype=np.int64)
+        self._graph = graph
+        self._weight = graph.weight  # the graph's live weights (shared with its CSR)
+
+    def _changed_positions(self, k, graph):
+        """Forward positions whose weight changed, or ``None`` for "do a full solve"."""
+        rev = self._rev
+        if graph.weight is not self._weight:
+            return None
+        if self._notified and self.trust_notify:
+            pos = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+            if pos.size and (pos.min() < 0 or pos.max() >= rev.n_arcs):
+                raise ValueError("notified positions out of range of the graph's arcs")
+        else:
+            # No (trusted) notification: find the changed weights by a scan.
+            buf = np.empty(rev.n_arcs, dtype=np.int64)
+            m = k.scan_changes(rev.weight, rev.fwd, self._weight, buf)
+            pos = buf[:m]
+        if pos.size > FULL_SOLVE_FRACTION * rev.n_arcs:
+            return None
+        return pos
+
+    def _full(self, k) -> None:
+        rev, g = self._rev, self._graph
+        rev.weight[:] = self._weight[rev.fwd]
+        settled = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, self.D, self.succ,
+                               self._hkey, self._hnode, self._hpos)
+        self.stats = dict(mode="full", changed_arcs=rev.n_arcs, invalidated=g.n_nodes,
+                          settled=int(settled), n_nodes=g.n_nodes)
+
+    def _incremental(self, k, pos) -> None:
+        rev, g = self._rev, self._graph
+        out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
+                       rev.ptr, rev.tail, rev.weight, rev.pos_of_fwd,
+                       self.D, self.succ, self._hkey, self._hnode, self._hpos,
+                       self._invalid, self._queue)
+        self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
+                          invalidated=int(out[0]), settled=int(out[1]), n_nodes=g.n_nodes)
+
+    def _band(self, k, graph) -> Band:
+        nodes = np.empty(graph.n_nodes, dtype=np.int64)
+        m = k.read_path(self.succ, graph.source, graph.sink, nodes)
+        cost = self.D[graph.source]
+        if m < 0 or not np.isfinite(cost):
+            raise RuntimeError("no path from the split point to a target "
+                               "(costs overflowed to inf?)")
+        return band_from_nodes(graph.scene, nodes[:m], cost, self.name)
+
+    # --- checks ---------------------------------------------------------------
+    def cost_to_go(self) -> np.ndarray:
+        """A copy of the kept cost-to-go field (node order, the sink last)."""
+        return self.D.copy()
+
+    def reference_cost_to_go(self) -> np.ndarray:
+        """The cost-to-go field by scipy Dijkstra from the sink on the reversed CSR."""
+        from scipy.sparse import csgraph
+
+        rev = self._rev
+        rev.weight[:] = self._weight[rev.fwd]
+        return csgraph.dijkstra(rev.csr, directed=True, indices=self._graph.sink)
+
+
+@functools.lru_cache(maxsize=None)
+def _kernels():
+    """Compile (once, cached on disk) and return the numba kernels."""
+    import numba
+    from numba import njit
+
+    jit = njit(cache=True, nogil=True, boundscheck=False)
+
+    @jit
+    def heap_push(hkey, hnode, hpos, size, node, key):
+        """Insert ``node`` or lower its key in the indexed binary heap; new size."""
+        i = hpos[node]
+        if i < 0:
+            i = size
+            size += 1
+        while i > 0:
+            parent = (i - 1) >> 1
+            if hkey[parent] <= key:
+                break
+            hkey[i] = hkey[parent]
+            hnode[i] = hnode[parent]
+            hpos[hnode[i]] = i
+            i = parent
+        hkey[i] = key
+        hnode[i] = node
+        hpos[node] = i
+        return size
+
+    @jit
+    def heap_pop(hkey, hnode, hpos, size):
+        """Remove the minimum; returns (node, new size)."""
+        top = hnode[0]
+        hpos[top] = -1
+        size -= 1
+        if size > 0:
+            key = hkey[size]
+            node = hnode[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hkey[c + 1] < hkey[c]:
+                    c += 1
+                if hkey[c] >= key:
+                    break
+                hkey[i] = hkey[c]
+                hnode[i] = hnode[c]
+                hpos[hnode[i]] = i
+                i = c
+            hkey[i] = key
+            hnode[i] = node
+            hpos[node] = i
+        return top, size
+
+    @jit
+    def propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size):
+        """Dijkstra on the reversed graph from the nodes in the heap; nodes settled."""
+        settled = 0
+        while size > 0:
+            x, size = heap_pop(hkey, hnode, hpos, size)
+            settled += 1
+            dx = D[x]
+            for kk in range(rptr[x], rptr[x + 1]):
+                y = rtail[kk]
+                nd = rw[kk] + dx
+                if nd < D[y]:
+                    D[y] = nd
+                    succ[y] = x
+                    size = heap_push(hkey, hnode, hpos, size, y, nd)
+        return settled
+
+    @jit
+    def full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode, hpos):
+        D[:] = np.inf
+        succ[:] = -1
+        hpos[:] = -1
+        D[sink] = 0.0
+        size = heap_push(hkey, hnode, hpos, 0, sink, 0.0)
+        return propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size)
+
+    @jit
+    def update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
+               hkey, hnode, hpos, invalid, queue):
+        n_pos = pos.size
+        # 0. copy the new weights into the reversed order
+        for i in range(n_pos):
+            p = pos[i]
+            rw[rpos[p]] = w[p]
+        # 1. classify with the old values; roots of invalidated subtrees
+        nq = 0
+        decrease = np.empty(n_pos, dtype=np.int64)
+        nd_ = 0
+        for i in range(n_pos):
+            p = pos[i]
+            u = ftail[p]
+            v = fhead[p]
+            c = w[p] + D[v]
+            if succ[u] == v and c > D[u]:
+                if invalid[u] == 0:
+                    invalid[u] = 1
+                    queue[nq] = u
+                    nq += 1
+            elif c < D[u]:
+                decrease[nd_] = p
+                nd_ += 1
+        # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x)
+        head_ = 0
+        while head_ < nq:
+            x = queue[head_]
+            head_ += 1
+            for kk in range(rptr[x], rptr[x + 1]):
+                y = rtail[kk]
+                if succ[y] == x and invalid[y] == 0:
+                    invalid[y] = 1
+                    queue[nq] = y
+                    nq += 1
+        for i in range(nq):
+            x = queue[i]
+            D[x] = np.inf
+            succ[x] = -1
+        # boundary: best value through arcs into the valid region
+        size = 0
+        for i in range(nq):
+            x = queue[i]
+            best = np.inf
+            bz = -1
+            for q in range(fptr[x], fptr[x + 1]):
+                z = fhead[q]
+                if invalid[z] != 0:
+                    continue
+                c = w[q] + D[z]
+                if c < best:
+                    best = c
+                    bz = z
+            if bz >= 0:
+                D[x] = best
+                succ[x] = bz
+                size = heap_push(hkey, hnode, hpos, size, x, best)
+        for i in range(nq):
+            invalid[queue[i]] = 0
+        # 3. decreases, then propagate from every seed at once
+        for i in range(nd_):
+            p = decrease[i]
+            u = ftail[p]
+            v = fhead[p]
+            c = w[p] + D[v]
+            if c < D[u]:
+                D[u] = c
+                succ[u] = v
+                size = heap_push(hkey, hnode, hpos, size, u, c)
+        settled = propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size)
+        out = np.empty(2, dtype=np.int64)
+        out[0] = nq
+        out[1] = settled
+        return out
+
+    @jit
+    def scan_changes(rw, rfwd, w, buf):
+        m = 0
+        for kk in range(rw.size):
+            p = rfwd[kk]
+            if rw[kk] != w[p]:
+                buf[m] = p
+                m += 1
+        return m
+
+    @jit
+    def read_path(succ, source, sink, nodes):
+        """Nodes from the source along ``succ`` up to (without) the sink; -1 if broken."""
+        x = source
+        m = 0
+        while x != sink:
+            if x < 0 or m >= nodes.size:
+                return -1
+            nodes[m] = x
+            m += 1
+            x = succ[x]
+        return m
+
+    class K:
+        pass
+
+    k = K()
+    for f in (full_solve, update, scan_changes, read_path, propagate, heap_push, heap_pop):
+        setattr(k, f.__name__, f)
+    k.numba_version = numba.__version__
+    return k
+
+
+register_engine("incremental", IncrementalEngine)
