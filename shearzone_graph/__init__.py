@@ -10,7 +10,12 @@ from importlib.metadata import PackageNotFoundError, version as _version
 from .band import Band, band_from_nodes, path_cost
 from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
                       available_engines, get_engine, minimal_band, register_engine)
+from .dynamics import (Simulation, SimulationResult, combine_replicas, refresh_sites,
+                       run_replicas, simulate)
+from .fits import ZoneFit, erf_profile, fit_profile, fit_profile_blocks
 from .graph import RadialCutGraph, arc_weights
+from .observables import band_omega2, band_omega2_directed, band_omega2_flood
+from .stats import integrated_time, mser_burn_in, stationarity
 from .scene import Scene
 from .strength import as_rng, strength_field, strength_from_xi, validate_strength
 
@@ -24,4 +29,8 @@ __all__ = [
     "Scene", "ScipyEngine", "arc_weights", "as_rng", "available_engines", "band_from_nodes",
     "get_engine", "minimal_band", "path_cost", "register_engine", "strength_field",
     "strength_from_xi", "validate_strength", "__version__",
+    "Simulation", "SimulationResult", "combine_replicas", "refresh_sites", "run_replicas",
+    "simulate", "ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks", "band_omega2",
+    "band_omega2_directed", "band_omega2_flood", "integrated_time", "mser_burn_in",
+    "stationarity",
 ]

@@ -1,0 +1,151 @@
+"""Error-function fits of the zone on the surface and on the axis.
+
+Surface: ``omega(r, H) = (1 - erf((r - R_c)/W)) / 2`` gives the position
+``R_c`` and width ``W``. Axis: ``omega(0, h) = (1 - erf((h - h_top)/W_c)) / 2``
+gives ``h_top`` and ``W_c`` of a closed zone. A fit that does not apply says
+so in its ``status`` and carries NaN, never a silent number:
+
+``ok``
+    fitted; errors from the block jackknife where blocks are given.
+``no_open_bands`` / ``no_closed_bands``
+    the profile is identically 0 (surface) or 1 (axis): there is no zone there.
+``narrower_than_lattice``
+    the profile jumps from ~1 to ~0 within one site: ``W`` < 1 lattice unit
+    cannot be resolved; ``position`` is the jump, ``width`` NaN.
+``at_boundary``
+    the profile does not reach 1 at its inner end or 0 at its outer end (the
+    zone is pressed against the axis, the bottom or the outer wall): the
+    numbers are fitted but biased; read them with care.
+``fit_failed``
+    the optimiser did not converge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import curve_fit
+from scipy.special import erf
+
+__all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
+
+# A profile value within this of 0 or 1 counts as "reached" (one band in 200).
+_EDGE_TOL = 0.005
+
+
+@dataclass(frozen=True)
+class ZoneFit:
+    """Position and width of a zone from an erf fit, with errors and a status."""
+
+    position: float
+    width: float
+    position_err: float
+    width_err: float
+    status: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def erf_profile(x, position, width):
+    """``(1 - erf((x - position)/width)) / 2``."""
+    return 0.5 * (1.0 - erf((np.asarray(x, dtype=float) - position) / width))
+
+
+def _nan(status, position=np.nan):
+    return ZoneFit(float(position), np.nan, np.nan, np.nan, status)
+
+
+def _classify(y, kind):
+    y = np.asarray(y, dtype=float)
+    if kind == "surface" and np.all(y <= _EDGE_TOL):
+        return "no_open_bands"
+    if kind == "axis" and np.all(y >= 1 - _EDGE_TOL):
+        return "no_closed_bands"
+    inner = (y > _EDGE_TOL) & (y < 1 - _EDGE_TOL)
+    if inner.sum() <= 1 and y[0] >= 1 - _EDGE_TOL and y[-1] <= _EDGE_TOL:
+        return "narrower_than_lattice"
+    if y[0] < 1 - _EDGE_TOL or y[-1] > _EDGE_TOL:
+        return "at_boundary"
+    return "ok"
+
+
+def _initial(x, y):
+    """Start at the half-height crossing; width from the integral of y(1-y) = 0.399 W."""
+    c0 = _step_position(x, y) if y[0] > y[-1] else float(np.mean(x))
+    w0 = float(np.sum(y * (1 - y)) * (x[1] - x[0]) / 0.3989)
+    return c0, max(w0, 0.5)
+
+
+def _step_position(x, y):
+    y = np.asarray(y, dtype=float)
+    return float(np.interp(0.5, y[::-1], np.asarray(x, float)[::-1]))
+
+
+def fit_profile(x, y, kind: str = "surface") -> ZoneFit:
+    """Fit one profile (no error estimate beyond the fit itself).
+
+    ``kind`` is ``"surface"`` (x = r, y = omega(r, H)) or ``"axis"``
+    (x = h, y = omega(0, h)). ``position_err``/``width_err`` are the fit's
+    own standard errors, which ignore correlations between profile points:
+    use :func:`fit_profile_blocks` for honest errors.
+
+    Examples
+    --------
+    >>> x = np.arange(40.0)
+    >>> f = fit_profile(x, erf_profile(x, 20.3, 4.0))
+    >>> f.status, round(f.position, 3), round(f.width, 3)
+    ('ok', 20.3, 4.0)
+    """
+    status = _classify(y, kind)
+    if status in ("no_open_bands", "no_closed_bands"):
+        return _nan(status)
+    if status == "narrower_than_lattice":
+        return _nan(status, _step_position(x, y))
+    try:
+        x = np.asarray(x, float)
+        y = np.asarray(y, float)
+        p, cov = curve_fit(erf_profile, x, y, p0=_initial(x, y), maxfev=5000)
+        err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
+    except (RuntimeError, ValueError):
+        return _nan("fit_failed")
+    if p[1] < 1.0 and status == "ok":
+        return ZoneFit(float(p[0]), np.nan, float(err[0]), np.nan, "narrower_than_lattice")
+    return ZoneFit(float(p[0]), float(abs(p[1])), float(err[0]), float(err[1]), status)
+
+
+def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface") -> ZoneFit:
+    """Fit the pooled profile; errors from a jackknife over blocks of bands.
+
+    Parameters
+    ----------
+    x : array
+    profiles_per_block : array, shape (n_blocks, len(x))
+        Mean profile of each block (blocks longer than the autocorrelation time).
+    weights : array, shape (n_blocks,), optional
+        Bands per block (default equal).
+    """
+    P = np.asarray(profiles_per_block, dtype=float)
+    nb = len(P)
+    w = np.ones(nb) if weights is None else np.asarray(weights, dtype=float)
+    pooled = (w[:, None] * P).sum(axis=0) / w.sum()
+    full = fit_profile(x, pooled, kind)
+    if full.status not in ("ok", "at_boundary") or nb < 2:
+        return full
+    loo = []
+    for i in range(nb):
+        m = np.ones(nb, dtype=bool)
+        m[i] = False
+        prof = (w[m, None] * P[m]).sum(axis=0) / w[m].sum()
+        f = fit_profile(x, prof, kind)
+        loo.append((f.position, f.width))
+    loo = np.array(loo)
+    if np.isnan(loo).any():
+        return ZoneFit(full.position, full.width, np.nan, np.nan, full.status)
+    err = np.sqrt((nb - 1) / nb * ((loo - loo.mean(axis=0)) ** 2).sum(axis=0))
+    return ZoneFit(full.position, full.width, float(err[0]), float(err[1]), full.status)

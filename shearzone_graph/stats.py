@@ -1,0 +1,158 @@
+"""Time-series statistics of the band dynamics: burn-in, stationarity, autocorrelation.
+
+Successive bands are correlated (a refresh changes only the band's
+neighbourhood), so every error bar here is built from the integrated
+autocorrelation time or from blocks much longer than it.
+
+Conventions
+-----------
+* ``tau_int = 1 + 2 sum_{t>=1} rho(t)``, so ``n_eff = n / tau_int`` (emcee's
+  convention); the sum is cut by Sokal's automatic window, the smallest ``M``
+  with ``M >= c tau_int(M)``, ``c = 5``.
+* Burn-in: **MSER-5** (White 1997). Average the series in batches of 5, and
+  choose the truncation ``d`` that minimises ``var(x[d:]) / (n - d)``, the
+  squared standard error of what remains, over ``d <= n/2``. A minimiser at
+  the edge of that range means the transient did not end inside the run.
+* Stationarity: after the burn-in, the means of the first and last thirds of
+  the retained series must agree within ``z_max`` (default 4) combined
+  standard errors, each corrected by ``tau_int``. With ``z_max = 4`` a
+  stationary series fails with probability ~6e-5 per test (Gaussian tails).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["integrated_time", "mser_burn_in", "stationarity", "Stationarity", "block_jackknife"]
+
+
+def _autocorr(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    x = x - x.mean()
+    f = np.fft.rfft(x, n=2 * 1 << int(np.ceil(np.log2(max(n, 1)))))
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    if acf[0] <= 0:
+        return np.zeros(n)
+    return acf / acf[0]
+
+
+def integrated_time(x, c: float = 5.0) -> float:
+    """Integrated autocorrelation time of a 1-d series (1 for an uncorrelated one).
+
+    Returns ``nan`` for a series shorter than 4 or with zero variance (a
+    constant series carries no information about correlations).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> round(integrated_time(rng.normal(size=20000)), 1)
+    1.0
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if len(x) < 4 or np.var(x) == 0:
+        return float("nan")
+    rho = _autocorr(x)
+    taus = 2.0 * np.cumsum(rho) - 1.0
+    m = np.arange(len(taus))
+    ok = m >= c * taus
+    window = int(np.argmax(ok)) if ok.any() else len(taus) - 1
+    return float(max(taus[window], 1.0))
+
+
+def mser_burn_in(x, batch: int = 5) -> tuple[int, bool]:
+    """MSER-``batch`` truncation point of a series.
+
+    Returns
+    -------
+    d : int
+        Number of leading points to discard.
+    converged : bool
+        False if the optimum sits at the end of the admissible range (the
+        transient may not have ended within the series).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    nb = len(x) // batch
+    if nb < 4:
+        return 0, False
+    y = x[: nb * batch].reshape(nb, batch).mean(axis=1)
+    # suffix sums give var(y[d:]) for every d in one pass
+    s1 = np.cumsum(y[::-1])[::-1]
+    s2 = np.cumsum((y * y)[::-1])[::-1]
+    k = np.arange(nb, 0, -1, dtype=np.float64)
+    var = np.maximum(s2 / k - (s1 / k) ** 2, 0.0)
+    mser = var / k
+    dmax = nb // 2
+    d = int(np.argmin(mser[: dmax + 1]))
+    converged = d < dmax
+    return d * batch, converged
+
+
+@dataclass(frozen=True)
+class Stationarity:
+    """Verdict on one series: burn-in found, whether it is stationary after it, and why."""
+
+    burn_in: int
+    stationary: bool
+    z: float
+    tau_int: float
+    reason: str
+
+
+def stationarity(x, z_max: float = 4.0) -> Stationarity:
+    """Burn-in (MSER-5) and a drift test on the rest of the series."""
+    x = np.asarray(x, dtype=np.float64)
+    d, converged = mser_burn_in(x)
+    rest = x[d:]
+    n = len(rest)
+    if n < 30:
+        return Stationarity(d, False, float("nan"), float("nan"),
+                            f"too short to judge ({n} points after burn-in)")
+    tau = integrated_time(rest)
+    if not np.isfinite(tau):          # constant series: trivially stationary
+        return Stationarity(d, True, 0.0, 1.0, "constant")
+    k = n // 3
+    a, b = rest[:k], rest[-k:]
+    ta = integrated_time(a)
+    tb = integrated_time(b)
+    ta = tau if not np.isfinite(ta) else ta
+    tb = tau if not np.isfinite(tb) else tb
+    err = np.sqrt(a.var(ddof=1) * ta / k + b.var(ddof=1) * tb / k)
+    z = float(abs(b.mean() - a.mean()) / err) if err > 0 else float("inf")
+    if not converged:
+        return Stationarity(d, False, z, tau, "MSER found no end of the transient in the first half")
+    if z > z_max:
+        return Stationarity(d, False, z, tau,
+                            f"first and last thirds differ by {z:.1f} standard errors (> {z_max})")
+    if k < 5 * tau:
+        return Stationarity(d, False, z, tau,
+                            f"series too short for its correlation time (tau_int={tau:.0f})")
+    return Stationarity(d, True, z, tau, "ok")
+
+
+def block_jackknife(values_per_block, estimator):
+    """Jackknife estimate and standard error of ``estimator`` over blocks.
+
+    Parameters
+    ----------
+    values_per_block : sequence
+        One item per block (blocks longer than the correlation time).
+    estimator : callable
+        Maps a list of blocks to a float or an array of floats.
+
+    Returns
+    -------
+    estimate, error : float or ndarray
+        The full-sample estimate and the jackknife standard error.
+    """
+    blocks = list(values_per_block)
+    nb = len(blocks)
+    full = np.asarray(estimator(blocks), dtype=np.float64)
+    if nb < 2:
+        return full, np.full_like(full, np.nan)
+    loo = np.array([estimator(blocks[:i] + blocks[i + 1:]) for i in range(nb)], dtype=np.float64)
+    mean = np.nanmean(loo, axis=0)
+    err = np.sqrt((nb - 1) / nb * np.nansum((loo - mean) ** 2, axis=0))
+    return full, err
