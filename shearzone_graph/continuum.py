@@ -62,8 +62,11 @@ starting curve, with no use of the ray equation. Open bands are polygons
 ``(r_i, h_i)`` with ``h_i = H i/N`` and free ``r_1..r_N``; closed bands are
 polygons ``rho_i (cos phi_i, sin phi_i)`` with ``phi_i = (pi/2) i/N`` and free
 ``rho_1..rho_N`` (``rho_N = h_top``). The error is ``O(N^-2)``; a Richardson
-step from ``N`` and ``2N`` removes it. The two methods agree to about 7
-significant digits (see ``docs/continuum.md``).
+step from ``N`` and ``2N`` removes it. Measured agreement of the two methods
+(``N = 400``, ``docs/continuum.md``): ``R_c`` to < 5e-7 relative, ``h_top``
+to < 4e-6, ``S`` to < 1e-10 and the switch point to 2e-11. Within about
+0.005 of its fold the closed family's basin is too shallow for the polygon,
+which then slides onto the surface; that is reported as NaN.
 
 Small-H asymptote of the surface position
 -----------------------------------------
@@ -315,7 +318,7 @@ def unger_band(H_over_Rs: float, kind: str = "open", n_points: int = 2001) -> Un
     Examples
     --------
     >>> b = unger_band(0.5, "open")
-    >>> round(b.end, 6), b.r[0], b.h[0], b.h[-1]
+    >>> round(b.end, 6), float(b.r[0]), float(b.h[0]), float(b.h[-1])
     (0.854084, 1.0, 0.0, 0.5)
     """
     H = _check_ratio(H_over_Rs)
