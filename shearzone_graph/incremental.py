@@ -57,7 +57,7 @@ __all__ = ["IncrementalEngine", "numba_missing", "ReversedGraph"]
 
 #: Full solve instead of an incremental one when more than this fraction of
 #: the arcs changed since the previous band.
-FULL_SOLVE_FRACTION = 0.1
+FULL_SOLVE_FRACTION = 0.25
 
 
 def numba_missing() -> str | None:
@@ -85,25 +85,26 @@ class ReversedGraph:
     def __init__(self, graph: RadialCutGraph):
         self.scene = graph.scene
         self.n_nodes, self.n_arcs = graph.n_nodes, graph.n_arcs
+        # int32 indices where they fit: half the memory traffic in the kernels
+        self.idx = idx = np.int32 if graph.n_arcs + graph.n_nodes < 2**31 - 1 else np.int64
         order = np.argsort(graph.head, kind="stable")
         self.fwd = order.astype(np.int64)
-        self.tail = graph.tail[order].astype(np.int64)
+        self.tail = graph.tail[order].astype(idx)
         ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
         np.cumsum(np.bincount(graph.head, minlength=self.n_nodes), out=ptr[1:])
-        self.ptr = ptr
-        self.pos_of_fwd = np.empty(self.n_arcs, dtype=np.int64)
-        self.pos_of_fwd[order] = np.arange(self.n_arcs, dtype=np.int64)
+        self.ptr = ptr.astype(idx)
+        self.pos_of_fwd = np.empty(self.n_arcs, dtype=idx)
+        self.pos_of_fwd[order] = np.arange(self.n_arcs, dtype=idx)
         self.weight = np.ascontiguousarray(graph.weight[order], dtype=np.float64)
-        idx = np.int32 if self.n_nodes < 2**31 - 1 else np.int64
-        self.csr = sp.csr_matrix((self.weight, self.tail.astype(idx), ptr.astype(idx)),
+        self.csr = sp.csr_matrix((self.weight, self.tail, self.ptr),
                                  shape=(self.n_nodes, self.n_nodes))
         if self.csr.nnz != self.n_arcs or not np.shares_memory(self.csr.data, self.weight):
             raise RuntimeError(f"reversed CSR lost arcs: nnz={self.csr.nnz}, expected "
                                f"{self.n_arcs} (explicit zeros dropped?)")
-        # Forward structure, as contiguous int64 for the kernels.
-        self.fwd_ptr = np.ascontiguousarray(graph.indptr, dtype=np.int64)
-        self.fwd_head = np.ascontiguousarray(graph.head, dtype=np.int64)
-        self.fwd_tail = np.ascontiguousarray(graph.tail, dtype=np.int64)
+        # Forward structure, as contiguous arrays for the kernels.
+        self.fwd_ptr = np.ascontiguousarray(graph.indptr, dtype=idx)
+        self.fwd_head = np.ascontiguousarray(graph.head, dtype=idx)
+        self.fwd_tail = np.ascontiguousarray(graph.tail, dtype=idx)
 
     def matches(self, graph: RadialCutGraph) -> bool:
         return (graph.scene == self.scene and graph.n_arcs == self.n_arcs
@@ -172,12 +173,13 @@ class IncrementalEngine(Engine):
             self._rev = ReversedGraph(graph)
             n = graph.n_nodes
             self.D = np.empty(n)
-            self.succ = np.empty(n, dtype=np.int64)
-            self._hkey = np.empty(n)
-            self._hnode = np.empty(n, dtype=np.int64)
-            self._hpos = np.full(n, -1, dtype=np.int64)
+            idx = self._rev.idx
+            self.succ = np.empty(n, dtype=idx)
+            cap = graph.n_arcs + n + 1       # each arc relaxes at most once per solve
+            self._hkey = np.empty(cap)
+            self._hnode = np.empty(cap, dtype=idx)
             self._invalid = np.zeros(n, dtype=np.uint8)
-            self._queue = np.empty(n, dtype=np.int64)
+            self._queue = np.empty(n, dtype=idx)
         self._graph = graph
         self._weight = graph.weight  # the graph's live weights (shared with its CSR)
 
@@ -203,7 +205,7 @@ class IncrementalEngine(Engine):
         rev, g = self._rev, self._graph
         rev.weight[:] = self._weight[rev.fwd]
         settled = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, self.D, self.succ,
-                               self._hkey, self._hnode, self._hpos)
+                               self._hkey, self._hnode)
         self.stats = dict(mode="full", changed_arcs=rev.n_arcs, invalidated=g.n_nodes,
                           settled=int(settled), n_nodes=g.n_nodes)
 
@@ -211,7 +213,7 @@ class IncrementalEngine(Engine):
         rev, g = self._rev, self._graph
         out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
                        rev.ptr, rev.tail, rev.weight, rev.pos_of_fwd,
-                       self.D, self.succ, self._hkey, self._hnode, self._hpos,
+                       self.D, self.succ, self._hkey, self._hnode,
                        self._invalid, self._queue)
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
                           invalidated=int(out[0]), settled=int(out[1]), n_nodes=g.n_nodes)
@@ -241,97 +243,88 @@ class IncrementalEngine(Engine):
 
 @functools.lru_cache(maxsize=None)
 def _kernels():
-    """Compile (once, cached on disk) and return the numba kernels."""
+    """Compile (once, cached on disk) and return the numba kernels.
+
+    The queue is a lazy binary heap (an entry is stale when its key exceeds
+    the node's current value); each arc relaxes at most once per solve, so
+    ``n_arcs + n_nodes`` entries always suffice.
+    """
     import numba
     from numba import njit
 
     jit = njit(cache=True, nogil=True, boundscheck=False)
 
     @jit
-    def heap_push(hkey, hnode, hpos, size, node, key):
-        """Insert ``node`` or lower its key in the indexed binary heap; new size."""
-        i = hpos[node]
-        if i < 0:
-            i = size
-            size += 1
+    def push(hkey, hnode, size, node, key):
+        i = size
         while i > 0:
             parent = (i - 1) >> 1
             if hkey[parent] <= key:
                 break
             hkey[i] = hkey[parent]
             hnode[i] = hnode[parent]
-            hpos[hnode[i]] = i
             i = parent
         hkey[i] = key
         hnode[i] = node
-        hpos[node] = i
-        return size
+        return size + 1
 
     @jit
-    def heap_pop(hkey, hnode, hpos, size):
-        """Remove the minimum; returns (node, new size)."""
-        top = hnode[0]
-        hpos[top] = -1
-        size -= 1
-        if size > 0:
-            key = hkey[size]
-            node = hnode[size]
-            i = 0
-            while True:
-                c = 2 * i + 1
-                if c >= size:
-                    break
-                if c + 1 < size and hkey[c + 1] < hkey[c]:
-                    c += 1
-                if hkey[c] >= key:
-                    break
-                hkey[i] = hkey[c]
-                hnode[i] = hnode[c]
-                hpos[hnode[i]] = i
-                i = c
-            hkey[i] = key
-            hnode[i] = node
-            hpos[node] = i
-        return top, size
-
-    @jit
-    def propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size):
-        """Dijkstra on the reversed graph from the nodes in the heap; nodes settled."""
+    def propagate(rptr, rtail, rw, D, succ, hkey, hnode, size):
+        """Dijkstra on the reversed graph from the entries in the heap; nodes settled."""
         settled = 0
         while size > 0:
-            x, size = heap_pop(hkey, hnode, hpos, size)
+            key = hkey[0]
+            x = hnode[0]
+            size -= 1
+            if size > 0:      # move the last entry down from the root
+                k2 = hkey[size]
+                n2 = hnode[size]
+                i = 0
+                while True:
+                    c = 2 * i + 1
+                    if c >= size:
+                        break
+                    if c + 1 < size and hkey[c + 1] < hkey[c]:
+                        c += 1
+                    if hkey[c] >= k2:
+                        break
+                    hkey[i] = hkey[c]
+                    hnode[i] = hnode[c]
+                    i = c
+                hkey[i] = k2
+                hnode[i] = n2
+            if key > D[x]:
+                continue      # stale entry
             settled += 1
-            dx = D[x]
             for kk in range(rptr[x], rptr[x + 1]):
                 y = rtail[kk]
-                nd = rw[kk] + dx
+                nd = rw[kk] + key
                 if nd < D[y]:
                     D[y] = nd
                     succ[y] = x
-                    size = heap_push(hkey, hnode, hpos, size, y, nd)
+                    size = push(hkey, hnode, size, y, nd)
         return settled
 
     @jit
-    def full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode, hpos):
+    def full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode):
         D[:] = np.inf
         succ[:] = -1
-        hpos[:] = -1
         D[sink] = 0.0
-        size = heap_push(hkey, hnode, hpos, 0, sink, 0.0)
-        return propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size)
+        size = push(hkey, hnode, 0, sink, 0.0)
+        return propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
 
     @jit
     def update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
-               hkey, hnode, hpos, invalid, queue):
+               hkey, hnode, invalid, queue):
         n_pos = pos.size
         # 0. copy the new weights into the reversed order
         for i in range(n_pos):
             p = pos[i]
             rw[rpos[p]] = w[p]
-        # 1. classify with the old values; roots of invalidated subtrees
+        # 1. classify with the old values: roots of invalidated subtrees, decreases
         nq = 0
         decrease = np.empty(n_pos, dtype=np.int64)
-        nd_ = 0
+        n_dec = 0
         for i in range(n_pos):
             p = pos[i]
             u = ftail[p]
@@ -343,24 +336,20 @@ def _kernels():
                     queue[nq] = u
                     nq += 1
             elif c < D[u]:
-                decrease[nd_] = p
-                nd_ += 1
+                decrease[n_dec] = p
+                n_dec += 1
         # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x)
-        head_ = 0
-        while head_ < nq:
-            x = queue[head_]
-            head_ += 1
+        i = 0
+        while i < nq:
+            x = queue[i]
+            i += 1
             for kk in range(rptr[x], rptr[x + 1]):
                 y = rtail[kk]
                 if succ[y] == x and invalid[y] == 0:
                     invalid[y] = 1
                     queue[nq] = y
                     nq += 1
-        for i in range(nq):
-            x = queue[i]
-            D[x] = np.inf
-            succ[x] = -1
-        # boundary: best value through arcs into the valid region
+        # the boundary: each invalidated node's best arc into the valid region
         size = 0
         for i in range(nq):
             x = queue[i]
@@ -368,20 +357,19 @@ def _kernels():
             bz = -1
             for q in range(fptr[x], fptr[x + 1]):
                 z = fhead[q]
-                if invalid[z] != 0:
-                    continue
-                c = w[q] + D[z]
-                if c < best:
-                    best = c
-                    bz = z
+                if invalid[z] == 0:
+                    c = w[q] + D[z]
+                    if c < best:
+                        best = c
+                        bz = z
+            D[x] = best
+            succ[x] = bz
             if bz >= 0:
-                D[x] = best
-                succ[x] = bz
-                size = heap_push(hkey, hnode, hpos, size, x, best)
+                size = push(hkey, hnode, size, x, best)
         for i in range(nq):
             invalid[queue[i]] = 0
         # 3. decreases, then propagate from every seed at once
-        for i in range(nd_):
+        for i in range(n_dec):
             p = decrease[i]
             u = ftail[p]
             v = fhead[p]
@@ -389,8 +377,8 @@ def _kernels():
             if c < D[u]:
                 D[u] = c
                 succ[u] = v
-                size = heap_push(hkey, hnode, hpos, size, u, c)
-        settled = propagate(rptr, rtail, rw, D, succ, hkey, hnode, hpos, size)
+                size = push(hkey, hnode, size, u, c)
+        settled = propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
         out = np.empty(2, dtype=np.int64)
         out[0] = nq
         out[1] = settled
@@ -423,7 +411,7 @@ def _kernels():
         pass
 
     k = K()
-    for f in (full_solve, update, scan_changes, read_path, propagate, heap_push, heap_pop):
+    for f in (full_solve, update, scan_changes, read_path, propagate, push):
         setattr(k, f.__name__, f)
     k.numba_version = numba.__version__
     return k
