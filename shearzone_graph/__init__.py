@@ -10,6 +10,8 @@ from importlib.metadata import PackageNotFoundError, version as _version
 from .band import Band, band_from_nodes, path_cost
 from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
                       available_engines, get_engine, minimal_band, register_engine)
+from .continuum import (UngerBand, UngerTransition, band_curve, discretised_band,
+                        small_height_gap, unger_band, unger_curves, unger_transition)
 from .dynamics import (Simulation, SimulationResult, combine_replicas, refresh_sites,
                        run_replicas, simulate)
 from .fits import ZoneFit, erf_profile, fit_profile, fit_profile_blocks
@@ -32,5 +34,6 @@ __all__ = [
     "Simulation", "SimulationResult", "combine_replicas", "refresh_sites", "run_replicas",
     "simulate", "ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks", "band_omega2",
     "band_omega2_directed", "band_omega2_flood", "integrated_time", "mser_burn_in",
-    "stationarity",
+    "stationarity", "UngerBand", "UngerTransition", "band_curve", "discretised_band",
+    "small_height_gap", "unger_band", "unger_curves", "unger_transition",
 ]

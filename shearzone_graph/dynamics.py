@@ -369,7 +369,8 @@ class Simulation:
                         "cost": Stationarity(0, True, 0.0, 1.0, "deterministic (alpha = 1)")}
             notes.append("alpha = 1 is deterministic: a single band is the whole answer")
         else:
-            verdicts = {"mean_xi": stationarity(mean_xi), "cost": stationarity(costs)}
+            verdicts = {"mean_xi": stationarity(mean_xi, upward_only=True),
+                        "cost": stationarity(costs)}
         stationary = all(v.stationary for v in verdicts.values())
         want = max(v.burn_in for v in verdicts.values())
         if not stationary:

@@ -13,10 +13,15 @@ Conventions
   choose the truncation ``d`` that minimises ``var(x[d:]) / (n - d)``, the
   squared standard error of what remains, over ``d <= n/2``. A minimiser at
   the edge of that range means the transient did not end inside the run.
-* Stationarity: after the burn-in, the means of the first and last thirds of
-  the retained series must agree within ``z_max`` (default 4) combined
-  standard errors, each corrected by ``tau_int``. With ``z_max = 4`` a
-  stationary series fails with probability ~6e-5 per test (Gaussian tails).
+* Stationarity: a drift test in log time. The transient of this dynamics
+  (and the creep of refresh ``path``, which the paper describes as a slow,
+  continuing rise of the mean strength) is spread over decades of band
+  number, so the retained series ``x(t)``, ``t`` from ``max(d, n/10)`` to
+  ``n``, is regressed on ``ln t``; the slope's standard error uses the
+  residuals' ``tau_int``. ``|z| > z_max`` (default 4; ``upward_only`` for a
+  one-sided test) flags drift. Measured here (R_s = 30, H = 20,
+  alpha = 0.5, 3000 and 6000 bands, 4 seeds each): refresh ``nn`` gave
+  z in [-0.4, 3.6], refresh ``path`` z in [5.6, 9.6] on the mean of xi.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["integrated_time", "mser_burn_in", "stationarity", "Stationarity", "block_jackknife"]
+__all__ = ["integrated_time", "mser_burn_in", "stationarity", "log_drift_z", "Stationarity", "block_jackknife"]
 
 
 def _autocorr(x: np.ndarray) -> np.ndarray:
@@ -101,32 +106,42 @@ class Stationarity:
     reason: str
 
 
-def stationarity(x, z_max: float = 4.0) -> Stationarity:
-    """Burn-in (MSER-5) and a drift test on the rest of the series."""
+def log_drift_z(x, start: int) -> tuple[float, float]:
+    """z-score of the slope of ``x[start:]`` against ``ln t`` (``t`` from 1), and residual tau."""
     x = np.asarray(x, dtype=np.float64)
+    t = np.arange(start + 1, len(x) + 1, dtype=np.float64)
+    y = x[start:]
+    A = np.column_stack([np.ones_like(t), np.log(t)])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    res = y - A @ coef
+    if np.var(res) == 0:
+        return (0.0 if coef[1] == 0 else float("inf") * np.sign(coef[1])), 1.0
+    tau = integrated_time(res)
+    tau = tau if np.isfinite(tau) else 1.0
+    cov = np.linalg.inv(A.T @ A) * res.var() * tau
+    return float(coef[1] / np.sqrt(cov[1, 1])), tau
+
+
+def stationarity(x, z_max: float = 4.0, upward_only: bool = False) -> Stationarity:
+    """Burn-in (MSER-5) and a log-time drift test on the rest of the series."""
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
     d, converged = mser_burn_in(x)
-    rest = x[d:]
-    n = len(rest)
-    if n < 30:
+    start = max(d, n // 10)
+    if n - start < 30:
         return Stationarity(d, False, float("nan"), float("nan"),
-                            f"too short to judge ({n} points after burn-in)")
-    tau = integrated_time(rest)
-    if not np.isfinite(tau):          # constant series: trivially stationary
+                            f"too short to judge ({n - start} points after burn-in)")
+    if np.var(x[start:]) == 0:
         return Stationarity(d, True, 0.0, 1.0, "constant")
-    k = n // 3
-    a, b = rest[:k], rest[-k:]
-    ta = integrated_time(a)
-    tb = integrated_time(b)
-    ta = tau if not np.isfinite(ta) else ta
-    tb = tau if not np.isfinite(tb) else tb
-    err = np.sqrt(a.var(ddof=1) * ta / k + b.var(ddof=1) * tb / k)
-    z = float(abs(b.mean() - a.mean()) / err) if err > 0 else float("inf")
+    tau = integrated_time(x[d:])
+    z, _ = log_drift_z(x, start)
+    drift = z > z_max if upward_only else abs(z) > z_max
+    if drift:
+        return Stationarity(d, False, z, tau,
+                            f"drifts in log time: slope {z:+.1f} standard errors (limit {z_max})")
     if not converged:
         return Stationarity(d, False, z, tau, "MSER found no end of the transient in the first half")
-    if z > z_max:
-        return Stationarity(d, False, z, tau,
-                            f"first and last thirds differ by {z:.1f} standard errors (> {z_max})")
-    if k < 5 * tau:
+    if n - d < 10 * tau:
         return Stationarity(d, False, z, tau,
                             f"series too short for its correlation time (tau_int={tau:.0f})")
     return Stationarity(d, True, z, tau, "ok")

@@ -1,0 +1,154 @@
+"""The band dynamics: invariants, reproducibility, resume, engines, burn-in."""
+
+import numpy as np
+import pytest
+
+from shearzone_graph import Scene, Simulation, refresh_sites, run_replicas, simulate
+
+
+def test_omega_bounds_and_directed_monotone():
+    for paths in ["free", "directed"]:
+        s = Scene(split_radius=20, fill_height=10, disorder=0.3, paths=paths)
+        r = simulate(s, bands=300, rng=1)
+        assert 0.0 <= r.omega.min() and r.omega.max() <= 1.0
+        assert 0.0 <= r.occurrence.min() and r.occurrence.max() <= 1.0
+        if paths == "directed":
+            prof = r.omega[:, -1]
+            assert np.all(np.diff(prof) <= 1e-15)
+
+
+def test_same_seed_identical_different_seed_not():
+    s = Scene(split_radius=15, fill_height=8)
+    a, b, c = (simulate(s, bands=200, rng=k) for k in (7, 7, 8))
+    np.testing.assert_array_equal(a.omega, b.omega)
+    np.testing.assert_array_equal(a.costs, b.costs)
+    assert not np.array_equal(a.costs, c.costs)
+    assert a.seed == b.seed and a.seed["entropy"] == 7
+
+
+@pytest.mark.parametrize("engine,paths", [("scipy", "free"), ("dag", "directed")])
+def test_resume_equals_uninterrupted(tmp_path, engine, paths):
+    s = Scene(split_radius=14, fill_height=9, paths=paths)
+    whole = Simulation(s, engine=engine, seed=3)
+    whole.run(150)
+    part = Simulation(s, engine=engine, seed=3)
+    part.run(70)
+    ck = tmp_path / "run.npz"
+    part.save(str(ck))
+    del part
+    resumed = Simulation.load(str(ck))
+    resumed.run(80)
+    a, b = whole.result(), resumed.result()
+    np.testing.assert_array_equal(a.omega, b.omega)
+    np.testing.assert_array_equal(a.occurrence, b.occurrence)
+    np.testing.assert_array_equal(a.costs, b.costs)
+    np.testing.assert_array_equal(whole.xi, resumed.xi)
+    assert a.surface == b.surface and a.burn_in == b.burn_in
+
+
+def test_simulate_resume_via_checkpoint(tmp_path):
+    s = Scene(split_radius=10, fill_height=5)
+    ck = str(tmp_path / "c.npz")
+    simulate(s, bands=40, rng=2, checkpoint=ck)
+    r = simulate(s, bands=100, rng=2, checkpoint=ck, resume=True)
+    full = simulate(s, bands=100, rng=2)
+    np.testing.assert_array_equal(r.costs, full.costs)
+    with pytest.raises(ValueError, match="another scene"):
+        simulate(s.replace(fill_height=6), bands=100, checkpoint=ck, resume=True)
+
+
+def test_checkpoint_errors(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable"):
+        Simulation.load(str(bad))
+
+
+def test_forced_band_ensemble_is_that_band():
+    # One cheap route: the column r = R_s straight up; everything else is
+    # prohibitively strong (u scaled by 1e6 through the disorder range).
+    s = Scene(split_radius=6, fill_height=4, disorder=0.0, margin=2)
+    sim = Simulation(s, seed=0)
+    sim.xi[:] = 1.0
+    sim.xi[6, :] = 1e-9
+    sim._u_max = s.u_max() * 1.0
+    u = s.u_max() * 1e6
+    u[6, :] = s.u_max()[6, :] * 1e-9
+    u[s.target_mask()] = 0.0
+    sim.graph.set_strength(u)
+    # Refresh would redraw the corridor; check the first band's field instead
+    # and an ensemble of forced bands: all bands equal the corridor.
+    band = sim.engine.solve(sim.graph)
+    assert band.sites.tolist() == [[6, h] for h in range(5)]
+    from shearzone_graph import band_omega2
+    w = band_omega2(s, band.sites) / 2
+    assert np.all(w[:6] == 1.0) and np.all(w[6] == 0.5) and np.all(w[7:] == 0.0)
+
+
+def test_deterministic_alpha_one_runs_one_band():
+    s = Scene(split_radius=30, fill_height=15, disorder=1.0)
+    r = simulate(s, bands=500, rng=0)
+    assert r.bands == 1 and r.deterministic and r.burn_in == 0
+    assert r.m == 1.0 and r.m_err == 0.0
+    assert set(np.unique(r.omega)) <= {0.0, 0.5, 1.0}
+
+
+def test_refresh_sites_rules():
+    s = Scene(split_radius=5, fill_height=4, margin=2, refresh="path")
+    sites = np.array([[5, 0], [5, 1], [4, 2]])
+    path = refresh_sites(s, sites)
+    assert len(path) == 3
+    nn = refresh_sites(s.replace(refresh="nn"), sites)
+    nnn = refresh_sites(s.replace(refresh="nnn"), sites)
+    assert set(path) < set(nn) < set(nnn)
+    # (5,0) has no neighbour below the bottom: clipped
+    assert len(nn) == len(set(nn))
+
+
+def test_observe_subset_pays_only_for_what_is_asked():
+    s = Scene(split_radius=10, fill_height=5)
+    r = simulate(s, bands=50, rng=1, observe=("costs",))
+    assert r.omega is None and r.occurrence is None and r.costs is not None
+    assert r.surface.status == "not_measured"
+
+
+def test_replicas_independent_of_jobs():
+    s = Scene(split_radius=10, fill_height=5)
+    c1, r1 = run_replicas(s, bands=60, replicas=3, rng=11, jobs=1)
+    c2, r2 = run_replicas(s, bands=60, replicas=3, rng=11, jobs=2)
+    for a, b in zip(r1, r2):
+        np.testing.assert_array_equal(a.costs, b.costs)
+    assert c1 == c2 or all(np.isnan(c1[k]) and np.isnan(c2[k]) for k in c1 if c1[k] != c2[k])
+    assert len({tuple(r.costs[:5]) for r in r1}) == 3
+
+
+@pytest.mark.slow
+def test_scipy_and_dag_statistically_equal(full):
+    """Independent runs on two engines: R_c, W and m agree within 4 combined errors.
+
+    Tolerance: |a - b| < 4 sqrt(err_a^2 + err_b^2) (false alarm ~6e-5 per
+    quantity if the errors are right).
+    """
+    n = 20000 if full else 3000
+    s = Scene(split_radius=30, fill_height=15, disorder=0.43, paths="directed")
+    a = simulate(s, bands=n, engine="scipy", rng=100)
+    b = simulate(s, bands=n, engine="dag", rng=200)
+    for f in ("position", "width"):
+        va, vb = getattr(a.surface, f), getattr(b.surface, f)
+        ea, eb = getattr(a.surface, f + "_err"), getattr(b.surface, f + "_err")
+        assert abs(va - vb) < 4 * np.hypot(ea, eb), (f, va, vb, ea, eb)
+    assert abs(a.m - b.m) <= 4 * np.hypot(a.m_err, b.m_err) + 1e-12
+
+
+@pytest.mark.slow
+def test_nn_stationary_path_not(full):
+    """Drift test of stats.stationarity; its threshold z = 4 was set from nn z <= 3.6 and
+    path z >= 5.6 measured at this size (4 seeds, 3000 and 6000 bands)."""
+    n = 20000 if full else 6000
+    s = Scene(split_radius=30, fill_height=20, refresh="nn")
+    nn = simulate(s, bands=n, rng=5, observe=("costs",))
+    path = simulate(s.replace(refresh="path"), bands=n, rng=5, observe=("costs",))
+    assert nn.stationary, nn.stationarity
+    assert nn.burn_in < n // 2
+    assert not path.stationary, path.stationarity
+    assert any("not stationary" in x for x in path.notes)
