@@ -65,10 +65,6 @@ def numba_missing() -> str | None:
     if importlib.util.find_spec("numba") is None:
         return ("it needs numba, which is not installed "
                 "(pip install 'shearzone-graph[fast]' or pip install numba)")
-    try:
-        _kernels()
-    except Exception as exc:  # pragma: no cover - a broken numba install
-        return f"numba is installed but its kernels failed to compile: {exc!r}"
     return None
 
 
