@@ -1,0 +1,29 @@
+# Two commands on a fresh machine with Python 3.11:
+#   make run    - set up .venv, run the default scene, print its numbers, write out/default/
+#   make test   - set up .venv, run the test suite (slow checks in their quick form)
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: run test test-full venv clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test,fast,dask,peers]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/shearzone run --out out/default
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-full: $(STAMP)
+	$(BIN)/python -m pytest --full
+
+clean:
+	rm -rf $(VENV) out
