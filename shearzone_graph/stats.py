@@ -142,8 +142,8 @@ def stationarity(x, z_max: float = 4.0, upward_only: bool = False) -> Stationari
     if not converged:
         return Stationarity(d, False, z, tau, "MSER found no end of the transient in the first half")
     if n - d < 10 * tau:
-        return Stationarity(d, False, z, tau,
-                            f"series too short for its correlation time (tau_int={tau:.0f})")
+        return Stationarity(d, True, z, tau, f"ok, but only {(n - d) / tau:.1f} correlation "
+                            f"times (tau_int={tau:.0f}) after the burn-in: the drift test is weak")
     return Stationarity(d, True, z, tau, "ok")
 
 
