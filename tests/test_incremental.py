@@ -1,0 +1,245 @@
+"""The compiled engines against the oracle: ``incremental`` (free and directed) and ``dag-numba``.
+
+Both need numba (the ``fast`` extra); without it these tests skip, saying so,
+except the one that checks the engines refuse to run and say why.
+"""
+
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import shearzone_graph.incremental as inc_mod
+from shearzone_graph import (EngineUnavailable, RadialCutGraph, Scene, ScipyEngine,
+                             available_engines, get_engine, minimal_band, strength_field)
+from shearzone_graph.incremental import IncrementalEngine
+from shearzone_graph.numba_dag import NumbaDagEngine
+from shearzone_graph.testing import check_band, conformance, random_cases, scenes_and_fields
+
+NO_NUMBA = "numba is not installed (optional extra 'fast'): compiled engines not tested"
+
+
+@pytest.fixture
+def nb():
+    return pytest.importorskip("numba", reason=NO_NUMBA)
+
+
+VARIANTS = [(p, c, s) for p in ("free", "directed") for c in ("midpoint", "arrival")
+            for s in (8, 16)]
+
+
+def test_unavailable_without_numba(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)   # as if it were not installed
+    s = Scene(split_radius=4, fill_height=3)
+    g = RadialCutGraph(s, strength_field(s, 0))
+    for eng in (IncrementalEngine(), NumbaDagEngine()):
+        why = eng.unsupported(s.replace(paths="directed"))
+        assert why and "numba" in why
+        with pytest.raises(EngineUnavailable, match="numba"):
+            eng.solve(g if eng.name == "incremental" else
+                      RadialCutGraph(s.replace(paths="directed"),
+                                     strength_field(s.replace(paths="directed"), 0)))
+
+
+def test_registered(nb):
+    assert {"incremental", "dag-numba"} <= set(available_engines())
+    assert isinstance(get_engine("incremental"), IncrementalEngine)
+    assert NumbaDagEngine().unsupported(Scene(split_radius=4, fill_height=3)) is not None
+
+
+# --- conformance kit -------------------------------------------------------------
+@pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
+def test_conformance_variants(nb, paths, rule, stencil):
+    cases = random_cases(n=25, rng=hash((paths, rule, stencil)) % 2**32, max_radius=14,
+                         max_height=12, paths=paths, cost_rule=rule, stencil=stencil)
+    engines = ["incremental"] + (["dag-numba"] if paths == "directed" else [])
+    for e in engines:
+        rep = conformance(e, cases)
+        assert rep.ok, (e, rep.failures[:3])
+
+
+def test_conformance_random_mix(nb):
+    cases = random_cases(n=80, rng=7)
+    rep = conformance("incremental", cases)
+    assert rep.ok, rep.failures[:3]
+    rep = conformance("dag-numba", [c for c in cases if c[0].paths == "directed"])
+    assert rep.ok and rep.n_cases > 10, rep.failures[:3]
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=scenes_and_fields())
+def test_conformance_hypothesis(case):
+    pytest.importorskip("numba", reason=NO_NUMBA)
+    scene, u = case
+    want = minimal_band(scene, u, "scipy").cost
+    names = ["incremental"] + (["dag-numba"] if scene.paths == "directed" else [])
+    for name in names:
+        b = minimal_band(scene, u, name)
+        check_band(scene, u, b)
+        np.testing.assert_allclose(b.cost, want, rtol=1e-12, atol=0, err_msg=name)
+
+
+# --- consecutive bands with refresh ------------------------------------------------
+def nn_nodes(scene, band):
+    """Band sites and their 4-neighbours, clipped to the lattice, as node numbers."""
+    n_r, n_h = scene.shape
+    r, h = band.sites[:, 0], band.sites[:, 1]
+    rr = np.concatenate([r, r + 1, r - 1, r, r])
+    hh = np.concatenate([h, h, h, h + 1, h - 1])
+    ok = (rr >= 0) & (rr < n_r) & (hh >= 0) & (hh < n_h)
+    return np.unique(scene.node(rr[ok], hh[ok]))
+
+
+def run_side_by_side(scene, n_bands, seed, full_field_every=0):
+    """Bands of the incremental engine vs fresh oracle solves; the modes used."""
+    rng = np.random.default_rng(seed)
+    graph = RadialCutGraph(scene, strength_field(scene, rng))
+    eng, oracle = IncrementalEngine(), ScipyEngine()
+    u_max = scene.u_max().ravel()
+    a = scene.disorder
+    modes, fractions = [], []
+    for i in range(n_bands):
+        band = eng.solve(graph)
+        want = oracle.solve(graph).cost
+        np.testing.assert_allclose(band.cost, want, rtol=1e-12, atol=0,
+                                   err_msg=f"band {i} of {scene}")
+        check_band(scene, graph.strength, band)
+        if full_field_every and i % full_field_every == 0:
+            np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
+                                       rtol=1e-12, atol=0, err_msg=f"cost-to-go, band {i}")
+        modes.append(eng.stats["mode"])
+        fractions.append(eng.stats["settled"] / eng.stats["n_nodes"])
+        nodes = nn_nodes(scene, band)
+        vals = u_max[nodes] * (a + (1 - a) * rng.random(nodes.size))
+        pos = graph.update(nodes, vals)
+        eng.notify(pos)
+    return modes, fractions
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_side_by_side_free(nb, alpha):
+    scene = Scene(split_radius=60, fill_height=45, disorder=alpha)
+    modes, fr = run_side_by_side(scene, 500, seed=int(alpha * 10), full_field_every=25)
+    assert modes[0] == "full"
+    assert modes[1:].count("incremental") >= 0.9 * (len(modes) - 1)
+    if alpha == 1.0:   # a deterministic field: redrawing it changes nothing
+        assert max(fr[1:]) == 0.0
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+def test_side_by_side_larger(nb, alpha):
+    scene = Scene(split_radius=150, fill_height=112, disorder=alpha)
+    modes, fr = run_side_by_side(scene, 150, seed=3, full_field_every=50)
+    assert set(modes[1:]) == {"incremental"}
+    assert np.mean(fr[1:]) < 0.5
+
+
+@pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
+def test_side_by_side_variants(nb, paths, rule, stencil):
+    scene = Scene(split_radius=30, fill_height=24, disorder=0.43, paths=paths,
+                  cost_rule=rule, stencil=stencil)
+    run_side_by_side(scene, 60, seed=11, full_field_every=10)
+
+
+def test_side_by_side_closed_zones(nb):
+    # H > R_s: closed bands end on the axis, where the targets' strengths vanish
+    scene = Scene(split_radius=20, fill_height=40, disorder=0.0)
+    run_side_by_side(scene, 80, seed=5, full_field_every=10)
+
+
+@settings(max_examples=40, deadline=None)
+@given(case=scenes_and_fields(max_radius=7, max_height=6), data=st.data())
+def test_updates_hypothesis(case, data):
+    """Arbitrary refreshes, with zeros and exact ties: the whole cost-to-go field stays exact."""
+    pytest.importorskip("numba", reason=NO_NUMBA)
+    scene, u = case
+    graph = RadialCutGraph(scene, u)
+    eng = IncrementalEngine()
+    for _ in range(4):
+        b = eng.solve(graph)
+        check_band(scene, graph.strength, b)
+        np.testing.assert_allclose(b.cost, ScipyEngine().solve(graph).cost, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
+                                   rtol=1e-12, atol=0)
+        n = data.draw(st.integers(1, scene.n_sites))
+        nodes = np.array(data.draw(st.lists(st.integers(0, scene.n_sites - 1),
+                                            min_size=n, max_size=n)))
+        scale = data.draw(st.sampled_from([0.0, 1.0, 1e3]))
+        vals = np.array(data.draw(st.lists(st.integers(0, 3), min_size=n, max_size=n)),
+                        dtype=float) * scale
+        # duplicate nodes: the last value wins in the graph, as in numpy assignment
+        eng.notify(graph.update(nodes, vals))
+
+
+# --- state handling ------------------------------------------------------------------
+def _setup(seed=0, **kw):
+    scene = Scene(split_radius=20, fill_height=15, disorder=0.3, **kw)
+    rng = np.random.default_rng(seed)
+    return scene, rng, RadialCutGraph(scene, strength_field(scene, rng))
+
+
+def test_no_notify_is_still_exact(nb):
+    scene, rng, g = _setup()
+    eng = IncrementalEngine()
+    eng.solve(g)
+    for _ in range(10):
+        nodes = rng.integers(0, scene.n_sites, 30)
+        g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(30))  # no notify
+        b = eng.solve(g)
+        assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    assert eng.stats["mode"] == "incremental"
+    b2 = eng.solve(g)   # nothing changed
+    assert eng.stats["mode"] == "unchanged" and b2.cost == b.cost
+    g.set_strength(strength_field(scene, rng))   # everything changed: a full solve
+    b = eng.solve(g)
+    assert eng.stats["mode"] == "full"
+    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+
+
+def test_several_notifies_and_graph_swap(nb):
+    scene, rng, g = _setup(1)
+    eng = IncrementalEngine()
+    eng.solve(g)
+    for _ in range(3):
+        nodes = rng.integers(0, scene.n_sites, 5)
+        eng.notify(g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(5)))
+    b = eng.solve(g)
+    assert eng.stats["mode"] == "incremental"
+    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    g2 = RadialCutGraph(scene, strength_field(scene, rng))
+    eng.notify(np.arange(5))   # stale notification about another graph: ignored
+    b = eng.solve(g2)
+    assert eng.stats["mode"] == "full"
+    assert b.cost == pytest.approx(ScipyEngine().solve(g2).cost, rel=1e-12)
+    s3 = Scene(split_radius=9, fill_height=7, paths="directed", cost_rule="arrival")
+    g3 = RadialCutGraph(s3, strength_field(s3, rng))
+    assert eng.solve(g3).cost == pytest.approx(ScipyEngine().solve(g3).cost, rel=1e-12)
+
+
+def test_untrusting_mode_catches_unnotified_changes(nb):
+    scene, rng, g = _setup(2)
+    eng = IncrementalEngine(trust_notify=False)
+    eng.solve(g)
+    for _ in range(5):
+        nodes = rng.integers(0, scene.n_sites, 20)
+        pos = g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(20))
+        eng.notify(pos[: pos.size // 2])   # half the truth
+        assert eng.solve(g).cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+
+
+def test_bad_notification(nb):
+    scene, rng, g = _setup(3)
+    eng = IncrementalEngine()
+    eng.solve(g)
+    eng.notify([g.n_arcs + 5])
+    with pytest.raises(ValueError, match="out of range"):
+        eng.solve(g)
+
+
+def test_reversed_csr_keeps_zero_arcs(nb):
+    scene, rng, g = _setup(4)
+    rev = inc_mod.ReversedGraph(g)
+    assert rev.csr.nnz == g.n_arcs
+    assert (rev.weight == 0).sum() == (g.weight == 0).sum() > 0
+    assert np.shares_memory(rev.csr.data, rev.weight)
