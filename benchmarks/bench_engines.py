@@ -1,0 +1,254 @@
+"""Time every band engine on the same scenes, in one process; print a table and write JSON.
+
+Usage::
+
+    python benchmarks/bench_engines.py                      # R_s = 30 90 150 300 600
+    python benchmarks/bench_engines.py --sizes 30 90 --out results/bench
+
+Scenes: ``H = 0.75 R_s``, stencil 8, midpoint rule, ``alpha`` (default 0.5),
+once with free and once with directed paths. Rows:
+
+* ``bare``: ``scipy.sparse.csgraph.dijkstra`` on the graph's CSR from the
+  source, nothing else (``bare+pred`` also returns predecessors). Ratios use
+  the faster of the two.
+* ``scipy`` (the oracle engine), ``networkx`` (small sizes only), ``dag``
+  (numpy sweep, directed only), ``dag-numba`` (directed only).
+* ``incremental``: ``full`` = a first solve (cost-to-go from scratch);
+  ``step`` = one full band step in steady state: refresh the band sites and
+  their 4-neighbours (``graph.update`` + ``notify``) and solve the next band,
+  timed per band after a burn-in; ``solve`` = the solve part of the step.
+  Every timed band's cost is checked against the oracle afterwards.
+* ``skimage-mcp``: scikit-image's ``MCP_Geometric`` (free scenes only; its
+  step cost ``(c_i + c_j)/2 * dl`` is our midpoint rule): cost array, start at
+  the split point, ends at the targets, stopping at the first end reached
+  (with non-negative costs the cheapest unconstrained end equals the
+  absorbing-target optimum). Its cost is compared with the oracle's.
+
+Times are medians over repeats (``min`` also recorded). The machine may be
+shared: compare ratios measured in the same run, not absolute times across runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import csgraph
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from shearzone_graph import (DagEngine, NetworkxEngine, RadialCutGraph, Scene,  # noqa: E402
+                             ScipyEngine, path_cost, strength_field)
+
+
+def timeit(f, repeats):
+    ts, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = f()
+        ts.append(time.perf_counter() - t)
+    return out, {"median_s": float(np.median(ts)), "min_s": float(np.min(ts)), "n": repeats}
+
+
+def nn_nodes(scene, band):
+    n_r, n_h = scene.shape
+    r, h = band.sites[:, 0], band.sites[:, 1]
+    rr = np.concatenate([r, r + 1, r - 1, r, r])
+    hh = np.concatenate([h, h, h, h + 1, h - 1])
+    ok = (rr >= 0) & (rr < n_r) & (hh >= 0) & (hh < n_h)
+    return np.unique(scene.node(rr[ok], hh[ok]))
+
+
+def rel(a, b):
+    return abs(a - b) / max(abs(b), np.finfo(float).tiny)
+
+
+def bench_incremental(scene, seed, burn, bands):
+    """Steady-state band steps of the incremental engine, each band checked against the oracle."""
+    from shearzone_graph.incremental import IncrementalEngine
+
+    rng = np.random.default_rng(seed)
+    g = RadialCutGraph(scene, strength_field(scene, rng))
+    eng = IncrementalEngine()
+    u_max = scene.u_max().ravel()
+    a = scene.disorder
+    t = time.perf_counter()
+    band = eng.solve(g)
+    full = time.perf_counter() - t
+    steps, solves, settled, invalid, worst = [], [], [], [], 0.0
+    oracle = ScipyEngine()
+    for i in range(burn + bands):
+        t0 = time.perf_counter()
+        nodes = nn_nodes(scene, band)
+        vals = u_max[nodes] * (a + (1 - a) * rng.random(nodes.size))
+        eng.notify(g.update(nodes, vals))
+        t1 = time.perf_counter()
+        band = eng.solve(g)
+        t2 = time.perf_counter()
+        if i >= burn:
+            steps.append(t2 - t0)
+            solves.append(t2 - t1)
+            settled.append(eng.stats["settled"] / eng.stats["n_nodes"])
+            invalid.append(eng.stats["invalidated"] / eng.stats["n_nodes"])
+            worst = max(worst, rel(band.cost, oracle.solve(g).cost))
+    # a fresh full solve with compiled kernels, on the final field
+    eng2 = IncrementalEngine()
+    eng2.solve(g)
+    _, full_t = timeit(lambda: (setattr(eng2, "_graph", None), eng2.solve(g)), 3)
+    st = lambda v: {"median_s": float(np.median(v)), "min_s": float(np.min(v)), "n": len(v)}  # noqa
+    return {
+        "step": st(steps), "solve": st(solves), "full": full_t, "first_call_s": full,
+        "settled_fraction_mean": float(np.mean(settled)),
+        "settled_fraction_median": float(np.median(settled)),
+        "invalidated_fraction_mean": float(np.mean(invalid)),
+        "worst_rel_cost_vs_oracle": worst, "bands": bands, "burn_in": burn,
+    }
+
+
+def bench_mcp(scene, u, repeats):
+    try:
+        from skimage.graph import MCP_Geometric
+    except ImportError:
+        return None
+    targets = np.argwhere(scene.target_mask())
+    src = [tuple(scene.source)]
+
+    def run():
+        m = MCP_Geometric(u, fully_connected=True)
+        cum, _ = m.find_costs(src, ends=[tuple(t) for t in targets], find_all_ends=False)
+        tc = cum[targets[:, 0], targets[:, 1]]
+        k = int(np.argmin(tc))
+        path = m.traceback(tuple(targets[k]))
+        return float(tc[k]), path
+
+    (cost, path), t = timeit(run, repeats)
+    return cost, path, t
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[30, 90, 150, 300, 600])
+    ap.add_argument("--alpha", type=float, default=0.5)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--burn", type=int, default=50, help="bands before timing incremental steps")
+    ap.add_argument("--bands", type=int, default=50, help="timed incremental band steps")
+    ap.add_argument("--networkx-max", type=int, default=90, help="largest R_s for networkx")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="directory for bench_engines.json")
+    args = ap.parse_args(argv)
+
+    try:
+        import numba  # noqa: F401
+        from shearzone_graph.numba_dag import NumbaDagEngine
+        have_numba = True
+    except ImportError:
+        have_numba = False
+        print("numba not installed: incremental and dag-numba skipped", file=sys.stderr)
+
+    rows, ratios = [], []
+    if have_numba:   # compile (or load) the kernels outside the timings
+        s = Scene(split_radius=4, fill_height=3)
+        bench_incremental(s, 0, 1, 1)
+        sd = s.replace(paths="directed")
+        NumbaDagEngine().solve(RadialCutGraph(sd, strength_field(sd, 0)))
+
+    def row(**kw):
+        rows.append(kw)
+        t = kw.get("median_s")
+        print(f"{kw['R_s']:>5} {kw['paths']:>8} {kw['engine']:<20} "
+              f"{1e3 * t:>11.3f} ms  {kw.get('note', '')}", flush=True)
+
+    print(f"{'R_s':>5} {'paths':>8} {'engine':<20} {'median':>14}")
+    for R in args.sizes:
+        H = max(1, round(0.75 * R))
+        for paths in ("free", "directed"):
+            scene = Scene(split_radius=R, fill_height=H, disorder=args.alpha, paths=paths)
+            u = strength_field(scene, args.seed)
+            g = RadialCutGraph(scene, u)
+            base = dict(R_s=R, H=H, paths=paths, n_nodes=g.n_nodes, n_arcs=g.n_arcs)
+            ref, t = timeit(lambda: ScipyEngine().solve(g), args.repeats)
+            want = ref.cost
+            _, tb = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source),
+                           args.repeats)
+            row(**base, engine="bare", **tb)
+            _, tbp = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source,
+                                                     return_predecessors=True), args.repeats)
+            row(**base, engine="bare+pred", **tbp)
+            bare = min(tb["median_s"], tbp["median_s"])
+            row(**base, engine="scipy", **t, cost=want)
+            r = {"R_s": R, "H": H, "paths": paths, "bare_s": bare,
+                 "scipy": bare / t["median_s"]}
+            if R <= args.networkx_max:
+                g.to_networkx()   # build the DiGraph view outside the timing
+                b, t = timeit(lambda: NetworkxEngine().solve(g), 1)
+                row(**base, engine="networkx", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+                r["networkx"] = bare / t["median_s"]
+            if paths == "directed":
+                eng = DagEngine()
+                b, t = timeit(lambda: eng.solve(g), args.repeats)
+                row(**base, engine="dag", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+                r["dag"] = bare / t["median_s"]
+                if have_numba:
+                    eng = NumbaDagEngine()
+                    b, t = timeit(lambda: eng.solve(g), args.repeats)
+                    row(**base, engine="dag-numba", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+                    r["dag-numba"] = bare / t["median_s"]
+            if have_numba:
+                inc = bench_incremental(scene, args.seed, args.burn, args.bands)
+                note = (f"recomputed {100 * inc['settled_fraction_mean']:.1f}% of nodes/band, "
+                        f"worst rel cost {inc['worst_rel_cost_vs_oracle']:.1e}")
+                row(**base, engine="incremental full", **inc["full"])
+                row(**base, engine="incremental solve", **inc["solve"])
+                row(**base, engine="incremental step", **inc["step"], note=note,
+                    **{k: v for k, v in inc.items() if k not in ("step", "solve", "full")})
+                r["incremental step"] = bare / inc["step"]["median_s"]
+                r["incremental solve"] = bare / inc["solve"]["median_s"]
+                r["incremental full"] = bare / inc["full"]["median_s"]
+                r["recomputed_fraction"] = inc["settled_fraction_mean"]
+            if paths == "free":
+                m = bench_mcp(scene, u, args.repeats)
+                if m is not None:
+                    cost, path, t = m
+                    resum = path_cost(scene, u, np.asarray(path))
+                    row(**base, engine="skimage-mcp", **t, cost=cost, rel_cost=rel(cost, want),
+                        rel_cost_resummed=rel(resum, cost),
+                        note=f"cost vs oracle: rel {rel(cost, want):.1e}; own path "
+                             f"re-summed by our midpoint rule: rel {rel(resum, cost):.1e}")
+                    r["skimage-mcp"] = bare / t["median_s"]
+                    r["skimage_rel_cost"] = rel(cost, want)
+            ratios.append(r)
+
+    print("\nspeed-up over a bare csgraph.dijkstra solve of the same matrix (higher is faster):")
+    keys = ["scipy", "networkx", "dag", "dag-numba", "incremental full", "incremental solve",
+            "incremental step", "skimage-mcp"]
+    print(f"{'R_s':>5} {'paths':>8} " + " ".join(f"{k:>17}" for k in keys))
+    for r in ratios:
+        cells = [f"{r[k]:>17.2f}" if k in r else f"{'-':>17}" for k in keys]
+        print(f"{r['R_s']:>5} {r['paths']:>8} " + " ".join(cells))
+
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        meta = {"python": platform.python_version(), "machine": platform.machine(),
+                "cpus": os.cpu_count(), "alpha": args.alpha, "stencil": 8,
+                "cost_rule": "midpoint", "repeats": args.repeats, "seed": args.seed,
+                "numpy": np.__version__}
+        try:
+            import scipy
+            meta["scipy"] = scipy.__version__
+            import numba
+            meta["numba"] = numba.__version__
+        except ImportError:
+            pass
+        path = args.out / "bench_engines.json"
+        path.write_text(json.dumps({"meta": meta, "rows": rows, "ratios": ratios}, indent=1))
+        print(f"\nwrote {path}")
+
+
+if __name__ == "__main__":
+    main()
