@@ -9,13 +9,17 @@ from importlib.metadata import PackageNotFoundError, version as _version
 
 from .band import Band, band_from_nodes, path_cost
 from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
-                      available_engines, get_engine, minimal_band, register_engine)
+                      available_engines, fastest_engine, get_engine, minimal_band,
+                      register_engine)
 from .continuum import (UngerBand, UngerTransition, band_curve, discretised_band,
                         small_height_gap, unger_band, unger_curves, unger_transition)
 from .dynamics import (Simulation, SimulationResult, combine_replicas, refresh_sites,
                        run_replicas, simulate)
 from .fits import ZoneFit, erf_profile, fit_profile, fit_profile_blocks
 from .graph import RadialCutGraph, arc_weights
+# compiled engines register themselves; without numba they say so when asked to serve
+from .incremental import IncrementalEngine
+from .numba_dag import NumbaDagEngine
 from .observables import band_omega2, band_omega2_directed, band_omega2_flood
 from .stats import integrated_time, mser_burn_in, stationarity
 from .scene import Scene
@@ -29,7 +33,7 @@ except PackageNotFoundError:  # running from a source tree without installing
 __all__ = [
     "Band", "DagEngine", "Engine", "EngineUnavailable", "NetworkxEngine", "RadialCutGraph",
     "Scene", "ScipyEngine", "arc_weights", "as_rng", "available_engines", "band_from_nodes",
-    "get_engine", "minimal_band", "path_cost", "register_engine", "strength_field",
+    "get_engine", "fastest_engine", "IncrementalEngine", "NumbaDagEngine", "minimal_band", "path_cost", "register_engine", "strength_field",
     "strength_from_xi", "validate_strength", "__version__",
     "Simulation", "SimulationResult", "combine_replicas", "refresh_sites", "run_replicas",
     "simulate", "ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks", "band_omega2",

@@ -210,7 +210,7 @@ class Simulation:
         if bad:
             raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")
         self.scene = scene
-        self.engine = get_engine(engine)
+        self.engine = get_engine(engine, scene)
         self.engine.check(scene)
         self.engine_name = self.engine.name
         self.observe = tuple(o for o in OBSERVABLES if o in observe)
@@ -333,7 +333,7 @@ class Simulation:
         ss = np.random.SeedSequence(meta["seed"]["entropy"], spawn_key=meta["seed"]["spawn_key"])
         sim = cls.__new__(cls)
         sim.scene = scene
-        sim.engine = get_engine(engine or meta["engine"])
+        sim.engine = get_engine(engine or meta["engine"], scene)
         sim.engine.check(scene)
         sim.engine_name = sim.engine.name
         sim.observe = tuple(meta["observe"])

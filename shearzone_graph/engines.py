@@ -22,7 +22,8 @@ from .scene import Scene
 from .strength import validate_strength
 
 __all__ = ["Engine", "ScipyEngine", "NetworkxEngine", "DagEngine", "get_engine",
-           "available_engines", "minimal_band", "EngineUnavailable"]
+           "available_engines", "minimal_band", "EngineUnavailable", "fastest_engine",
+           "register_engine"]
 
 
 class EngineUnavailable(ValueError):
@@ -217,13 +218,33 @@ def register_engine(name: str, factory) -> None:
 
 def available_engines() -> list[str]:
     """Names accepted by ``engine=``."""
-    return sorted(_ENGINES)
+    return sorted(_ENGINES) + ["auto"]
 
 
-def get_engine(engine) -> Engine:
-    """An :class:`Engine` from a name or an instance; unknown names raise ``ValueError``."""
+def fastest_engine(scene: Scene) -> str:
+    """The quickest engine that can serve ``scene`` here (all agree with the oracle).
+
+    Directed scenes: ``dag-numba``, else ``dag``; free scenes: ``incremental``,
+    else ``scipy``. The compiled engines need the ``fast`` extra (numba).
+    """
+    prefs = ["dag-numba", "dag"] if scene.paths == "directed" else ["incremental", "scipy"]
+    for name in prefs:
+        if name in _ENGINES and _ENGINES[name]().unsupported(scene) is None:
+            return name
+    return "scipy"
+
+
+def get_engine(engine, scene: Scene | None = None) -> Engine:
+    """An :class:`Engine` from a name or an instance; unknown names raise ``ValueError``.
+
+    ``"auto"`` (with ``scene``) picks :func:`fastest_engine`.
+    """
     if isinstance(engine, Engine):
         return engine
+    if engine == "auto":
+        if scene is None:
+            raise ValueError("engine='auto' needs the scene to choose for")
+        engine = fastest_engine(scene)
     try:
         return _ENGINES[engine]()
     except KeyError:
@@ -257,7 +278,7 @@ def minimal_band(scene: Scene, strength, engine="scipy") -> Band:
     >>> b.kind, b.end, round(b.cost, 6)
     ('open', (6, 2), 54.0)
     """
-    eng = get_engine(engine)
+    eng = get_engine(engine, scene)
     eng.check(scene)
     u = validate_strength(scene, strength)
     return eng.solve(RadialCutGraph(scene, u))
