@@ -34,6 +34,8 @@ SECTIONS = [
     ("graph", "The radial-cut graph"),
     ("band", "Bands"),
     ("engines", "Engines"),
+    ("incremental", "Engines: incremental (numba)"),
+    ("numba_dag", "Engines: compiled DAG sweep (numba)"),
     ("dynamics", "Dynamics and ensembles"),
     ("observables", "Observables of one band"),
     ("fits", "Zone fits"),

@@ -1,0 +1,126 @@
+"""The docs are generated from code: check that the generators run and the examples hold.
+
+* the teaching walk-through script runs (into a temporary folder) and writes
+  non-empty PNGs and its page, well within its 30 s budget;
+* docs/api.md is what docs/make_api.py generates from the current docstrings;
+* the runnable examples pasted into docs/reproducibility.md and
+  docs/conformance.md still print exactly the output pasted below them;
+* the doctests of the public modules pass (as ``python -m doctest`` would run
+  them, one test per docstring).
+"""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import io
+import re
+import subprocess
+import sys
+import time
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+PNGS = ["01_graph.png", "02_band.png", "03_refresh.png", "04_next_band.png", "05_ensemble.png"]
+
+
+def _run(*args, timeout=120):
+    return subprocess.run([sys.executable, *map(str, args)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout,
+                          env={**__import__("os").environ, "PYTHONPATH": str(ROOT),
+                               "MPLBACKEND": "Agg"})
+
+
+def test_walkthrough_script(tmp_path):
+    t0 = time.perf_counter()
+    proc = _run(DOCS / "teaching" / "make_walkthrough.py", "--out", tmp_path)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr
+    for name in PNGS:
+        p = tmp_path / name
+        assert p.exists(), f"{name} not written"
+        assert p.stat().st_size > 1000, f"{name} is (nearly) empty"
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{name} is not a PNG"
+    page = (tmp_path / "teaching.md").read_text()
+    for name in PNGS:
+        assert f"]({name})" in page, f"the page does not show {name}"
+    # the committed page is the one the script writes (same seed, same numbers)
+    committed = (DOCS / "teaching.md").read_text()
+    strip = lambda t: re.sub(r"\]\((?:teaching/)?([0-9a-z_]+\.png)\)", r"](\1)", t)  # noqa: E731
+    assert strip(page) == strip(committed), \
+        "docs/teaching.md is stale: run `python docs/teaching/make_walkthrough.py`"
+    assert elapsed < 30, f"walk-through took {elapsed:.1f} s (budget 30 s)"
+
+
+def test_api_page_in_sync():
+    proc = _run(DOCS / "make_api.py", "--check")
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+
+
+# --- examples pasted into the docs -----------------------------------------------------
+def _examples(page: Path):
+    """``(code, expected output)`` of each ```python block followed by a ```text block."""
+    text = page.read_text()
+    pat = re.compile(r"```python\n(.*?)```\s*\n(?:[^\n`]*\n)*?```text\n(.*?)```", re.S)
+    return [(m.group(1), m.group(2)) for m in pat.finditer(text)]
+
+
+@pytest.mark.parametrize("page", ["reproducibility.md", "conformance.md"])
+def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
+    path = DOCS / page
+    if not path.exists():
+        pytest.skip(f"docs/{page} not written yet")
+    examples = _examples(path)
+    assert examples, f"docs/{page} has no ```python / ```text example pair"
+    monkeypatch.chdir(tmp_path)   # examples may write checkpoints into the working folder
+    for code, want in examples:
+        buf = io.StringIO()
+        with redirect_stdout(buf):
+            exec(compile(code, f"docs/{page}", "exec"), {"__name__": "__docs__"})
+        assert buf.getvalue() == want, f"docs/{page}: example output changed:\n{buf.getvalue()}"
+
+
+# --- doctests ------------------------------------------------------------------------------
+MODULES = ["scene", "strength", "graph", "engines", "testing", "fits", "stats", "dynamics"]
+
+# Docstring examples that are wrong in the package (reported, not edited here).
+KNOWN_WRONG = {
+    "shearzone_graph.engines.minimal_band":
+        "expects cost 54.0; the band (6,0)-(6,1)-(6,2) costs (72+36)/2 + (36+0)/2 = 72.0, which "
+        "every engine returns",
+    "shearzone_graph.dynamics.Simulation":
+        "expects `(200, True)`; with numpy >= 2 a numpy comparison prints `np.True_`",
+}
+
+
+def _doctests():
+    finder = doctest.DocTestFinder(exclude_empty=True)
+    out = []
+    for m in MODULES:
+        mod = importlib.import_module(f"shearzone_graph.{m}")
+        for t in finder.find(mod):
+            if t.examples and t.name.startswith(mod.__name__):
+                marks = ()
+                if t.name in KNOWN_WRONG:
+                    marks = (pytest.mark.xfail(reason=KNOWN_WRONG[t.name], strict=False),)
+                out.append(pytest.param(t, id=t.name, marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("test", _doctests())
+def test_doctest(test):
+    runner = doctest.DocTestRunner(verbose=False)
+    buf = io.StringIO()
+    state = np.get_printoptions()
+    try:
+        runner.run(test, out=buf.write)
+    finally:
+        np.set_printoptions(**state)
+    res = runner.summarize(verbose=False)
+    assert res.failed == 0, buf.getvalue()
