@@ -1,0 +1,393 @@
+"""The result store: finished runs in one SQLite file (standard library only).
+
+Each run is a row of ``runs`` (the scene's fields, the inputs, the headline
+numbers, the resolved configuration and the full result record as JSON) and
+its arrays (omega, occurrence, per-band series) as ``.npy`` blobs in
+``arrays``, written together in **one transaction**: a process killed at any
+moment leaves either the whole run or nothing, and SQLite's journal keeps the
+file consistent.
+
+A run's key is the SHA-256 of the canonical JSON of (scene, bands, seed,
+engine, package version): a sweep asks :meth:`ResultStore.has` and skips what
+is stored. A new package version recomputes, by design.
+
+The file identifies itself with ``PRAGMA application_id`` and a ``schema``
+table holding the schema version. A file written by another program, or by a
+newer version of this schema, is refused with a :class:`StoreError` and never
+written to: it is inspected through a read-only connection first.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import sqlite3
+import time
+from hashlib import sha256
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ResultStore", "StoreError", "run_key", "SCHEMA_VERSION", "APPLICATION_ID",
+           "SCALAR_COLUMNS"]
+
+SCHEMA_VERSION = 1
+APPLICATION_ID = 0x535A4731  # "SZG1"
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+SCENE_COLUMNS = (("split_radius", "INTEGER"), ("fill_height", "INTEGER"),
+                 ("height_ratio", "REAL"), ("disorder", "REAL"), ("stencil", "INTEGER"),
+                 ("paths", "TEXT"), ("cost_rule", "TEXT"), ("refresh", "TEXT"),
+                 ("margin", "INTEGER"), ("outer_radius", "INTEGER"), ("r_max", "INTEGER"))
+INPUT_COLUMNS = (("bands_requested", "INTEGER"), ("engine", "TEXT"), ("seed", "INTEGER"),
+                 ("spawn_key", "TEXT"), ("replica", "INTEGER"), ("version", "TEXT"))
+RESULT_COLUMNS = (("R_c", "REAL"), ("R_c_err", "REAL"), ("W", "REAL"), ("W_err", "REAL"),
+                  ("surface_status", "TEXT"), ("h_top", "REAL"), ("h_top_err", "REAL"),
+                  ("W_c", "REAL"), ("W_c_err", "REAL"), ("axis_status", "TEXT"),
+                  ("m", "REAL"), ("m_err", "REAL"), ("bands", "INTEGER"),
+                  ("burn_in", "INTEGER"), ("stationary", "INTEGER"),
+                  ("tau_int_cost", "REAL"), ("tau_int_open", "REAL"),
+                  ("n_blocks", "INTEGER"), ("bands_per_second", "REAL"),
+                  ("wall_seconds", "REAL"), ("created", "TEXT"))
+SCALAR_COLUMNS = tuple(c for c, _ in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS)
+# Columns that measure the machine, not the physics (they differ between reruns).
+TIMING_COLUMNS = ("bands_per_second", "wall_seconds", "created")
+ARRAY_FIELDS = ("omega", "occurrence", "costs", "ends_r", "ends_h", "kinds_open", "mean_xi")
+
+_SCHEMA = f"""
+CREATE TABLE schema (name TEXT PRIMARY KEY, version INTEGER NOT NULL, written_by TEXT NOT NULL);
+CREATE TABLE runs (
+    key TEXT PRIMARY KEY,
+    {', '.join(f'{c} {t}' for c, t in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS)},
+    scene_json TEXT NOT NULL,
+    config_json TEXT NOT NULL,
+    result_json TEXT NOT NULL
+);
+CREATE TABLE arrays (
+    key TEXT NOT NULL REFERENCES runs(key) ON DELETE CASCADE,
+    name TEXT NOT NULL,
+    npy BLOB NOT NULL,
+    PRIMARY KEY (key, name)
+);
+"""
+
+
+class StoreError(ValueError):
+    """The store file cannot be used; the message says why. The file is left untouched."""
+
+
+def _canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None) -> str:
+    """Hex SHA-256 of the canonical JSON of a run's inputs.
+
+    ``seed`` is the ``{"entropy", "spawn_key"}`` record of the run's
+    ``SeedSequence``; ``scene`` a :class:`~shearzone_graph.Scene` or its dict.
+
+    Examples
+    --------
+    >>> from shearzone_graph import Scene
+    >>> k = run_key(Scene(10, 5), 100, {"entropy": 1, "spawn_key": [3, 0]}, "scipy", "0.1.0")
+    >>> len(k), k == run_key(Scene(10, 5), 100, {"entropy": 1, "spawn_key": [3, 0]}, "scipy",
+    ...                      "0.1.0")
+    (64, True)
+    """
+    if version is None:
+        from . import __version__ as version
+    sd = scene if isinstance(scene, dict) else scene.to_dict()
+    doc = {"scene": sd, "bands": int(bands),
+           "seed": {"entropy": seed["entropy"], "spawn_key": list(seed["spawn_key"])},
+           "engine": str(engine), "version": str(version)}
+    return sha256(_canonical(doc).encode()).hexdigest()
+
+
+def _jsonable(v):
+    """Plain JSON values; non-finite floats become null (strict JSON has no NaN)."""
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
+
+
+def _npy(a) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, np.asarray(a), allow_pickle=False)
+    return buf.getvalue()
+
+
+def _from_npy(b: bytes) -> np.ndarray:
+    return np.load(io.BytesIO(b), allow_pickle=False)
+
+
+def _seed_column(entropy):
+    # SQLite integers stop at 2**63 - 1; fresh 128-bit entropy is kept as text.
+    if isinstance(entropy, int) and 0 <= entropy < 2**63:
+        return entropy
+    return _canonical(entropy)
+
+
+def _sql_value(v):
+    if isinstance(v, (np.floating, float)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    return v
+
+
+class ResultStore:
+    """A SQLite file of finished runs.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; created (with its folder) if it does not exist, unless
+        ``create=False``.
+    create : bool
+    readonly : bool
+        Open an existing store for reading only (``export``, ``--dry-run``).
+
+    Raises
+    ------
+    StoreError
+        The file is not a shearzone-graph store (another program's SQLite
+        file, or not SQLite at all), has a newer schema, or cannot be opened.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> with ResultStore(os.path.join(tempfile.mkdtemp(), "s.sqlite")) as st:
+    ...     len(st), st.integrity_check()
+    (0, 'ok')
+    """
+
+    def __init__(self, path, create: bool = True, readonly: bool = False,
+                 timeout: float = 60.0):
+        self.path = Path(path)
+        self._timeout = timeout
+        exists = self.path.exists() and self.path.stat().st_size > 0
+        if exists:
+            self._inspect()
+        elif not create or readonly:
+            raise StoreError(f"store {str(self.path)!r} does not exist or is empty")
+        if readonly:
+            self.conn = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
+                                        timeout=timeout, isolation_level=None)
+            return
+        else:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StoreError(f"store {str(self.path)!r}: cannot create its folder: "
+                                 f"{exc.strerror or exc}") from None
+        try:
+            self.conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise StoreError(f"store {str(self.path)!r} cannot be opened: {exc}") from None
+        self.conn.execute("PRAGMA foreign_keys = ON")
+        # Rollback journal (the default) rather than WAL: WAL needs shared
+        # memory, which network file systems on clusters do not provide.
+        self.conn.execute("PRAGMA synchronous = FULL")
+        if not exists:
+            self._initialise()
+
+    # --- identification -------------------------------------------------------------
+    def _inspect(self) -> None:
+        """Check an existing file through a read-only connection; raise if it is not ours."""
+        where = f"store {str(self.path)!r}"
+        try:
+            with open(self.path, "rb") as fh:
+                head = fh.read(len(_SQLITE_MAGIC))
+        except OSError as exc:
+            raise StoreError(f"{where} cannot be read: {exc.strerror or exc}") from None
+        if head != _SQLITE_MAGIC:
+            raise StoreError(f"{where} is not an SQLite database (written by another "
+                             "program?); left untouched")
+        try:
+            ro = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
+                                 timeout=self._timeout)
+        except sqlite3.Error as exc:
+            raise StoreError(f"{where} cannot be opened: {exc}") from None
+        try:
+            app = ro.execute("PRAGMA application_id").fetchone()[0]
+            tables = {r[0] for r in ro.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if app != APPLICATION_ID:
+                if not tables:
+                    return  # an empty SQLite file: ours to initialise
+                raise StoreError(f"{where} is an SQLite database written by another program "
+                                 f"(application_id {app}, tables {', '.join(sorted(tables))}); "
+                                 "left untouched")
+            if "schema" not in tables:
+                raise StoreError(f"{where} has no schema table; left untouched")
+            row = ro.execute("SELECT version FROM schema WHERE name = 'shearzone-graph'"
+                             ).fetchone()
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{where} is not a readable SQLite database ({exc}); "
+                             "left untouched") from None
+        finally:
+            ro.close()
+        if row is None:
+            raise StoreError(f"{where} has no shearzone-graph schema record; left untouched")
+        if row[0] > SCHEMA_VERSION:
+            raise StoreError(f"{where} has schema version {row[0]}, newer than this "
+                             f"shearzone-graph understands ({SCHEMA_VERSION}); upgrade "
+                             "shearzone-graph to read it; left untouched")
+        if row[0] < SCHEMA_VERSION:  # pragma: no cover - no older schema exists yet
+            raise StoreError(f"{where} has schema version {row[0]}; no migration to "
+                             f"{SCHEMA_VERSION} is known")
+
+    def _initialise(self) -> None:
+        from . import __version__
+
+        c = self.conn
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            tables = {r[0] for r in c.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if not tables:  # another process may have initialised it meanwhile
+                for stmt in _SCHEMA.strip().split(";"):
+                    if stmt.strip():
+                        c.execute(stmt)
+                c.execute("INSERT INTO schema VALUES ('shearzone-graph', ?, ?)",
+                          (SCHEMA_VERSION, f"shearzone-graph {__version__}"))
+                c.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+            c.execute("COMMIT")
+        except BaseException:
+            c.execute("ROLLBACK")
+            raise
+
+    # --- context manager -----------------------------------------------------------
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # --- queries -------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+
+    def __contains__(self, key: str) -> bool:
+        return self.has(key)
+
+    def has(self, key: str) -> bool:
+        return self.conn.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone() \
+            is not None
+
+    def keys(self) -> set[str]:
+        return {r[0] for r in self.conn.execute("SELECT key FROM runs")}
+
+    def integrity_check(self) -> str:
+        """SQLite's ``PRAGMA integrity_check`` (``'ok'`` when intact)."""
+        return "; ".join(r[0] for r in self.conn.execute("PRAGMA integrity_check"))
+
+    # --- writing -------------------------------------------------------------------
+    def put(self, key: str, result, config: dict, wall_seconds: float = float("nan"),
+            values: dict | None = None) -> bool:
+        """Store a finished run in one transaction. Returns False if ``key`` was already there.
+
+        ``result`` is a :class:`~shearzone_graph.SimulationResult`; ``config`` the
+        resolved configuration (stored as JSON); ``values`` the grid values
+        (``height_ratio`` is taken from it when present).
+        """
+        sc = result.scene
+        summ = result.summary()
+        sd = sc.to_dict()
+        values = values or {}
+        ratio = values.get("height_ratio", sc.fill_height / sc.split_radius)
+        row = dict(sd)
+        row["height_ratio"] = ratio
+        row.update({"bands_requested": config.get("bands", result.bands), "engine": result.engine,
+                    "seed": _seed_column(result.seed["entropy"]),
+                    "spawn_key": _canonical(list(result.seed["spawn_key"])),
+                    "replica": config.get("replica"), "version": result.version})
+        row.update({k: summ[k] for k in ("R_c", "R_c_err", "W", "W_err", "surface_status",
+                                         "h_top", "h_top_err", "W_c", "W_c_err", "axis_status",
+                                         "m", "m_err", "bands", "burn_in", "stationary",
+                                         "bands_per_second")})
+        row["tau_int_cost"] = result.tau_int.get("cost")
+        row["tau_int_open"] = result.tau_int.get("open")
+        row["n_blocks"] = result.n_blocks
+        row["wall_seconds"] = wall_seconds
+        row["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        record = {k: v for k, v in result.to_dict().items() if k not in ARRAY_FIELDS}
+        cols = ["key", *SCALAR_COLUMNS, "scene_json", "config_json", "result_json"]
+        vals = [key, *(_sql_value(row.get(c)) for c in SCALAR_COLUMNS), _canonical(sd),
+                _canonical(_jsonable(config)), _canonical(_jsonable(record))]
+        arrays = [(key, name, _npy(getattr(result, name))) for name in ARRAY_FIELDS
+                  if getattr(result, name) is not None]
+        c = self.conn
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            if c.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone():
+                c.execute("ROLLBACK")
+                return False
+            c.execute(f"INSERT INTO runs ({', '.join(cols)}) VALUES "
+                      f"({', '.join('?' * len(cols))})", vals)
+            c.executemany("INSERT INTO arrays (key, name, npy) VALUES (?, ?, ?)", arrays)
+            c.execute("COMMIT")
+        except BaseException:
+            c.execute("ROLLBACK")
+            raise
+        return True
+
+    # --- reading -------------------------------------------------------------------
+    def get(self, key: str) -> dict:
+        """One run: its scalar columns, ``config``, ``result`` (JSON record) and ``arrays``."""
+        cur = self.conn.execute(f"SELECT {', '.join(SCALAR_COLUMNS)}, config_json, result_json "
+                                "FROM runs WHERE key = ?", (key,))
+        row = cur.fetchone()
+        if row is None:
+            raise KeyError(key)
+        out = dict(zip(SCALAR_COLUMNS, row[:len(SCALAR_COLUMNS)]))
+        out["key"] = key
+        out["config"] = json.loads(row[-2])
+        out["result"] = json.loads(row[-1])
+        out["arrays"] = {n: _from_npy(b) for n, b in self.conn.execute(
+            "SELECT name, npy FROM arrays WHERE key = ? ORDER BY name", (key,))}
+        return out
+
+    def table(self):
+        """The scalar columns of every run as a pandas DataFrame (one row per run, by key)."""
+        import pandas as pd
+
+        cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs ORDER BY "
+                                "split_radius, fill_height, disorder, stencil, paths, cost_rule, "
+                                "refresh, bands_requested, engine, replica, key")
+        df = pd.DataFrame(cur.fetchall(), columns=["key", *SCALAR_COLUMNS])
+        df["stationary"] = df["stationary"].astype("boolean")
+        return df
+
+
+def atomic_write(path, data: bytes | str) -> None:
+    """Write a file through a temporary sibling and ``os.replace`` (never a half file)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    mode = "wb" if isinstance(data, bytes) else "w"
+    try:
+        with open(tmp, mode) as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
