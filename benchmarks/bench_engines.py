@@ -134,7 +134,8 @@ def bench_mcp(scene, u, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[30, 90, 150, 300, 600])
-    ap.add_argument("--alpha", type=float, default=0.5)
+    ap.add_argument("--alpha", type=float, nargs="+", default=[0.5],
+                    help="disorder value(s); each gives its own set of rows")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--burn", type=int, default=50, help="bands before timing incremental steps")
     ap.add_argument("--bands", type=int, default=50, help="timed incremental band steps")
@@ -161,81 +162,83 @@ def main(argv=None):
     def row(**kw):
         rows.append(kw)
         t = kw.get("median_s")
-        print(f"{kw['R_s']:>5} {kw['paths']:>8} {kw['engine']:<20} "
+        print(f"{kw['alpha']:>5} {kw['R_s']:>5} {kw['paths']:>8} {kw['engine']:<20} "
               f"{1e3 * t:>11.3f} ms  {kw.get('note', '')}", flush=True)
 
-    print(f"{'R_s':>5} {'paths':>8} {'engine':<20} {'median':>14}")
-    for R in args.sizes:
+    print(f"{'alpha':>5} {'R_s':>5} {'paths':>8} {'engine':<20} {'median':>14}")
+    for alpha, R, paths in [(a, R, p) for a in args.alpha for R in args.sizes
+                            for p in ("free", "directed")]:
         H = max(1, round(0.75 * R))
-        for paths in ("free", "directed"):
-            scene = Scene(split_radius=R, fill_height=H, disorder=args.alpha, paths=paths)
-            u = strength_field(scene, args.seed)
-            g = RadialCutGraph(scene, u)
-            base = dict(R_s=R, H=H, paths=paths, n_nodes=g.n_nodes, n_arcs=g.n_arcs)
-            ref, t = timeit(lambda: ScipyEngine().solve(g), args.repeats)
-            want = ref.cost
-            _, tb = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source),
-                           args.repeats)
-            row(**base, engine="bare", **tb)
-            _, tbp = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source,
-                                                     return_predecessors=True), args.repeats)
-            row(**base, engine="bare+pred", **tbp)
-            bare = min(tb["median_s"], tbp["median_s"])
-            row(**base, engine="scipy", **t, cost=want)
-            r = {"R_s": R, "H": H, "paths": paths, "bare_s": bare,
-                 "scipy": bare / t["median_s"]}
-            if R <= args.networkx_max:
-                g.to_networkx()   # build the DiGraph view outside the timing
-                b, t = timeit(lambda: NetworkxEngine().solve(g), 1)
-                row(**base, engine="networkx", **t, cost=b.cost, rel_cost=rel(b.cost, want))
-                r["networkx"] = bare / t["median_s"]
-            if paths == "directed":
-                eng = DagEngine()
-                b, t = timeit(lambda: eng.solve(g), args.repeats)
-                row(**base, engine="dag", **t, cost=b.cost, rel_cost=rel(b.cost, want))
-                r["dag"] = bare / t["median_s"]
-                if have_numba:
-                    eng = NumbaDagEngine()
-                    b, t = timeit(lambda: eng.solve(g), args.repeats)
-                    row(**base, engine="dag-numba", **t, cost=b.cost, rel_cost=rel(b.cost, want))
-                    r["dag-numba"] = bare / t["median_s"]
+        scene = Scene(split_radius=R, fill_height=H, disorder=alpha, paths=paths)
+        u = strength_field(scene, args.seed)
+        g = RadialCutGraph(scene, u)
+        base = dict(alpha=alpha, R_s=R, H=H, paths=paths, n_nodes=g.n_nodes,
+                    n_arcs=g.n_arcs)
+        ref, t = timeit(lambda: ScipyEngine().solve(g), args.repeats)
+        want = ref.cost
+        _, tb = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source),
+                       args.repeats)
+        row(**base, engine="bare", **tb)
+        _, tbp = timeit(lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source,
+                                                 return_predecessors=True), args.repeats)
+        row(**base, engine="bare+pred", **tbp)
+        bare = min(tb["median_s"], tbp["median_s"])
+        row(**base, engine="scipy", **t, cost=want)
+        r = {"alpha": alpha, "R_s": R, "H": H, "paths": paths, "bare_s": bare,
+             "scipy": bare / t["median_s"]}
+        if R <= args.networkx_max:
+            g.to_networkx()   # build the DiGraph view outside the timing
+            b, t = timeit(lambda: NetworkxEngine().solve(g), 1)
+            row(**base, engine="networkx", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+            r["networkx"] = bare / t["median_s"]
+        if paths == "directed":
+            eng = DagEngine()
+            b, t = timeit(lambda: eng.solve(g), args.repeats)
+            row(**base, engine="dag", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+            r["dag"] = bare / t["median_s"]
             if have_numba:
-                inc = bench_incremental(scene, args.seed, args.burn, args.bands)
-                note = (f"recomputed {100 * inc['settled_fraction_mean']:.1f}% of nodes/band, "
-                        f"worst rel cost {inc['worst_rel_cost_vs_oracle']:.1e}")
-                row(**base, engine="incremental full", **inc["full"])
-                row(**base, engine="incremental solve", **inc["solve"])
-                row(**base, engine="incremental step", **inc["step"], note=note,
-                    **{k: v for k, v in inc.items() if k not in ("step", "solve", "full")})
-                r["incremental step"] = bare / inc["step"]["median_s"]
-                r["incremental solve"] = bare / inc["solve"]["median_s"]
-                r["incremental full"] = bare / inc["full"]["median_s"]
-                r["recomputed_fraction"] = inc["settled_fraction_mean"]
-            if paths == "free":
-                m = bench_mcp(scene, u, args.repeats)
-                if m is not None:
-                    cost, path, t = m
-                    resum = path_cost(scene, u, np.asarray(path))
-                    row(**base, engine="skimage-mcp", **t, cost=cost, rel_cost=rel(cost, want),
-                        rel_cost_resummed=rel(resum, cost),
-                        note=f"cost vs oracle: rel {rel(cost, want):.1e}; own path "
-                             f"re-summed by our midpoint rule: rel {rel(resum, cost):.1e}")
-                    r["skimage-mcp"] = bare / t["median_s"]
-                    r["skimage_rel_cost"] = rel(cost, want)
-            ratios.append(r)
+                eng = NumbaDagEngine()
+                b, t = timeit(lambda: eng.solve(g), args.repeats)
+                row(**base, engine="dag-numba", **t, cost=b.cost, rel_cost=rel(b.cost, want))
+                r["dag-numba"] = bare / t["median_s"]
+        if have_numba:
+            inc = bench_incremental(scene, args.seed, args.burn, args.bands)
+            note = (f"recomputed {100 * inc['settled_fraction_mean']:.1f}% of nodes/band, "
+                    f"worst rel cost {inc['worst_rel_cost_vs_oracle']:.1e}")
+            row(**base, engine="incremental full", **inc["full"])
+            row(**base, engine="incremental solve", **inc["solve"])
+            row(**base, engine="incremental step", **inc["step"], note=note,
+                **{k: v for k, v in inc.items() if k not in ("step", "solve", "full")})
+            r["incremental step"] = bare / inc["step"]["median_s"]
+            r["incremental solve"] = bare / inc["solve"]["median_s"]
+            r["incremental full"] = bare / inc["full"]["median_s"]
+            r["recomputed_fraction"] = inc["settled_fraction_mean"]
+        if paths == "free":
+            m = bench_mcp(scene, u, args.repeats)
+            if m is not None:
+                cost, path, t = m
+                resum = path_cost(scene, u, np.asarray(path))
+                row(**base, engine="skimage-mcp", **t, cost=cost, rel_cost=rel(cost, want),
+                    rel_cost_resummed=rel(resum, cost),
+                    note=f"cost vs oracle: rel {rel(cost, want):.1e}; own path "
+                         f"re-summed by our midpoint rule: rel {rel(resum, cost):.1e}")
+                r["skimage-mcp"] = bare / t["median_s"]
+                r["skimage_rel_cost"] = rel(cost, want)
+        ratios.append(r)
 
     print("\nspeed-up over a bare csgraph.dijkstra solve of the same matrix (higher is faster):")
     keys = ["scipy", "networkx", "dag", "dag-numba", "incremental full", "incremental solve",
             "incremental step", "skimage-mcp"]
-    print(f"{'R_s':>5} {'paths':>8} " + " ".join(f"{k:>17}" for k in keys))
+    print(f"{'alpha':>5} {'R_s':>5} {'paths':>8} " + " ".join(f"{k:>17}" for k in keys))
     for r in ratios:
         cells = [f"{r[k]:>17.2f}" if k in r else f"{'-':>17}" for k in keys]
-        print(f"{r['R_s']:>5} {r['paths']:>8} " + " ".join(cells))
+        print(f"{r['alpha']:>5} {r['R_s']:>5} {r['paths']:>8} " + " ".join(cells))
 
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         meta = {"python": platform.python_version(), "machine": platform.machine(),
-                "cpus": os.cpu_count(), "alpha": args.alpha, "stencil": 8,
+                "cpus": os.cpu_count(), "alphas": args.alpha, "burn_in": args.burn,
+                "timed_bands": args.bands, "stencil": 8,
                 "cost_rule": "midpoint", "repeats": args.repeats, "seed": args.seed,
                 "numpy": np.__version__}
         try:
