@@ -161,7 +161,7 @@ def fig2_analyse(form, table, arrays, outdir):
 
 # --------------------------------------------------------------------------- Fig. 3
 FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=1500),
-        "full": dict(sets=((0.43, (90, 150, 300)), (0.0, (150,))),
+        "full": dict(sets=((0.43, (90, 150, 300, 600)), (0.0, (150, 300))),
                      ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=3000)}
 
 
@@ -232,7 +232,7 @@ def fig3_analyse(form, table, arrays, outdir):
 
 # --------------------------------------------------------------------------- Fig. 4
 FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=1500),
-        "full": dict(rss=(30, 90, 150), ratios=(0.8, 1.0, 1.25, 1.5, 2.0), alpha=0.43, bands=3000)}
+        "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.25, 1.5, 2.0), alpha=0.43, bands=3000)}
 
 
 def fig4_build(form):
@@ -291,7 +291,7 @@ def fig4_analyse(form, table, arrays, outdir):
 
 # --------------------------------------------------------------------------- Fig. 5
 FIG5 = {"quick": dict(rss=(15, 30), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1), bands=1500),
-        "full": dict(rss=(15, 35, 75, 150), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
+        "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
                                                     0.9, 0.95, 1.0, 1.1), bands=3000)}
 
 
@@ -387,7 +387,9 @@ def fig5_analyse(form, table, arrays, outdir, n_boot=200):
 
 
 # --------------------------------------------------------------------------- refresh `path`
-PATHREF = {"quick": dict(rs=30, H=20, bands=6000), "full": dict(rs=60, H=40, bands=20000)}
+# Power of the drift test, measured (R_s = 20, H = 13, 15000 bands, 5 seeds): nn stationary 5/5
+# (z <= 3.1), path flagged 4/5 (z = 2.4, 10.0, 12.9, 15.1, 16.2).
+PATHREF = {"quick": dict(rs=20, H=13, bands=15000), "full": dict(rs=30, H=20, bands=40000)}
 
 
 def path_build(form):
