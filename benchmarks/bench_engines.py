@@ -17,7 +17,9 @@ once with free and once with directed paths. Rows:
   ``step`` = one full band step in steady state: refresh the band sites and
   their 4-neighbours (``graph.update`` + ``notify``) and solve the next band,
   timed per band after a burn-in; ``solve`` = the solve part of the step.
-  Every timed band's cost is checked against the oracle afterwards.
+  Each timed step is followed by a bare solve of the same matrix: its cost
+  checks the band against the oracle, and its time gives the *paired* ratio
+  (same machine load as the step; the robust number on a shared machine).
 * ``skimage-mcp``: scikit-image's ``MCP_Geometric`` (free scenes only; its
   step cost ``(c_i + c_j)/2 * dl`` is our midpoint rule): cost array, start at
   the split point, ends at the targets, stopping at the first end reached
@@ -81,8 +83,7 @@ def bench_incremental(scene, seed, burn, bands):
     t = time.perf_counter()
     band = eng.solve(g)
     full = time.perf_counter() - t
-    steps, solves, settled, invalid, worst = [], [], [], [], 0.0
-    oracle = ScipyEngine()
+    steps, solves, settled, invalid, bare, worst = [], [], [], [], [], 0.0
     for i in range(burn + bands):
         t0 = time.perf_counter()
         nodes = nn_nodes(scene, band)
@@ -96,7 +97,12 @@ def bench_incremental(scene, seed, burn, bands):
             solves.append(t2 - t1)
             settled.append(eng.stats["settled"] / eng.stats["n_nodes"])
             invalid.append(eng.stats["invalidated"] / eng.stats["n_nodes"])
-            worst = max(worst, rel(band.cost, oracle.solve(g).cost))
+            # paired: a bare solve of the same matrix right after each step, under the
+            # same machine load; its distance to the sink is the oracle's cost
+            t3 = time.perf_counter()
+            dist = csgraph.dijkstra(g.csr, directed=True, indices=g.source)
+            bare.append(time.perf_counter() - t3)
+            worst = max(worst, rel(band.cost, dist[g.sink]))
     # a fresh full solve with compiled kernels, on the final field
     eng2 = IncrementalEngine()
     eng2.solve(g)
@@ -104,6 +110,9 @@ def bench_incremental(scene, seed, burn, bands):
     st = lambda v: {"median_s": float(np.median(v)), "min_s": float(np.min(v)), "n": len(v)}  # noqa
     return {
         "step": st(steps), "solve": st(solves), "full": full_t, "first_call_s": full,
+        "paired_bare": st(bare),
+        "paired_step_ratio": float(np.median(bare) / np.median(steps)),
+        "paired_solve_ratio": float(np.median(bare) / np.median(solves)),
         "settled_fraction_mean": float(np.mean(settled)),
         "settled_fraction_median": float(np.median(settled)),
         "invalidated_fraction_mean": float(np.mean(invalid)),
@@ -212,6 +221,8 @@ def main(argv=None):
             r["incremental step"] = bare / inc["step"]["median_s"]
             r["incremental solve"] = bare / inc["solve"]["median_s"]
             r["incremental full"] = bare / inc["full"]["median_s"]
+            r["incremental step (paired)"] = inc["paired_step_ratio"]
+            r["incremental solve (paired)"] = inc["paired_solve_ratio"]
             r["recomputed_fraction"] = inc["settled_fraction_mean"]
         if paths == "free":
             m = bench_mcp(scene, u, args.repeats)
@@ -228,8 +239,8 @@ def main(argv=None):
 
     print("\nspeed-up over a bare csgraph.dijkstra solve of the same matrix (higher is faster):")
     keys = ["scipy", "networkx", "dag", "dag-numba", "incremental full", "incremental solve",
-            "incremental step", "skimage-mcp"]
-    print(f"{'alpha':>5} {'R_s':>5} {'paths':>8} " + " ".join(f"{k:>17}" for k in keys))
+            "incremental step", "incremental step (paired)", "skimage-mcp"]
+    print(f"{'alpha':>5} {'R_s':>5} {'paths':>8} " + " ".join(f"{k[:17]:>17}" for k in keys))
     for r in ratios:
         cells = [f"{r[k]:>17.2f}" if k in r else f"{'-':>17}" for k in keys]
         print(f"{r['alpha']:>5} {r['R_s']:>5} {r['paths']:>8} " + " ".join(cells))
