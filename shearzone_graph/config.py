@@ -103,7 +103,8 @@ def _scene(fields: dict, where: str) -> Scene:
         return Scene(**fields)
     except TypeError as exc:  # a missing required field
         missing = [f for f in ("split_radius", "fill_height") if f not in fields]
-        raise ConfigError(f"{where}: missing {', '.join(missing) or 'field'} ({exc})") from None
+        raise ConfigError(f"{where}: missing {', '.join(missing)}" if missing
+                          else f"{where}: {exc}") from None
     except ValueError as exc:
         raise ConfigError(f"{where}: {exc}") from None
 
@@ -198,9 +199,12 @@ def run_config(file: str | None = None, overrides: dict | None = None,
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
     values.update(given)
     sources["flags"] = given
-    if "fill_height" not in values and default_height_ratio is not None \
-            and isinstance(values.get("split_radius"), int) and values["split_radius"] > 0:
-        values["fill_height"] = max(1, round(default_height_ratio * values["split_radius"]))
+    if "fill_height" not in values and default_height_ratio is not None:
+        rs = values.get("split_radius")
+        # A bad R_s must be reported as such, not as a missing H: give H a
+        # placeholder and let Scene refuse R_s.
+        ok = isinstance(rs, Integral) and not isinstance(rs, bool) and rs >= 1
+        values["fill_height"] = max(1, round(default_height_ratio * rs)) if ok else 1
     scene = _scene({k: values[k] for k in SCENE_FIELDS if k in values}, "scene")
     bands = _check_bands(values.get("bands", 1), "run")
     seed = _check_seed(values["seed"], "run")

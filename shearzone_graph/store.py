@@ -373,7 +373,12 @@ class ResultStore:
                                 "split_radius, fill_height, disorder, stencil, paths, cost_rule, "
                                 "refresh, bands_requested, engine, replica, key")
         df = pd.DataFrame(cur.fetchall(), columns=["key", *SCALAR_COLUMNS])
-        df["stationary"] = df["stationary"].astype("boolean")
+        # Types a CSV reader would infer: missing numbers are NaN (an integer
+        # column with gaps becomes float), flags are booleans.
+        for col, kind in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS:
+            if kind == "REAL" or (kind == "INTEGER" and df[col].isna().any()):
+                df[col] = pd.to_numeric(df[col], errors="coerce").astype("float64")
+        df["stationary"] = df["stationary"].astype(bool)
         return df
 
 
