@@ -43,7 +43,9 @@ from shearzone_graph import (RadialCutGraph, Scene, Simulation, band_omega2,  # 
                              erf_profile, minimal_band, refresh_sites, strength_field)
 
 SEED = 2007
-SCENE = Scene(split_radius=6, fill_height=4, disorder=0.5)   # free, midpoint, stencil 8, nn
+# free, midpoint, stencil 8, refresh nn; the margin is explicit so that the
+# page does not change when the default margin does
+SCENE = Scene(split_radius=6, fill_height=4, disorder=0.5, margin=3)
 CHECKPOINTS = (1, 10, 100, 1000)
 # Fixed PNG metadata so that reruns differ only where the pixels do.
 PNG_META = {"Software": None}
@@ -263,7 +265,7 @@ Everything on this page, pictures and numbers, is produced by
 [`docs/teaching/make_walkthrough.py`](teaching/make_walkthrough.py)
 (`python docs/teaching/make_walkthrough.py`, a few seconds; `tests/test_docs.py` runs it on every
 test run). The lattice is small enough to see every site:
-`Scene(split_radius={sc.split_radius}, fill_height={sc.fill_height}, disorder={sc.disorder})`, i.e.
+`Scene(split_radius={sc.split_radius}, fill_height={sc.fill_height}, disorder={sc.disorder}, margin={sc.margin})`, i.e.
 free paths, 8-stencil, midpoint cost rule, refresh `nn`, seed {SEED}. The model itself is in
 [model.md](model.md).
 
@@ -272,7 +274,8 @@ free paths, 8-stencil, midpoint cost rule, refresh `nn`, seed {SEED}. The model 
 ![the graph with its weights]({img("01_graph.png")})
 
 The cut (r, h) is a {sc.shape[0]} x {sc.shape[1]} lattice (r = 0..{sc.r_max}: the free lattice
-stops {sc.effective_margin} columns beyond R_s = {sc.split_radius}). Each site carries a strength
+stops `margin` = {sc.effective_margin} columns beyond R_s = {sc.split_radius}; bands that reach it are
+flagged `touched_wall`). Each site carries a strength
 u(r, h) = r^2 (H - h) (alpha + (1 - alpha) xi), printed on the node. `RadialCutGraph` turns the scene into
 {f['n_arcs']} arcs (`graph.n_arcs`; the scipy CSR matrix holds exactly `csr.nnz = {f['nnz']}` of
 them, zero weights included):
