@@ -104,6 +104,8 @@ class SimulationResult:
         per-band series after the burn-in.
     timings : dict
         Seconds spent solving, refreshing, and measuring.
+    wall_fraction : float
+        Fraction of retained bands that touched the lattice's outer radius.
     """
 
     scene: Scene
@@ -131,6 +133,7 @@ class SimulationResult:
     block_len: int
     timings: dict
     deterministic: bool = False
+    wall_fraction: float = float("nan")
     notes: list = field(default_factory=list)
 
     @property
@@ -155,7 +158,7 @@ class SimulationResult:
             "h_top": a.position, "h_top_err": a.position_err, "W_c": a.width, "W_c_err": a.width_err,
             "axis_status": a.status,
             "m": self.m, "m_err": self.m_err, "bands": self.bands, "burn_in": self.burn_in,
-            "stationary": self.stationary,
+            "stationary": self.stationary, "wall_fraction": self.wall_fraction,
             "bands_per_second": (self.bands / tot) if tot > 0 else float("nan"),
         }
 
@@ -222,7 +225,7 @@ class Simulation:
         fields = tuple(f for f in ("omega", "occurrence") if f in self.observe)
         self.acc = BlockAccumulator(scene.shape, fields, max_blocks=max_blocks)
         self.n = 0
-        self.series = {"mean_xi": [], "cost": [], "end_r": [], "end_h": []}
+        self.series = {"mean_xi": [], "cost": [], "end_r": [], "end_h": [], "wall": []}
         self.timings = {"solve": 0.0, "refresh": 0.0, "observe": 0.0}
         self._live = ~scene.target_mask()
         self._n_live = int(self._live.sum())
@@ -244,6 +247,7 @@ class Simulation:
         self.series["cost"].append(band.cost)
         self.series["end_r"].append(band.end[0])
         self.series["end_h"].append(band.end[1])
+        self.series["wall"].append(int(band.touched_wall))
         t2 = time.perf_counter()
         nodes = refresh_sites(sc, s)
         new = self.rng.random(nodes.size)
@@ -421,6 +425,11 @@ class Simulation:
                 notes.append(f"blocks of {bl} bands are shorter than 2 tau_int = {2 * worst:.0f}: "
                              "error bars may be too small; run more bands")
         keep_series = "costs" in self.observe or "ends" in self.observe
+        wall = np.asarray(self.series.get("wall", []), dtype=float)[burn_in:]
+        wall_fraction = float(wall.mean()) if wall.size else float("nan")
+        if wall_fraction > 0.01:
+            notes.append(f"{100 * wall_fraction:.1f}% of bands touched the outer wall "
+                         f"r = {sc.r_max}: widen the margin")
         return SimulationResult(
             scene=sc, engine=self.engine_name, seed=_seed_record(self.seedseq),
             version=_package_version(), bands=self.n, burn_in=int(burn_in), omega=omega,
@@ -432,7 +441,7 @@ class Simulation:
             mean_xi=mean_xi, stationary=stationary,
             stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
             n_blocks=n_blocks, block_len=self.acc.block_len, timings=dict(self.timings),
-            deterministic=self.deterministic, notes=notes)
+            deterministic=self.deterministic, wall_fraction=wall_fraction, notes=notes)
 
     def _blocks(self, name, want):
         """Blocks after the burn-in; with too few bands for blocks, everything run so far."""

@@ -91,8 +91,10 @@ class Scene:
         Sites redrawn after each band: band and nearest neighbours (the
         paper), band only, or band with nearest and diagonal neighbours.
     margin : int or None
-        Free paths only: columns beyond ``R_s`` (default ``max(3, ceil(R_s/10),
-        ceil(H/4))``). Ignored for directed paths.
+        Free paths only: columns beyond ``R_s`` (default ``max(4, ceil(R_s/10),
+        ceil(H/2))``, wide enough that at alpha = 0 the zone's outer tail,
+        measured at R_s = 30, stays below omega = 0.005 at the wall). Ignored
+        for directed paths.
     outer_radius : int or None
         Free paths only: an outer wall at ``r = outer_radius`` (>= R_s + 1)
         instead of a margin.
@@ -101,7 +103,7 @@ class Scene:
     --------
     >>> s = Scene(split_radius=10, fill_height=6, disorder=0.5)
     >>> s.shape, s.source
-    ((14, 7), (10, 0))
+    ((15, 7), (10, 0))
     >>> Scene(split_radius=10, fill_height=6, paths="directed").shape
     (11, 7)
     """
@@ -165,7 +167,7 @@ class Scene:
         """Columns beyond ``R_s`` on a free lattice."""
         if self.margin is not None:
             return self.margin
-        return max(3, math.ceil(self.split_radius / 10), math.ceil(self.fill_height / 4))
+        return max(4, math.ceil(self.split_radius / 10), math.ceil(self.fill_height / 2))
 
     @property
     def shape(self) -> tuple[int, int]:

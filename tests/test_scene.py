@@ -9,7 +9,7 @@ from shearzone_graph import Scene
 def test_defaults_and_derived_lattice():
     s = Scene(split_radius=20, fill_height=10)
     assert (s.disorder, s.stencil, s.paths, s.cost_rule, s.refresh) == (0.5, 8, "free", "midpoint", "nn")
-    assert s.r_max == 20 + max(3, 2, math.ceil(10 / 4))
+    assert s.r_max == 20 + max(4, 2, math.ceil(10 / 2))
     assert s.shape == (s.r_max + 1, 11)
     assert s.source == (20, 0)
 

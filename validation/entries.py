@@ -109,7 +109,7 @@ def fig2_analyse(form, table, arrays, outdir):
         ok = sub["surface_status"] == "ok"
         res = (sub["Rc_over_Rs"] - empirical_rc(sub["x"]))[ok]
         err = np.maximum(sub["Rc_err"][ok], 1e-4)
-        chi[a] = float(np.sum((res / err) ** 2) / max(ok.sum(), 1))
+        chi[a] = float(np.sum((res / err) ** 2) / ok.sum()) if ok.sum() else float("nan")
         y = 1 - sub["Rc_over_Rs"]
         ins.errorbar(sub["x"], y, sub["Rc_err"], fmt="o", ms=4, capsize=2, label=f"alpha = {a:g}")
     ins.plot(cont["H_over_Rs"], 1 - cont["Rc_over_Rs"], "k-")
@@ -123,7 +123,8 @@ def fig2_analyse(form, table, arrays, outdir):
     ax.set_title(f"surface position, R_s = {rs}")
     ax.legend(fontsize=8)
     _save(fig, outdir, "fig2")
-    best = min(chi, key=chi.get)
+    graded = {k: v for k, v in chi.items() if np.isfinite(v)}
+    best = min(graded, key=graded.get) if graded else float("nan")
     claims = [Claim("Fig. 2: the alpha that best matches 1 - R_c/R_s = (H/R_s)^2.5", 0.5, best,
                     float("nan"), "reproduced if best of {0, 0.43, 0.5, 0.6} is 0.5; partly if 0.43 or 0.6",
                     "reproduced" if best == 0.5 else ("partly reproduced" if best in (0.43, 0.6)
