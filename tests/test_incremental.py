@@ -51,7 +51,7 @@ def test_registered(nb):
 # --- conformance kit -------------------------------------------------------------
 @pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
 def test_conformance_variants(nb, paths, rule, stencil):
-    cases = random_cases(n=25, rng=hash((paths, rule, stencil)) % 2**32, max_radius=14,
+    cases = random_cases(n=25, rng=VARIANTS.index((paths, rule, stencil)), max_radius=14,
                          max_height=12, paths=paths, cost_rule=rule, stencil=stencil)
     engines = ["incremental"] + (["dag-numba"] if paths == "directed" else [])
     for e in engines:
