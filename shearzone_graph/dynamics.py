@@ -229,6 +229,7 @@ class Simulation:
         self.timings = {"solve": 0.0, "refresh": 0.0, "observe": 0.0}
         self._live = ~scene.target_mask()
         self._n_live = int(self._live.sum())
+        self._xi_sum = float(np.sum(self.xi[self._live]))
         self.deterministic = scene.disorder == 1.0
 
     # --- the loop ---------------------------------------------------------------
@@ -252,12 +253,15 @@ class Simulation:
         nodes = refresh_sites(sc, s)
         new = self.rng.random(nodes.size)
         flat = self.xi.reshape(-1)
+        live = self._live.reshape(-1)[nodes]
+        # running sum of xi over live sites: O(band) per step instead of O(lattice)
+        self._xi_sum += float(np.sum(new[live]) - np.sum(flat[nodes][live]))
         flat[nodes] = new
         a = sc.disorder
         u = self._u_max.reshape(-1)[nodes] * (a + (1.0 - a) * new)
         pos = self.graph.update(nodes, u)
         self.engine.notify(pos)
-        self.series["mean_xi"].append(float(self.xi[self._live].mean()))
+        self.series["mean_xi"].append(self._xi_sum / self._n_live)
         t3 = time.perf_counter()
         self.timings["solve"] += t1 - t0
         self.timings["observe"] += t2 - t1
@@ -308,7 +312,7 @@ class Simulation:
                 "engine": self.engine_name, "observe": list(self.observe), "n": self.n,
                 "seed": _seed_record(self.seedseq),
                 "rng_state": self.rng.bit_generator.state, "timings": self.timings,
-                "series": self.series}
+                "series": self.series, "xi_sum": self._xi_sum}
         acc_meta, arrays = self.acc.state()
         meta["acc"] = acc_meta
         tmp = f"{path}.tmp-{os.getpid()}"
@@ -353,6 +357,7 @@ class Simulation:
         sim.timings = dict(meta["timings"])
         sim._live = ~scene.target_mask()
         sim._n_live = int(sim._live.sum())
+        sim._xi_sum = float(meta["xi_sum"])
         sim.deterministic = scene.disorder == 1.0
         return sim
 
