@@ -332,8 +332,8 @@ def cmd_continuum(args) -> int:
     try:
         return int(continuum.main(args.rest) or 0)
     except OSError as exc:
-        raise InputError(f"continuum: cannot write {exc.filename!r}: "
-                         f"{exc.strerror or exc}") from None
+        where = f" {exc.filename!r}" if exc.filename else ""
+        raise InputError(f"--out: cannot write{where}: {exc.strerror or exc}") from None
 
 
 def cmd_bench(args) -> int:
@@ -425,14 +425,13 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("continuum", add_help=False, help="the alpha = 1 Unger-model curves (CSV)",
                        description="Passes its arguments to the continuum solver: "
                                    "--out CSV [--min --max --num].")
-    c.add_argument("rest", nargs=argparse.REMAINDER)
-    c.set_defaults(func=cmd_continuum, verbose=0, quiet=0)
 
     b = sub.add_parser("bench", add_help=False, help="engine benchmarks (if installed)",
                        description="Passes its arguments to shearzone_graph.bench.")
-    b.add_argument("rest", nargs=argparse.REMAINDER)
-    b.set_defaults(func=cmd_bench, verbose=0, quiet=0)
     return p
+
+
+_PASSTHROUGH = {"continuum": cmd_continuum, "bench": cmd_bench}
 
 
 def main(argv=None) -> int:
@@ -440,11 +439,18 @@ def main(argv=None) -> int:
     from .config import ConfigError
     from .store import StoreError
 
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help, --version, or a usage error (status 2)
-        return int(exc.code or 0)
+    if argv and argv[0] in _PASSTHROUGH:
+        # argparse's REMAINDER does not take leading options in a subparser:
+        # hand everything after the command to the tool that owns it.
+        args = argparse.Namespace(command=argv[0], rest=argv[1:], func=_PASSTHROUGH[argv[0]],
+                                  verbose=0, quiet=0)
+    else:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # argparse: --help, --version, or a usage error (status 2)
+            return int(exc.code or 0)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2

@@ -1,0 +1,254 @@
+"""The ``shearzone`` command end to end: outputs that match the API, and bad input refused."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import shearzone_graph
+from shearzone_graph import Scene, simulate
+from shearzone_graph.cli import DEFAULT_SCENE, DEFAULT_HEIGHT_RATIO, NUMBER_KEYS, main
+from shearzone_graph.config import DEFAULT_SEED, run_config
+
+REPO = Path(shearzone_graph.__file__).resolve().parents[1]
+SMALL = ["--split-radius", "12", "--fill-height", "6", "--disorder", "0.5", "--bands", "200",
+         "--seed", "3"]
+
+
+def _same(a, b):
+    """JSON numbers against the API's: NaN is written as null."""
+    if b is None or (isinstance(b, float) and np.isnan(b)):
+        return a is None
+    return a == pytest.approx(b, rel=1e-12, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    rc = main(["run", *SMALL, "--out", str(out / "o"), "--json", str(out / "n.json"), "-q"])
+    assert rc == 0
+    api = simulate(Scene(12, 6, disorder=0.5), bands=200, rng=3, progress=False)
+    return out, api
+
+
+def test_run_writes_json_csv_png_matching_the_api(small_run):
+    out, api = small_run
+    nums = json.loads((out / "n.json").read_text())
+    assert nums["scene"] == api.scene.to_dict()
+    s = api.summary()
+    for k in NUMBER_KEYS:
+        assert _same(nums[k], s[k]), k
+    assert nums["bands"] == 200 and nums["seed"] == api.seed
+    res = json.loads((out / "o" / "result.json").read_text())
+    np.testing.assert_array_equal(np.array(res["omega"], dtype=float), api.omega)
+    np.testing.assert_array_equal(np.array(res["occurrence"], dtype=float), api.occurrence)
+    assert res["config"]["scene"] == api.scene.to_dict()
+    assert res["config"]["sources"]["flags"]["disorder"] == 0.5
+    assert res["burn_in"] == api.burn_in
+    for k in NUMBER_KEYS:
+        assert _same(res["summary"][k], s[k]), k
+    with open(out / "o" / "surface_profile.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    np.testing.assert_array_equal([float(r["omega"]) for r in rows], api.omega[:, -1])
+    with open(out / "o" / "axis_profile.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    np.testing.assert_array_equal([float(r["omega"]) for r in rows], api.omega[0, :])
+    with open(out / "o" / "bands.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 200
+    np.testing.assert_allclose([float(r["cost"]) for r in rows], api.costs, rtol=1e-15)
+    assert sum(int(r["retained"]) for r in rows) == 200 - api.burn_in
+    png = (out / "o" / "figure.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_default_scene():
+    cfg = run_config(defaults=DEFAULT_SCENE, default_height_ratio=DEFAULT_HEIGHT_RATIO)
+    assert (cfg.scene.split_radius, cfg.scene.fill_height, cfg.scene.disorder, cfg.bands,
+            cfg.seed, cfg.engine) == (60, 30, 0.5, 3000, DEFAULT_SEED, "scipy")
+    cfg = run_config(overrides={"split_radius": 90}, defaults=DEFAULT_SCENE,
+                     default_height_ratio=DEFAULT_HEIGHT_RATIO)
+    assert cfg.scene.fill_height == 45
+
+
+def test_flags_override_the_scene_file(tmp_path, capsys):
+    f = tmp_path / "scene.toml"
+    f.write_text('[scene]\nR_s = 12\nH = 6\nalpha = 0.3\npaths = "directed"\n\n'
+                 '[run]\nbands = 50\nseed = 9\nengine = "dag"\n')
+    out = tmp_path / "o"
+    assert main(["run", "-c", str(f), "--disorder", "0.6", "--out", str(out), "--no-figure"]) == 0
+    printed = capsys.readouterr().out
+    assert "alpha = 0.6" in printed and "burn-in" in printed and "bands/s" in printed
+    cfg = json.loads((out / "result.json").read_text())["config"]
+    assert cfg["scene"]["disorder"] == 0.6 and cfg["scene"]["paths"] == "directed"
+    assert (cfg["bands"], cfg["seed"], cfg["engine"]) == (50, 9, "dag")
+    assert cfg["sources"]["file"] == str(f.resolve())
+    assert not (out / "figure.png").exists()
+
+
+def test_quiet_and_no_progress_bar_off_a_terminal(tmp_path, capfd):
+    assert main(["run", *SMALL, "--out", str(tmp_path / "o"), "--no-figure"]) == 0
+    out, err = capfd.readouterr()
+    assert "R_c =" in out and err == ""  # stderr is not a terminal: no tqdm bar
+    assert main(["run", *SMALL, "--out", str(tmp_path / "o"), "--no-figure", "-q"]) == 0
+    assert capfd.readouterr() == ("", "")
+
+
+def test_checkpoint_resume_equals_straight_run(tmp_path):
+    ck = tmp_path / "run.ckpt.npz"
+    base = ["--split-radius", "12", "--fill-height", "6", "--seed", "4", "--no-figure", "-q"]
+    assert main(["run", *base, "--bands", "120", "--checkpoint", str(ck),
+                 "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", *base, "--bands", "300", "--checkpoint", str(ck),
+                 "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", *base, "--bands", "300", "--out", str(tmp_path / "b")]) == 0
+    a = json.loads((tmp_path / "a" / "result.json").read_text())
+    b = json.loads((tmp_path / "b" / "result.json").read_text())
+    assert a["bands"] == 300 and a["omega"] == b["omega"]
+    assert main(["run", *base, "--disorder", "0.3", "--bands", "300", "--checkpoint", str(ck),
+                 "--out", str(tmp_path / "c")]) == 2
+
+
+# --- bad input --------------------------------------------------------------------------------
+BAD = [
+    (["--disorder", "1.5"], "disorder", "1.5"),
+    (["--fill-height", "0"], "fill_height", "0"),
+    (["--split-radius", "-3"], "split_radius", "-3"),
+    (["--engine", "warp"], "engine", "warp"),
+    (["--paths", "bent"], "paths", "bent"),
+    (["--cost-rule", "sideways"], "cost_rule", "sideways"),
+    (["--refresh", "all"], "refresh", "all"),
+    (["--stencil", "12"], "stencil", "12"),
+    (["--disorder", "lots"], "--disorder", "lots"),
+    (["--bands", "0"], "bands", "0"),
+    (["--engine", "dag"], "dag", "directed"),
+]
+
+
+def _check_refused(rc, err, *words):
+    assert rc == 2
+    assert err.count("\n") == 1, err  # one line
+    assert "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+@pytest.fixture
+def existing_out(tmp_path):
+    """An output folder holding an earlier result, which bad input must leave alone."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.json").write_text('{"earlier": true}\n')
+    return out
+
+
+@pytest.mark.parametrize("flags, field, value", BAD)
+def test_bad_flag_exits_2_naming_field_and_value(flags, field, value, existing_out, capsys):
+    rc = main(["run", *SMALL[:6], *flags, "--out", str(existing_out),
+               "--json", str(existing_out / "n.json")])
+    _check_refused(rc, capsys.readouterr().err, field, value)
+    assert sorted(os.listdir(existing_out)) == ["result.json"]
+    assert (existing_out / "result.json").read_text() == '{"earlier": true}\n'
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[scene\nR_s = 3\n", ("malformed TOML", "line 1")),
+    ("[scene]\nR_s = 10\nH = 5\nalpha = 1.5\n", ("disorder", "1.5")),
+    ("[scene]\nR_s = 10\nH = 5\nwidth = 2\n", ("unknown field", "width")),
+    ('[scene]\nR_s = 10\nH = 5\n[run]\nengine = "warp"\n', ("engine", "warp")),
+    ("[scene]\nR_s = 10\nH = 5\n[physics]\nx = 1\n", ("unknown table", "physics")),
+])
+def test_bad_scene_file(tmp_path, existing_out, capsys, text, words):
+    f = tmp_path / "scene.toml"
+    f.write_text(text)
+    rc = main(["run", "-c", str(f), "--out", str(existing_out)])
+    _check_refused(rc, capsys.readouterr().err, *words)
+    assert sorted(os.listdir(existing_out)) == ["result.json"]
+
+
+def test_unwritable_output_folder(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep me\n")
+    rc = main(["run", *SMALL, "--out", str(blocker / "sub")])
+    _check_refused(rc, capsys.readouterr().err, "--out", str(blocker / "sub"))
+    rc = main(["run", *SMALL, "--out", str(blocker)])
+    _check_refused(rc, capsys.readouterr().err, "--out", "not a folder")
+    rc = main(["run", *SMALL, "--out", str(tmp_path / "o"), "--json", str(blocker / "n.json")])
+    _check_refused(rc, capsys.readouterr().err, "--json")
+    assert blocker.read_text() == "keep me\n"
+    assert not (tmp_path / "o").exists()  # refused before the output folder was made
+
+
+def test_bad_sweep_inputs(tmp_path, capsys):
+    g = tmp_path / "g.toml"
+    g.write_text("[sweep]\nR_s = [10, -3]\nH = 5\n")
+    rc = main(["sweep", str(g), "--store", str(tmp_path / "s.sqlite")])
+    _check_refused(rc, capsys.readouterr().err, "split_radius", "-3")
+    g.write_text("[sweep\n")
+    rc = main(["sweep", str(g), "--store", str(tmp_path / "s.sqlite")])
+    _check_refused(rc, capsys.readouterr().err, "malformed TOML")
+    assert not (tmp_path / "s.sqlite").exists()
+    g.write_text("[sweep]\nR_s = 10\nH = 5\n")
+    rc = main(["sweep", str(g), "--jobs", "0"])
+    _check_refused(rc, capsys.readouterr().err, "--jobs", "0")
+    rc = main(["sweep", str(g), "--jobs", "2", "--scheduler", "tcp://x:1"])
+    _check_refused(rc, capsys.readouterr().err, "--scheduler")
+
+
+def test_console_script_path_has_no_traceback(tmp_path):
+    """The real process: status 2, one line on stderr, nothing on stdout."""
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-m", "shearzone_graph.cli", "run", "--disorder", "1.5",
+                        "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env,
+                       timeout=60)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr == "shearzone run: error: scene: disorder must be in [0, 1], got 1.5\n"
+    assert not (tmp_path / "o").exists()
+
+
+# --- other subcommands ------------------------------------------------------------------------
+def test_sweep_dry_run_and_rerun(tmp_path, capsys):
+    g = tmp_path / "g.toml"
+    g.write_text('[sweep]\nR_s = 10\nheight_ratio = [0.4, 0.6]\nbands = 40\nreplicas = 2\n'
+                 'store = "runs.sqlite"\n')
+    assert main(["sweep", str(g), "--dry-run"]) == 0
+    assert "4 runs planned: 0 stored, 4 to run" in capsys.readouterr().out
+    assert main(["sweep", str(g), "--jobs", "1"]) == 0
+    assert (tmp_path / "runs.sqlite").exists()  # the grid's store, beside the grid
+    assert "done 4, skipped 0, failed 0" in capsys.readouterr().out
+    assert main(["sweep", str(g), "--jobs", "1"]) == 0
+    assert "done 0, skipped 4, failed 0" in capsys.readouterr().out
+
+
+def test_continuum_subcommand(tmp_path, capsys):
+    out = tmp_path / "curves.csv"
+    assert main(["continuum", "--out", str(out), "--num", "3", "--min", "0.3", "--max", "0.9"]) == 0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 4
+    rc = main(["continuum", "--out", str(tmp_path / "none" / "c.csv"), "--num", "2"])
+    _check_refused(rc, capsys.readouterr().err, "--out")
+
+
+def test_bench_subcommand_without_the_module(capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("shearzone_graph.bench") is not None:
+        pytest.skip("shearzone_graph.bench is installed; its own tests cover it")
+    rc = main(["bench"])
+    _check_refused(rc, capsys.readouterr().err, "shearzone_graph.bench")
+
+
+def test_help_and_version(capsys):
+    assert main(["--version"]) == 0
+    assert shearzone_graph.__version__ in capsys.readouterr().out
+    assert main(["run", "--help"]) == 0
+    helptext = capsys.readouterr().out
+    for flag in ("--split-radius", "--fill-height", "--disorder", "--paths", "--cost-rule",
+                 "--stencil", "--bands", "--seed", "--engine", "--json", "--out"):
+        assert flag in helptext
+    assert main([]) == 2
