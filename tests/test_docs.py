@@ -79,10 +79,11 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
     examples = _examples(path)
     assert examples, f"docs/{page} has no ```python / ```text example pair"
     monkeypatch.chdir(tmp_path)   # examples may write checkpoints into the working folder
+    namespace = {"__name__": "__docs__"}   # the blocks of a page run in one session, in order
     for code, want in examples:
         buf = io.StringIO()
         with redirect_stdout(buf):
-            exec(compile(code, f"docs/{page}", "exec"), {"__name__": "__docs__"})
+            exec(compile(code, f"docs/{page}", "exec"), namespace)
         assert buf.getvalue() == want, f"docs/{page}: example output changed:\n{buf.getvalue()}"
 
 
