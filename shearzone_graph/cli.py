@@ -275,15 +275,16 @@ def cmd_sweep(args) -> int:
               f"store {store_path}")
         return 0
     _writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
-    with ResultStore(store_path) as store:
-        with make_executor(jobs=args.jobs, scheduler=args.scheduler) as ex:
+    # Connect first: an unreachable scheduler must not leave a new, empty store behind.
+    with make_executor(jobs=args.jobs, scheduler=args.scheduler) as ex:
+        with ResultStore(store_path) as store:
             if args.verbosity >= 0:
                 n = len(store.keys() & {s.key for s in specs})
                 print(f"sweep {grid_file}: {len(specs)} runs planned, {n} stored, "
                       f"{len(specs) - n} to run on {ex.describe()}", flush=True)
             rep = run_sweep(specs, store, ex, progress=_show_progress(args),
                             source=str(grid_file))
-        total = len(store)
+            total = len(store)
     if args.verbosity >= 0:
         print(f"done {rep.done}, skipped {rep.skipped}, failed {len(rep.failed)} in "
               f"{rep.seconds:.1f} s; store {store_path} holds {total} runs")
@@ -354,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
     common = _Parser(add_help=False)
-    g = common.add_argument_group("output")
+    g = common.add_argument_group("messages")
     g.add_argument("-v", "--verbose", action="count", default=0,
                    help="more messages (-vv for debugging)")
     g.add_argument("-q", "--quiet", action="count", default=0,
@@ -438,6 +439,7 @@ def main(argv=None) -> int:
     """Entry point of the ``shearzone`` console script; returns the exit status."""
     from .config import ConfigError
     from .store import StoreError
+    from .sweep import ExecutorError
 
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
@@ -458,7 +460,7 @@ def main(argv=None) -> int:
     _setup_logging(args.verbosity)
     try:
         return args.func(args)
-    except (InputError, ConfigError, StoreError) as exc:
+    except (InputError, ConfigError, StoreError, ExecutorError) as exc:
         print(f"shearzone {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -32,10 +32,14 @@ from .config import SweepGrid
 from .scene import Scene
 from .store import ResultStore, _canonical, run_key
 
-__all__ = ["RunSpec", "plan_sweep", "execute_run", "run_sweep", "SweepReport", "Executor",
+__all__ = ["ExecutorError", "RunSpec", "plan_sweep", "execute_run", "run_sweep", "SweepReport", "Executor",
            "LocalExecutor", "DaskExecutor", "make_executor", "scene_word"]
 
 log = logging.getLogger("shearzone_graph.sweep")
+
+
+class ExecutorError(ValueError):
+    """The executor cannot start (no Dask installed, scheduler unreachable)."""
 
 
 def scene_word(scene: Scene) -> int:
@@ -191,19 +195,20 @@ class DaskExecutor(Executor):
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, client=None):
+    def __init__(self, address: str | None = None, client=None, timeout: str = "20s"):
         try:
             import distributed
         except ImportError:
-            raise ValueError("--scheduler needs Dask: pip install 'shearzone-graph[dask]' "
-                             "(or pip install 'dask[distributed]')") from None
+            raise ExecutorError("--scheduler needs Dask: pip install 'shearzone-graph[dask]' "
+                                "(or pip install 'dask[distributed]')") from None
         self._distributed = distributed
         self._own = client is None
         if client is None:
             try:
-                client = distributed.Client(address, timeout="20s")
+                client = distributed.Client(address, timeout=timeout)
             except (OSError, TimeoutError, ValueError) as exc:
-                raise ValueError(f"scheduler {address!r}: cannot connect ({exc})") from None
+                raise ExecutorError(f"--scheduler: cannot connect to {address!r} ({exc})") \
+                    from None
         self.client = client
         self.address = address or getattr(client.scheduler, "address", "?")
 

@@ -8,7 +8,7 @@ import pytest
 
 from shearzone_graph.config import ConfigError, sweep_grid
 from shearzone_graph.store import SCALAR_COLUMNS, TIMING_COLUMNS, ResultStore
-from shearzone_graph.sweep import (DaskExecutor, LocalExecutor, RunSpec, plan_sweep, run_sweep,
+from shearzone_graph.sweep import (DaskExecutor, ExecutorError, LocalExecutor, RunSpec, plan_sweep, run_sweep,
                                    scene_word)
 
 SMALL = {"sweep": {"R_s": [10, 14], "height_ratio": [0.5], "alpha": 0.5, "bands": 120,
@@ -147,3 +147,10 @@ def test_dask_cluster_gives_the_same_store_as_the_pool(tmp_path):
     pool, dask = _contents(tmp_path / "pool.sqlite"), _contents(tmp_path / "dask.sqlite")
     assert pool[0].keys() == dask[0].keys() and len(pool[0]) == 4
     assert pool == dask
+
+
+def test_unreachable_scheduler_is_a_clear_error():
+    pytest.importorskip(
+        "distributed", reason="the dask extra is not installed (pip install 'dask[distributed]')")
+    with pytest.raises(ExecutorError, match="cannot connect to 'tcp://127.0.0.1:9'"):
+        DaskExecutor("tcp://127.0.0.1:9", timeout="1s")
