@@ -79,6 +79,9 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
     examples = _examples(path)
     assert examples, f"docs/{page} has no ```python / ```text example pair"
     monkeypatch.chdir(tmp_path)   # examples may write checkpoints into the working folder
+    # examples may register engines: keep them out of the registry other tests see
+    from shearzone_graph import engines
+    monkeypatch.setattr(engines, "_ENGINES", dict(engines._ENGINES))
     namespace = {"__name__": "__docs__"}   # the blocks of a page run in one session, in order
     for code, want in examples:
         buf = io.StringIO()
