@@ -154,3 +154,13 @@ def test_unreachable_scheduler_is_a_clear_error():
         "distributed", reason="the dask extra is not installed (pip install 'dask[distributed]')")
     with pytest.raises(ExecutorError, match="cannot connect to 'tcp://127.0.0.1:9'"):
         DaskExecutor("tcp://127.0.0.1:9", timeout="1s")
+
+
+@pytest.mark.parametrize("module", ["config", "store", "sweep"])
+def test_docstring_examples(module):
+    import doctest
+    import importlib
+
+    mod = importlib.import_module(f"shearzone_graph.{module}")
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+    assert res.failed == 0 and res.attempted > 0
