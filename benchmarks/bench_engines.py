@@ -58,6 +58,20 @@ def timeit(f, repeats):
     return out, {"median_s": float(np.median(ts)), "min_s": float(np.min(ts)), "n": repeats}
 
 
+def timeit_paired(f, bare, repeats):
+    """Time ``f`` and a bare solve alternately (same machine load); ratio of medians."""
+    ts, tb, out = [], [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        bare()
+        tb.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        out = f()
+        ts.append(time.perf_counter() - t)
+    return out, {"median_s": float(np.median(ts)), "min_s": float(np.min(ts)), "n": repeats,
+                 "paired_ratio": float(np.median(tb) / np.median(ts))}
+
+
 def nn_nodes(scene, band):
     n_r, n_h = scene.shape
     r, h = band.sites[:, 0], band.sites[:, 1]
@@ -192,6 +206,7 @@ def main(argv=None):
                                                  return_predecessors=True), args.repeats)
         row(**base, engine="bare+pred", **tbp)
         bare = min(tb["median_s"], tbp["median_s"])
+        bare_f = lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source)  # noqa
         row(**base, engine="scipy", **t, cost=want)
         r = {"alpha": alpha, "R_s": R, "H": H, "paths": paths, "bare_s": bare,
              "scipy": bare / t["median_s"]}
@@ -202,14 +217,16 @@ def main(argv=None):
             r["networkx"] = bare / t["median_s"]
         if paths == "directed":
             eng = DagEngine()
-            b, t = timeit(lambda: eng.solve(g), args.repeats)
+            b, t = timeit_paired(lambda: eng.solve(g), bare_f, args.repeats)
             row(**base, engine="dag", **t, cost=b.cost, rel_cost=rel(b.cost, want))
             r["dag"] = bare / t["median_s"]
+            r["dag (paired)"] = t["paired_ratio"]
             if have_numba:
                 eng = NumbaDagEngine()
-                b, t = timeit(lambda: eng.solve(g), args.repeats)
+                b, t = timeit_paired(lambda: eng.solve(g), bare_f, args.repeats)
                 row(**base, engine="dag-numba", **t, cost=b.cost, rel_cost=rel(b.cost, want))
                 r["dag-numba"] = bare / t["median_s"]
+                r["dag-numba (paired)"] = t["paired_ratio"]
         if have_numba:
             inc = bench_incremental(scene, args.seed, args.burn, args.bands)
             note = (f"recomputed {100 * inc['settled_fraction_mean']:.1f}% of nodes/band, "
@@ -238,7 +255,8 @@ def main(argv=None):
         ratios.append(r)
 
     print("\nspeed-up over a bare csgraph.dijkstra solve of the same matrix (higher is faster):")
-    keys = ["scipy", "networkx", "dag", "dag-numba", "incremental full", "incremental solve",
+    keys = ["scipy", "networkx", "dag", "dag-numba", "dag-numba (paired)", "incremental full",
+            "incremental solve",
             "incremental step", "incremental step (paired)", "skimage-mcp"]
     print(f"{'alpha':>5} {'R_s':>5} {'paths':>8} " + " ".join(f"{k[:17]:>17}" for k in keys))
     for r in ratios:

@@ -187,6 +187,9 @@ class IncrementalEngine(Engine):
         if self._notified and self.trust_notify:
             pos = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
             if pos.size and (pos.min() < 0 or pos.max() >= rev.n_arcs):
+                self._graph = None          # state unknown now: the next solve is a full one
+                self._pending.clear()
+                self._notified = False
                 raise ValueError("notified positions out of range of the graph's arcs")
         else:
             # No (trusted) notification: find the changed weights by a scan.
@@ -233,8 +236,13 @@ class IncrementalEngine(Engine):
         from scipy.sparse import csgraph
 
         rev = self._rev
-        rev.weight[:] = self._weight[rev.fwd]
-        return csgraph.dijkstra(rev.csr, directed=True, indices=self._graph.sink)
+        # a separate matrix: syncing the engine's own weight copy here would hide
+        # changes that a later solve has to find
+        w = np.ascontiguousarray(self._weight[rev.fwd])
+        m = sp.csr_matrix((w, rev.tail, rev.ptr), shape=(rev.n_nodes, rev.n_nodes))
+        if m.nnz != rev.n_arcs:
+            raise RuntimeError("reversed CSR lost arcs (explicit zeros dropped?)")
+        return csgraph.dijkstra(m, directed=True, indices=self._graph.sink)
 
 
 @functools.lru_cache(maxsize=None)

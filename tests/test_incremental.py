@@ -235,6 +235,21 @@ def test_bad_notification(nb):
     eng.notify([g.n_arcs + 5])
     with pytest.raises(ValueError, match="out of range"):
         eng.solve(g)
+    b = eng.solve(g)   # recovers with a full solve
+    assert eng.stats["mode"] == "full"
+    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+
+
+def test_reference_field_does_not_hide_changes(nb):
+    scene, rng, g = _setup(5)
+    eng = IncrementalEngine()
+    eng.solve(g)
+    nodes = eng.solve(g).sites
+    g.update(nodes, np.zeros(len(nodes)) + 1e9)   # no notify
+    eng.reference_cost_to_go()
+    b = eng.solve(g)
+    assert eng.stats["mode"] == "incremental"
+    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
 
 
 def test_reversed_csr_keeps_zero_arcs(nb):
