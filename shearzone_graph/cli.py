@@ -330,6 +330,13 @@ def cmd_export(args) -> int:
 def cmd_continuum(args) -> int:
     from . import continuum
 
+    # Check the output path before the solver spends seconds on the curves.
+    rest = list(args.rest)
+    for i, a in enumerate(rest):
+        if a == "--out" and i + 1 < len(rest):
+            _writable_file(rest[i + 1], "--out")
+        elif a.startswith("--out="):
+            _writable_file(a.split("=", 1)[1], "--out")
     try:
         return int(continuum.main(args.rest) or 0)
     except OSError as exc:

@@ -55,10 +55,12 @@ def _check_int(name: str, value, minimum: int) -> int:
     return value
 
 
-def _check_choice(name: str, value, choices) -> object:
-    if value not in choices:
+def _check_choice(name: str, value, choices) -> str:
+    # Strings only: ``value in choices`` on an array is ambiguous (or, for a
+    # 0-d string array, true), and an array field makes the scene unhashable.
+    if not isinstance(value, str) or value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
-    return value
+    return str(value)
 
 
 # Sizes beyond which a lattice would not fit the memory of a workstation; a
@@ -128,13 +130,14 @@ class Scene:
             raise ValueError(f"disorder must be a finite number in [0, 1], got {a!r}")
         if not 0.0 <= float(a) <= 1.0:
             raise ValueError(f"disorder must be in [0, 1], got {a!r}")
-        set_("disorder", float(a))
-        if isinstance(self.stencil, bool) or self.stencil not in STENCILS:
-            raise ValueError(f"stencil must be 8 or 16, got {self.stencil!r}")
-        set_("stencil", int(self.stencil))
-        _check_choice("paths", self.paths, PATHS)
-        _check_choice("cost_rule", self.cost_rule, COST_RULES)
-        _check_choice("refresh", self.refresh, REFRESH_RULES)
+        set_("disorder", float(a) + 0.0)  # -0.0 -> 0.0: one canonical JSON, one run key
+        st = self.stencil
+        if isinstance(st, bool) or not isinstance(st, Real) or st not in STENCILS:
+            raise ValueError(f"stencil must be 8 or 16, got {st!r}")
+        set_("stencil", int(st))
+        set_("paths", _check_choice("paths", self.paths, PATHS))
+        set_("cost_rule", _check_choice("cost_rule", self.cost_rule, COST_RULES))
+        set_("refresh", _check_choice("refresh", self.refresh, REFRESH_RULES))
         if self.margin is not None:
             set_("margin", _check_int("margin", self.margin, 1))
         if self.outer_radius is not None:
@@ -149,7 +152,8 @@ class Scene:
         n = self.shape[0] * self.shape[1]
         if n > MAX_SITES:
             raise ValueError(f"lattice of {n} sites exceeds the limit of {MAX_SITES} "
-                             f"(split_radius={self.split_radius}, fill_height={self.fill_height})")
+                             f"(split_radius={self.split_radius}, fill_height={self.fill_height}, "
+                             f"margin={self.margin}, outer_radius={self.outer_radius})")
         set_("_moves", _moves(self.stencil, self.paths))
 
     # --- derived lattice -------------------------------------------------

@@ -230,8 +230,10 @@ def test_continuum_subcommand(tmp_path, capsys):
     assert main(["continuum", "--out", str(out), "--num", "3", "--min", "0.3", "--max", "0.9"]) == 0
     lines = out.read_text().splitlines()
     assert len(lines) == 4
-    rc = main(["continuum", "--out", str(tmp_path / "none" / "c.csv"), "--num", "2"])
-    _check_refused(rc, capsys.readouterr().err, "--out")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    rc = main(["continuum", "--out", str(blocker / "c.csv"), "--num", "2"])
+    _check_refused(rc, capsys.readouterr().err, "--out", "a_file")
 
 
 def test_bench_subcommand_without_the_module(capsys):
