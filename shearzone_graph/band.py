@@ -48,6 +48,9 @@ class Band:
 def band_from_nodes(scene: Scene, nodes, cost: float, engine: str) -> Band:
     """Build a :class:`Band` from flat node numbers (sink excluded)."""
     nodes = np.asarray(nodes, dtype=np.int64)
+    if nodes.size < 2:
+        raise RuntimeError(f"engine {engine!r} returned a path of {nodes.size} site(s): "
+                           "no band from the split point to a target")
     r, h = scene.site(nodes)
     sites = np.column_stack([r, h]).astype(np.int64)
     end = (int(sites[-1, 0]), int(sites[-1, 1]))

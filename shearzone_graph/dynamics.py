@@ -57,6 +57,13 @@ def _package_version() -> str:
     return __version__
 
 
+def _versions() -> dict:
+    import scipy
+
+    return {"shearzone_graph": _package_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "python": sys.version.split()[0]}
+
+
 def _seed_sequence(rng) -> np.random.SeedSequence:
     if isinstance(rng, np.random.SeedSequence):
         return rng
@@ -106,6 +113,11 @@ class SimulationResult:
         Seconds spent solving, refreshing, and measuring.
     wall_fraction : float
         Fraction of retained bands that touched the lattice's outer radius.
+    bands_used : int
+        Bands that enter omega, P, m and the fits (after the burn-in).
+    versions : dict
+        Versions of this package, numpy (whose generator streams the run
+        depends on), scipy and Python.
     """
 
     scene: Scene
@@ -135,9 +147,12 @@ class SimulationResult:
     deterministic: bool = False
     wall_fraction: float = float("nan")
     notes: list = field(default_factory=list)
+    bands_used: int = 0
+    versions: dict = field(default_factory=dict)
 
     @property
     def retained(self) -> int:
+        """Bands after the burn-in (all of them enter the averages: ``bands_used``)."""
         return self.bands - self.burn_in
 
     def surface_profile(self):
@@ -203,7 +218,7 @@ class Simulation:
     >>> sim = Simulation(Scene(split_radius=12, fill_height=6), seed=1)
     >>> sim.run(200)
     >>> res = sim.result()
-    >>> res.bands, 0.0 <= res.omega.min() <= res.omega.max() <= 1.0
+    >>> res.bands, bool(0.0 <= res.omega.min() <= res.omega.max() <= 1.0)
     (200, True)
     """
 
@@ -392,6 +407,7 @@ class Simulation:
         m = m_err = np.nan
         n_blocks = 0
         burn_in = want
+        bands_used = self.n - want
         if "omega" in self.acc.fields:
             ob, lens, burn_in = self._blocks("omega", want)
             n_blocks = len(ob)
@@ -405,9 +421,15 @@ class Simulation:
             surface = fit_profile_blocks(r, surf_blocks, lens, kind="surface")
             axis = fit_profile_blocks(h, axis_blocks, lens, kind="axis")
             m = float(omega[0, -1])
+            w = np.asarray(lens, dtype=float)
             mb = surf_blocks[:, 0]
             k = len(mb)
-            m_err = float(np.std(mb, ddof=1) / np.sqrt(k)) if k > 1 else np.nan
+            if k > 1:   # jackknife of the length-weighted mean over blocks
+                loo = np.array([(np.dot(w, mb) - w[i] * mb[i]) / (w.sum() - w[i]) for i in range(k)])
+                m_err = float(np.sqrt((k - 1) / k * np.sum((loo - loo.mean()) ** 2)))
+            else:
+                m_err = np.nan
+            bands_used = int(w.sum())
             if self.deterministic:
                 m_err = 0.0
                 surface = _exact_errors(surface)
@@ -415,6 +437,7 @@ class Simulation:
         if "occurrence" in self.acc.fields:
             obk, lens, burn_in = self._blocks("occurrence", want)
             n_blocks = len(obk)
+            bands_used = int(sum(lens))
             occurrence = np.sum(obk, axis=0, dtype=np.int64) / float(sum(lens))
         tau, neff = {}, {}
         keep = slice(burn_in, None)
@@ -446,18 +469,13 @@ class Simulation:
             mean_xi=mean_xi, stationary=stationary,
             stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
             n_blocks=n_blocks, block_len=self.acc.block_len, timings=dict(self.timings),
-            deterministic=self.deterministic, wall_fraction=wall_fraction, notes=notes)
+            deterministic=self.deterministic, wall_fraction=wall_fraction, notes=notes,
+            bands_used=bands_used, versions=_versions())
 
     def _blocks(self, name, want):
         """Blocks after the burn-in; with too few bands for blocks, everything run so far."""
-        if not (self.deterministic or self.n < 2 * self.acc.block_len):
-            return self.acc.blocks(name, want)
-        bl = list(self.acc.done[name])
-        lens = [self.acc.block_len] * len(bl)
-        if self.acc.cur_n:
-            bl.append(self.acc.cur[name])
-            lens.append(self.acc.cur_n)
-        return bl, lens, 0
+        tiny = self.deterministic or self.n < 2 * self.acc.block_len
+        return self.acc.blocks(name, 0 if tiny else want)
 
 
 def _exact_errors(f: ZoneFit) -> ZoneFit:

@@ -6,9 +6,30 @@ reference; ``networkx`` is the transparent one for teaching; ``dag`` is a
 vectorised dynamic-programming sweep for directed scenes, whose graph is
 acyclic and needs no priority queue.
 
-Tie-break: scipy and networkx return whichever equal-cost path their Dijkstra
-settles first; ``dag`` prefers, at each site, the first move in the scene's
-move order and the shortest vertical run. Only the cost is part of the contract.
+Ties. Only the cost is part of the contract (``testing.check_band`` and a
+relative cost tolerance), never the node list: floating-point sums depend on
+the order of addition, so what is an exact tie for one engine may be a
+difference in the last bit for another. Where costs tie exactly:
+
+* ``scipy``, ``networkx`` (and ``incremental``): a node keeps the first
+  predecessor (successor) that reached its value and changes it only on a
+  strict improvement; which one comes first depends on the heap's internals,
+  so the choice is unspecified.
+* ``dag``: the target is the first minimum in the order axis ``(0, 0..H)``,
+  then surface ``(1..R_s, H)`` (the axis wins, lowest first); backtracking
+  from it, each site's predecessor is the first move in ``scene.moves`` order
+  whose predecessor value plus arc weight reproduces the site's value exactly.
+  On an all-zero field this is the bottom row to ``(0, 0)``.
+* ``dag-numba``: one sweep by decreasing ``r`` and, within a column,
+  increasing ``h``, relaxing on strict improvement only: the first tail in
+  sweep order wins, so among tied targets the outermost surface site wins.
+  On an all-zero field this is the column ``r = R_s`` straight up.
+
+``tests/test_extremes.py`` checks both descriptions on exact ties.
+
+Overflow: costs are float64. A band whose cost exceeds ~1.8e308 (strengths
+near the float maximum) cannot be represented; every engine then raises a
+``RuntimeError`` saying that the costs overflowed, never an infinite cost.
 """
 
 from __future__ import annotations
@@ -88,6 +109,9 @@ class NetworkxEngine(Engine):
         G = graph.to_networkx()
         src = tuple(graph.scene.source)
         cost, path = nx.single_source_dijkstra(G, src, target="sink", weight="weight")
+        if not np.isfinite(cost):  # networkx returns an infinite cost without complaint
+            raise RuntimeError("no path from the split point to a target "
+                               "(costs overflowed to inf?)")
         path = path[:-1]  # drop the super-sink
         nodes = graph.scene.node(np.array([p[0] for p in path]), np.array([p[1] for p in path]))
         return band_from_nodes(graph.scene, nodes, cost, self.name)
@@ -276,7 +300,7 @@ def minimal_band(scene: Scene, strength, engine="scipy") -> Band:
     >>> s = Scene(split_radius=6, fill_height=2, disorder=1.0)
     >>> b = minimal_band(s, strength_field(s, rng=0))
     >>> b.kind, b.end, round(b.cost, 6)
-    ('open', (6, 2), 54.0)
+    ('open', (6, 2), 72.0)
     """
     eng = get_engine(engine, scene)
     eng.check(scene)

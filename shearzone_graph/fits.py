@@ -11,7 +11,9 @@ so in its ``status`` and carries NaN, never a silent number:
     the profile is identically 0 (surface) or 1 (axis): there is no zone there.
 ``narrower_than_lattice``
     the profile jumps from ~1 to ~0 within one site: ``W`` < 1 lattice unit
-    cannot be resolved; ``position`` is the jump, ``width`` NaN.
+    cannot be resolved; ``position`` is the jump, ``width`` NaN. Also when
+    the fitted width is below one site, even for a profile that would
+    otherwise be ``at_boundary``.
 ``at_boundary``
     the profile does not reach 1 at its inner end or 0 at its outer end (the
     zone is pressed against the axis, the bottom or the outer wall): the
@@ -22,10 +24,12 @@ so in its ``status`` and carries NaN, never a silent number:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.optimize import curve_fit
+
+from scipy.optimize import OptimizeWarning, curve_fit
 from scipy.special import erf
 
 __all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
@@ -110,11 +114,16 @@ def fit_profile(x, y, kind: str = "surface") -> ZoneFit:
     try:
         x = np.asarray(x, float)
         y = np.asarray(y, float)
-        p, cov = curve_fit(erf_profile, x, y, p0=_initial(x, y), maxfev=5000)
+        with warnings.catch_warnings():
+            # an exact fit through few points has no covariance: handled below (NaN errors)
+            warnings.simplefilter("ignore", OptimizeWarning)
+            p, cov = curve_fit(erf_profile, x, y, p0=_initial(x, y), maxfev=5000)
         err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
     except (RuntimeError, ValueError):
         return _nan("fit_failed")
-    if p[1] < 1.0 and status == "ok":
+    if abs(p[1]) < 1.0:
+        # also under at_boundary: a fitted width below one site (0.22 for a
+        # profile 1, 1, 0.5 at H = 1) is not a measurement
         return ZoneFit(float(p[0]), np.nan, float(err[0]), np.nan, "narrower_than_lattice")
     return ZoneFit(float(p[0]), float(abs(p[1])), float(err[0]), float(err[1]), status)
 

@@ -148,10 +148,19 @@ class BlockAccumulator:
                 self.block_len *= 2
 
     def blocks(self, name: str, skip_bands: int = 0):
-        """Complete blocks of ``name`` starting at or after band ``skip_bands``, with their lengths."""
+        """Blocks of ``name`` from band ``skip_bands`` on (rounded up to a block boundary).
+
+        Returns ``(blocks, lengths, first_band)``. The block being filled is
+        included with its own (shorter) length, so every band after the
+        burn-in is used; estimators weight blocks by length.
+        """
         first = -(-skip_bands // self.block_len)   # ceil: only whole blocks after burn-in
-        bl = self.done[name][first:]
-        return bl, [self.block_len] * len(bl), first * self.block_len
+        bl = list(self.done[name][first:])
+        lens = [self.block_len] * len(bl)
+        if self.cur_n and first * self.block_len <= self.n_done:
+            bl.append(self.cur[name])
+            lens.append(self.cur_n)
+        return bl, lens, min(first * self.block_len, self.n_done)
 
     def state(self) -> dict:
         d = {"block_len": self.block_len, "cur_n": self.cur_n, "n_done": self.n_done,

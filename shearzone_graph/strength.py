@@ -11,7 +11,12 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["strength_field", "strength_from_xi", "validate_strength", "as_rng"]
+__all__ = ["strength_field", "strength_from_xi", "validate_strength", "as_rng", "MIN_STRENGTH"]
+
+#: Smallest nonzero strength accepted. Arc weights halve strengths (midpoint
+#: rule), and below 2**-1021 float64 is subnormal: a strength of 5e-324 gave
+#: a band cost of exactly 0. Costs stay exact to rounding down to here.
+MIN_STRENGTH = 2.0 ** -1020
 
 
 def as_rng(rng=None) -> np.random.Generator:
@@ -48,8 +53,13 @@ def validate_strength(scene: Scene, strength, name: str = "strength") -> np.ndar
     NaN, infinite or negative values. Both graph libraries give wrong answers
     on such weights without an error, so they are refused here, at the boundary.
     """
+    if np.ma.isMaskedArray(strength) and np.ma.getmaskarray(strength).any():
+        # np.asarray would silently use the data under the mask
+        raise ValueError(f"{name} has masked entries; give a plain array (fill them first)")
     arr = np.asarray(strength)
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+    # timedelta64 counts as a number to numpy, but durations are not strengths
+    if arr.dtype == object or arr.dtype.kind == "m" or not (
+            np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
         raise ValueError(f"{name} must be a numeric array, got dtype {arr.dtype}")
     if np.iscomplexobj(arr):
         raise ValueError(f"{name} must be real, got dtype {arr.dtype}")
@@ -65,4 +75,10 @@ def validate_strength(scene: Scene, strength, name: str = "strength") -> np.ndar
     if neg.any():
         r, h = np.argwhere(neg)[0]
         raise ValueError(f"{name} must be >= 0; {name}[{r}, {h}] = {arr[r, h]!r}")
+    tiny = (arr > 0) & (arr < MIN_STRENGTH)
+    if tiny.any():
+        r, h = np.argwhere(tiny)[0]
+        raise ValueError(f"{name} must be 0 or >= {MIN_STRENGTH!r} (2**-1020; smaller weights "
+                         f"fall into float64's subnormal range and lose their digits); "
+                         f"{name}[{r}, {h}] = {arr[r, h]!r}")
     return arr

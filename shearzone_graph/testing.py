@@ -117,6 +117,10 @@ def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12)
         want = ref(scene, u).cost
         try:
             band = run(scene, u)
+        except Exception as exc:  # noqa: BLE001 - an engine that crashes fails this case
+            rep.failures.append((i, f"engine raised {type(exc).__name__}: {exc}"))
+            continue
+        try:
             check_band(scene, u, band, rtol=rtol)
         except AssertionError as exc:
             rep.failures.append((i, f"invalid band: {exc}"))
@@ -150,8 +154,9 @@ def random_cases(n: int = 50, rng=None, max_radius: int = 12, max_height: int = 
 def brute_force_cost(scene: Scene, strength) -> float:
     """Minimum cost over *all* simple paths from the source to a target (tiny lattices only)."""
     u = validate_strength(scene, strength)
-    if scene.n_sites > 25:
-        raise ValueError(f"brute force is for lattices of <= 25 sites, got {scene.n_sites}")
+    # simple paths grow factorially: a 5 x 4 free 16-stencil lattice took ~1 min
+    if scene.n_sites > 16:
+        raise ValueError(f"brute force is for lattices of <= 16 sites, got {scene.n_sites}")
     n_r, n_h = scene.shape
     tmask = scene.target_mask()
     moves = [tuple(map(int, m)) for m in scene.moves]

@@ -94,13 +94,6 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
 MODULES = ["scene", "strength", "graph", "engines", "testing", "fits", "stats", "dynamics"]
 
 # Docstring examples that are wrong in the package (reported, not edited here).
-KNOWN_WRONG = {
-    "shearzone_graph.engines.minimal_band":
-        "expects cost 54.0; the band (6,0)-(6,1)-(6,2) costs (72+36)/2 + (36+0)/2 = 72.0, which "
-        "every engine returns",
-    "shearzone_graph.dynamics.Simulation":
-        "expects `(200, True)`; with numpy >= 2 a numpy comparison prints `np.True_`",
-}
 
 
 def _doctests():
@@ -110,10 +103,7 @@ def _doctests():
         mod = importlib.import_module(f"shearzone_graph.{m}")
         for t in finder.find(mod):
             if t.examples and t.name.startswith(mod.__name__):
-                marks = ()
-                if t.name in KNOWN_WRONG:
-                    marks = (pytest.mark.xfail(reason=KNOWN_WRONG[t.name], strict=False),)
-                out.append(pytest.param(t, id=t.name, marks=marks))
+                out.append(pytest.param(t, id=t.name))
     return out
 
 
