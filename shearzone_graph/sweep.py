@@ -170,9 +170,18 @@ class LocalExecutor(Executor):
                 else:
                     yield it, v, None
             return
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)))
+        # Not fork: this process may hold threads (tqdm's monitor, BLAS, Dask),
+        # and forking a threaded process can deadlock. The fork server imports
+        # the package once and forks clean workers from it.
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(["shearzone_graph.sweep", "shearzone_graph.dynamics"])
+        else:  # pragma: no cover - Windows, macOS without forkserver
+            ctx = multiprocessing.get_context("spawn")
+        self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), mp_context=ctx)
         try:
             futs = {self._pool.submit(fn, it): it for it in items}
             for f in as_completed(futs):
