@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .scene import Scene
-from .strength import MIN_STRENGTH, validate_strength
+from .strength import validate_strength
 
 __all__ = ["RadialCutGraph", "arc_weights"]
 
@@ -152,11 +152,9 @@ class RadialCutGraph:
         values = np.asarray(values, dtype=np.float64).ravel()
         if values.shape != nodes.shape:
             raise ValueError(f"values must match sites: {values.shape} vs {nodes.shape}")
-        ok = np.isfinite(values) & (values >= 0) & ~((values > 0) & (values < MIN_STRENGTH))
-        if not ok.all():
-            bad = values[~ok][0]
-            raise ValueError(f"strength must be finite and 0 or >= {MIN_STRENGTH!r} "
-                             f"(see validate_strength), got {bad!r}")
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            bad = values[~(np.isfinite(values) & (values >= 0))][0]
+            raise ValueError(f"strength must be finite and >= 0, got {bad!r}")
         flat = self.strength.reshape(-1)
         flat[nodes] = values
         self._u_ext[nodes] = values

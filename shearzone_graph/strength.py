@@ -11,12 +11,7 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["strength_field", "strength_from_xi", "validate_strength", "as_rng", "MIN_STRENGTH"]
-
-#: Smallest nonzero strength accepted. Arc weights halve strengths (midpoint
-#: rule), and below 2**-1021 float64 is subnormal: a strength of 5e-324 gave
-#: a band cost of exactly 0. Costs stay exact to rounding down to here.
-MIN_STRENGTH = 2.0 ** -1020
+__all__ = ["strength_field", "strength_from_xi", "validate_strength", "as_rng"]
 
 
 def as_rng(rng=None) -> np.random.Generator:
@@ -75,10 +70,4 @@ def validate_strength(scene: Scene, strength, name: str = "strength") -> np.ndar
     if neg.any():
         r, h = np.argwhere(neg)[0]
         raise ValueError(f"{name} must be >= 0; {name}[{r}, {h}] = {arr[r, h]!r}")
-    tiny = (arr > 0) & (arr < MIN_STRENGTH)
-    if tiny.any():
-        r, h = np.argwhere(tiny)[0]
-        raise ValueError(f"{name} must be 0 or >= {MIN_STRENGTH!r} (2**-1020; smaller weights "
-                         f"fall into float64's subnormal range and lose their digits); "
-                         f"{name}[{r}, {h}] = {arr[r, h]!r}")
     return arr
