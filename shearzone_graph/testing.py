@@ -215,8 +215,9 @@ def strength_fields(scene: Scene):
     ties = hnp.arrays(np.int64, scene.shape, elements=st.integers(0, 3)).map(
         lambda a: a.astype(np.float64))
     scaled_ties = ties.map(lambda a: a * np.maximum(scene.u_max(), 1.0))
+    # zero or normal floats: validate_strength refuses subnormal strengths
     wide = hnp.arrays(np.float64, scene.shape,
-                      elements=st.floats(0.0, 1e6, allow_nan=False, allow_infinity=False))
+                      elements=st.one_of(st.just(0.0), st.floats(2.0 ** -1020, 1e6)))
     return st.one_of(drawn, ties, scaled_ties, wide)
 
 

@@ -106,10 +106,12 @@ def fig2_analyse(form, table, arrays, outdir):
     for a, sub in t.groupby("disorder"):
         ax.errorbar(sub["x"], sub["Rc_over_Rs"], sub["Rc_err"], fmt="o", ms=4, capsize=2,
                     label=f"alpha = {a:g}")
-        ok = sub["surface_status"] == "ok"
+        # The empirical law is a fit to experiments over H/R_s <~ 0.6 with its own
+        # scatter; our error bars (~1e-3) are far smaller, so shapes are compared
+        # by the RMS deviation over that range, not by a chi2 in our errors.
+        ok = (sub["surface_status"] == "ok") & (sub["x"] <= 0.6 + 1e-9)
         res = (sub["Rc_over_Rs"] - empirical_rc(sub["x"]))[ok]
-        err = np.maximum(sub["Rc_err"][ok], 1e-4)
-        chi[a] = float(np.sum((res / err) ** 2) / ok.sum()) if ok.sum() else float("nan")
+        chi[a] = float(np.sqrt(np.mean(res ** 2))) if ok.sum() else float("nan")
         y = 1 - sub["Rc_over_Rs"]
         ins.errorbar(sub["x"], y, sub["Rc_err"], fmt="o", ms=4, capsize=2, label=f"alpha = {a:g}")
     ins.plot(cont["H_over_Rs"], 1 - cont["Rc_over_Rs"], "k-")
@@ -126,10 +128,10 @@ def fig2_analyse(form, table, arrays, outdir):
     graded = {k: v for k, v in chi.items() if np.isfinite(v)}
     best = min(graded, key=graded.get) if graded else float("nan")
     claims = [Claim("Fig. 2: the alpha that best matches 1 - R_c/R_s = (H/R_s)^2.5", 0.5, best,
-                    float("nan"), "reproduced if best of {0, 0.43, 0.5, 0.6} is 0.5; partly if 0.43 or 0.6",
+                    float("nan"), "best of {0, 0.43, 0.5, 0.6} by RMS deviation: 0.5 reproduced; 0.43 or 0.6 partly",
                     "reproduced" if best == 0.5 else ("partly reproduced" if best in (0.43, 0.6)
                                                       else "not reproduced"),
-                    detail="chi2/dof vs the empirical law: " + ", ".join(
+                    detail="RMS deviation of R_c/R_s from the empirical law, H/R_s <= 0.6: " + ", ".join(
                         f"alpha={k:g}: {v:.2f}" for k, v in chi.items()))]
     # more disorder lowers R_c: mean difference alpha=0.6 minus alpha=0 over common H
     a0 = t[t["disorder"] == 0.0].set_index("x")
@@ -157,7 +159,7 @@ def fig2_analyse(form, table, arrays, outdir):
                                 detail="continuum small-H law: 1 - R_c/R_s = x^2/2 + x^4/4"))
     cols = ["disorder", "split_radius", "fill_height", "x", "Rc_over_Rs", "Rc_err", "W", "W_err",
             "surface_status", "m", "bands", "burn_in", "tau_end_r"]
-    return claims, t[cols], dict(g, chi2_per_dof=chi)
+    return claims, t[cols], dict(g, rms_deviation=chi)
 
 
 # --------------------------------------------------------------------------- Fig. 3
@@ -437,9 +439,9 @@ def variants_analyse(form, table, arrays, outdir):
     t["Rc_over_Rs"] = t["R_c"] / t["split_radius"]
     t["Rc_err"] = t["R_c_err"] / t["split_radius"]
     t["empirical"] = empirical_rc(t["x"])
-    t["dev_sigma"] = (t["Rc_over_Rs"] - t["empirical"]) / np.maximum(t["Rc_err"], 1e-4)
+    t["dev"] = t["Rc_over_Rs"] - t["empirical"]
     t["variant"] = t["paths"] + "/" + t["cost_rule"] + "/" + t["stencil"].astype(str)
-    score = t.groupby("variant")["dev_sigma"].apply(lambda d: float(np.mean(d ** 2)))
+    score = t.groupby("variant")["dev"].apply(lambda d: float(np.sqrt(np.mean(d ** 2))))
     fig, ax = plt.subplots(figsize=(8, 4))
     for x, sub in t.groupby("x"):
         ax.errorbar(sub["variant"], sub["Rc_over_Rs"], sub["Rc_err"], fmt="o", label=f"H/R_s={x:g}")
@@ -451,10 +453,10 @@ def variants_analyse(form, table, arrays, outdir):
     best = score.idxmin()
     claims = [Claim("Variant study: which variant reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best",
                     "free/midpoint/8 (the paper's)", float(score.min()), float("nan"),
-                    "reported: mean squared deviation in sigmas per variant",
+                    "reported: RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5",
                     "reproduced" if best == "free/midpoint/8" else "partly reproduced",
                     variant=best, detail="; ".join(f"{k}: {v:.2f}" for k, v in score.items()))]
-    cols = ["variant", "x", "Rc_over_Rs", "Rc_err", "empirical", "dev_sigma", "W", "W_err", "bands"]
+    cols = ["variant", "x", "Rc_over_Rs", "Rc_err", "empirical", "dev", "W", "W_err", "bands"]
     return claims, t[cols], dict(g, scores=score.to_dict())
 
 
