@@ -3,7 +3,8 @@
 Subcommands: ``run`` (one scene: summary, JSON, CSV profiles, figure),
 ``sweep`` (a TOML grid into the result store, on a process pool or a Dask
 cluster), ``export`` (the store as CSV or Parquet), ``continuum`` (the
-alpha = 1 Unger curves) and ``bench`` (the benchmarks, when installed).
+alpha = 1 Unger curves), ``validate`` (the paper's figures, from a checkout)
+and ``bench`` (the benchmarks, when installed).
 
 Bad input (a scene value out of range, an unknown engine or variant, a
 malformed TOML file, an output folder that cannot be written) is reported in
@@ -357,6 +358,20 @@ def cmd_bench(args) -> int:
     return int(bench.main(args.rest) or 0)
 
 
+def cmd_validate(args) -> int:
+    """``python -m validation`` of the source tree (the paper's figures and claims)."""
+    import importlib
+
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "validation" / "__main__.py").exists():
+        raise InputError("the validation entries live in the source tree (validation/), which "
+                         "this installation does not have; use a checkout with pip install -e .")
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    mod = importlib.import_module("validation.__main__")
+    return int(mod.main(args.rest) or 0)
+
+
 # --- parser -------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
@@ -430,16 +445,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default: from the --out suffix (.parquet/.pq), else csv")
     e.set_defaults(func=cmd_export)
 
-    c = sub.add_parser("continuum", add_help=False, help="the alpha = 1 Unger-model curves (CSV)",
-                       description="Passes its arguments to the continuum solver: "
-                                   "--out CSV [--min --max --num].")
+    sub.add_parser("continuum", add_help=False, help="the alpha = 1 Unger-model curves (CSV)",
+                   description="Passes its arguments to the continuum solver: "
+                               "--out CSV [--min --max --num].")
 
-    b = sub.add_parser("bench", add_help=False, help="engine benchmarks (if installed)",
-                       description="Passes its arguments to shearzone_graph.bench.")
+    sub.add_parser("validate", add_help=False,
+                   help="the paper's figures and claims (validation/ of a checkout)",
+                   description="Passes its arguments to python -m validation: "
+                               "list | run [NAME ...] [--form quick|full] [--out DIR].")
+    sub.add_parser("bench", add_help=False, help="engine benchmarks (if installed)",
+                   description="Passes its arguments to shearzone_graph.bench.")
     return p
 
 
-_PASSTHROUGH = {"continuum": cmd_continuum, "bench": cmd_bench}
+_PASSTHROUGH = {"continuum": cmd_continuum, "bench": cmd_bench, "validate": cmd_validate}
 
 
 def main(argv=None) -> int:

@@ -254,3 +254,10 @@ def test_help_and_version(capsys):
                  "--stencil", "--bands", "--seed", "--engine", "--json", "--out"):
         assert flag in helptext
     assert main([]) == 2
+
+
+def test_validate_subcommand_lists_the_entries(capsys):
+    if not (REPO / "validation" / "__main__.py").exists():
+        pytest.skip("no validation/ beside the package (an installed wheel)")
+    assert main(["validate", "list"]) == 0
+    assert "fig2" in capsys.readouterr().out
