@@ -397,8 +397,6 @@ class Simulation:
                         "cost": stationarity(costs)}
         stationary = all(v.stationary for v in verdicts.values())
         want = max(v.burn_in for v in verdicts.values())
-        notes.extend(f"{k}: {v.reason}" for k, v in verdicts.items()
-                     if v.stationary and v.reason.startswith("ok, but"))
         if not stationary:
             notes.append("not stationary: " + "; ".join(
                 f"{k}: {v.reason}" for k, v in verdicts.items() if not v.stationary))

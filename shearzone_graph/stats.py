@@ -22,6 +22,10 @@ Conventions
   one-sided test) flags drift. Measured here (R_s = 30, H = 20,
   alpha = 0.5, 3000 and 6000 bands, 4 seeds each): refresh ``nn`` gave
   z in [-0.4, 3.6], refresh ``path`` z in [5.6, 9.6] on the mean of xi.
+  A retained series shorter than 10 ``tau_int`` is reported as not
+  (yet) stationary: under refresh ``path`` ``tau_int`` of the mean of xi grew
+  to 4919 bands in a run of 40000 (R_s = 30), while under ``nn`` it stays
+  at 100-500.
 """
 
 from __future__ import annotations
@@ -142,8 +146,11 @@ def stationarity(x, z_max: float = 4.0, upward_only: bool = False) -> Stationari
     if not converged:
         return Stationarity(d, False, z, tau, "MSER found no end of the transient in the first half")
     if n - d < 10 * tau:
-        return Stationarity(d, True, z, tau, f"ok, but only {(n - d) / tau:.1f} correlation "
-                            f"times (tau_int={tau:.0f}) after the burn-in: the drift test is weak")
+        # A series spanning few correlation times cannot show a steady state; a
+        # creeping one (refresh "path") has a tau that keeps growing with the run.
+        return Stationarity(d, False, z, tau, f"steady state not established: only "
+                            f"{(n - d) / tau:.1f} correlation times (tau_int={tau:.0f}) after "
+                            "the burn-in (need 10); run more bands")
     return Stationarity(d, True, z, tau, "ok")
 
 
