@@ -281,9 +281,14 @@ def fig4_analyse(form, table, arrays, outdir):
     for x, sub in t.groupby("x"):
         ok = (sub["axis_status"] == "ok") & np.isfinite(sub["W_c"])
         if ok.sum() >= 2:
-            p, cov = np.polyfit(np.log(sub["split_radius"][ok]), np.log(sub["W_c"][ok]), 1,
-                                cov=ok.sum() > 2)
-            err = float(np.sqrt(cov[0, 0])) if ok.sum() > 2 else float("nan")
+            lx, ly = np.log(sub["split_radius"][ok]), np.log(sub["W_c"][ok])
+            if ok.sum() > 2:
+                p, cov = np.polyfit(lx, ly, 1, cov=True)
+                err = float(np.sqrt(cov[0, 0]))
+            else:   # two sizes: the slope, its error from the two W_c errors
+                p = np.polyfit(lx, ly, 1)
+                rel = (sub["W_c_err"][ok] / sub["W_c"][ok]).to_numpy()
+                err = float(np.sqrt(np.sum(rel ** 2)) / abs(np.diff(lx.to_numpy())[0]))
             claims.append(Claim(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:.2f}", 2 / 3, float(p[0]), err,
                                 "reproduced if within 2 err + 0.1", within(float(p[0]), err, 2 / 3, 0.1)))
     del cmap
