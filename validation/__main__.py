@@ -3,8 +3,9 @@
     python -m validation list
     python -m validation run [NAME ...] [--form quick|full] [--out DIR] [--jobs N]
 
-Each entry writes NAME.png, NAME.csv and NAME.json into --out; finished
-points are cached under --out/cache, so an interrupted run resumes.
+Each entry writes NAME.png, NAME.csv and NAME.json into --out/FORM; every
+finished run goes into the SQLite store --out/validation.sqlite (one
+transaction each), so an interrupted run resumes and a rerun computes nothing.
 """
 
 import argparse
@@ -13,7 +14,9 @@ import sys
 import time
 from pathlib import Path
 
-from .common import REGISTRY, Cache, run_entry
+from shearzone_graph.store import ResultStore
+
+from .common import REGISTRY, run_entry
 from . import entries  # noqa: F401  (registers the entries)
 
 
@@ -38,12 +41,13 @@ def main(argv=None):
         print(f"error: unknown entry {unknown[0]!r}; see 'python -m validation list'", file=sys.stderr)
         return 2
     out = Path(a.out) / a.form
-    cache = Cache(Path(a.out) / "cache")
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    store = ResultStore(Path(a.out) / "validation.sqlite")
     summary = []
     for n in names:
         t0 = time.time()
         print(f"{n} ({a.form})", flush=True)
-        rec = run_entry(REGISTRY[n], a.form, out, a.jobs, cache,
+        rec = run_entry(REGISTRY[n], a.form, out, a.jobs, store,
                         log=lambda s: print(s, flush=True))
         for c in rec["claims"]:
             ours = c["ours"]

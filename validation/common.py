@@ -2,18 +2,19 @@
 
 An *entry* reproduces one figure or claim of the paper. It declares the
 points (scenes and band counts) it needs for a ``quick`` form (small R_s, CI)
-and a ``full`` form (the paper's sizes), acquires them through a resumable
-per-point cache (each finished point is written atomically, so an interrupted
-run loses no finished point and a rerun skips them), and writes
+and a ``full`` form (the paper's sizes), acquires them through the sweep
+store (``shearzone_graph.store``: each finished run is committed in one
+transaction, so an interrupted run loses no finished point and a rerun skips
+them; runs go to a local process pool), and writes
 
 * ``<entry>.png``  the figure,
 * ``<entry>.csv``  the data behind it,
 * ``<entry>.json`` the numbers: parameters, seeds, version, and each claim
   compared with the published value under the tolerance stated in the entry.
 
-Seeds: each point's seed is ``SeedSequence(root, spawn_key=(k,))`` with ``k``
-derived from a hash of the point's canonical scene and band count, so results
-depend neither on the order of points nor on scheduling.
+Seeds: each point's seed is ``SeedSequence(ROOT_SEED, spawn_key=(w, 0))`` with
+``w`` the 64-bit hash word of the point's canonical scene (as in ``shearzone
+sweep``), so results depend neither on the order of points nor on scheduling.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ import numpy as np
 import pandas as pd
 
 import shearzone_graph as szg
-from shearzone_graph import Scene, simulate
+from shearzone_graph import Scene
+from shearzone_graph.store import ResultStore
+from shearzone_graph.sweep import LocalExecutor, RunSpec, run_sweep, scene_word
 
 ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validation runs
 
@@ -68,41 +71,6 @@ def within(ours, err, paper, tol_abs=0.0, k=2.0):
     return "not reproduced"
 
 
-def point_key(scene: Scene, bands: int, engine: str) -> str:
-    canon = json.dumps({"scene": scene.to_dict(), "bands": int(bands), "engine": engine,
-                        "root": ROOT_SEED}, sort_keys=True)
-    return hashlib.sha256(canon.encode()).hexdigest()[:20]
-
-
-def point_seed(scene: Scene, bands: int) -> np.random.SeedSequence:
-    canon = json.dumps({"scene": scene.to_dict(), "bands": int(bands)}, sort_keys=True)
-    k = int(hashlib.sha256(canon.encode()).hexdigest()[:12], 16)
-    return np.random.SeedSequence(ROOT_SEED, spawn_key=(k,))
-
-
-def _run_point(args):
-    scene_dict, bands, engine, observe = args
-    scene = Scene.from_dict(scene_dict)
-    t0 = time.perf_counter()
-    res = simulate(scene, bands=bands, engine=engine, rng=point_seed(scene, bands),
-                   observe=observe, progress=False)
-    wall = time.perf_counter() - t0
-    rec = res.summary()
-    rec.update(scene.to_dict())
-    rec.update({"H_over_Rs": scene.fill_height / scene.split_radius, "engine": res.engine,
-                "wall_s": wall, "tau_open": res.tau_int.get("open"),
-                "tau_end_r": res.tau_int.get("end_r"), "tau_cost": res.tau_int.get("cost"),
-                "n_blocks": res.n_blocks, "block_len": res.block_len,
-                "seed_entropy": res.seed["entropy"], "seed_spawn_key": res.seed["spawn_key"],
-                "version": res.version, "notes": "; ".join(res.notes)})
-    arrays = {}
-    if res.omega is not None:
-        arrays["omega"] = res.omega.astype(np.float32)
-    if res.occurrence is not None:
-        arrays["occurrence"] = res.occurrence.astype(np.float32)
-    return rec, arrays
-
-
 @dataclass
 class Point:
     scene: Scene
@@ -110,78 +78,48 @@ class Point:
     observe: tuple = ("omega", "occurrence", "ends", "costs")
 
 
-class Cache:
-    """One JSON (+ npz for fields) per finished point, written atomically."""
-
-    def __init__(self, folder: Path):
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-
-    def paths(self, key):
-        return self.folder / f"{key}.json", self.folder / f"{key}.npz"
-
-    def get(self, key):
-        js, nz = self.paths(key)
-        if not js.exists():
-            return None
-        rec = json.loads(js.read_text())
-        arrays = {}
-        if nz.exists():
-            with np.load(nz) as z:
-                arrays = {k: z[k] for k in z.files}
-        return rec, arrays
-
-    def put(self, key, rec, arrays):
-        js, nz = self.paths(key)
-        if arrays:
-            tmp = nz.with_suffix(".npz.tmp")
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-            os.replace(tmp, nz)
-        tmp = js.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(rec, default=float))
-        os.replace(tmp, js)   # the JSON lands last: its presence means the point is complete
+def _spec(p: Point) -> RunSpec:
+    engine = szg.fastest_engine(p.scene)
+    return RunSpec(p.scene, int(p.bands), engine, ROOT_SEED, (scene_word(p.scene), 0))
 
 
-def acquire(points: list[Point], cache: Cache, jobs: int = 1, engine: str = "auto",
+def _record(got: dict) -> tuple[dict, dict]:
+    res = got["result"]
+    rec = dict(res["summary"])
+    sc = res["scene"]
+    rec.update(sc)
+    rec.update({"H_over_Rs": sc["fill_height"] / sc["split_radius"], "engine": res["engine"],
+                "wall_s": got.get("wall_seconds") or float("nan"),
+                "tau_open": res["tau_int"].get("open"), "tau_end_r": res["tau_int"].get("end_r"),
+                "tau_cost": res["tau_int"].get("cost"), "n_blocks": res["n_blocks"],
+                "block_len": res["block_len"], "seed_entropy": res["seed"]["entropy"],
+                "seed_spawn_key": res["seed"]["spawn_key"], "version": res["version"],
+                "bands_used": res.get("bands_used"), "notes": "; ".join(res["notes"])})
+    return rec, {k: v for k, v in got["arrays"].items() if k in ("omega", "occurrence")}
+
+
+def acquire(points: list[Point], store: ResultStore, jobs: int = 1,
             log: Callable[[str], None] = print):
-    """Results of all points (cached ones read, the rest run, in parallel if ``jobs > 1``).
+    """Results of all points through the sweep store (stored ones are read, the rest run).
 
-    Returns ``(table, arrays)``: a DataFrame with one row per point in the
-    order given and a list of dicts of arrays.
+    Each finished run is committed to the SQLite store in one transaction as it
+    arrives, so an interrupted validation resumes where it stopped. Returns
+    ``(table, arrays)``: a DataFrame with one row per point, in order, and a
+    list of dicts of arrays.
     """
-    todo, out = [], {}
-    for i, p in enumerate(points):
-        eng = szg.fastest_engine(p.scene) if engine == "auto" else engine
-        key = point_key(p.scene, p.bands, eng)
-        got = cache.get(key)
-        if got is not None:
-            out[i] = got
-        else:
-            todo.append((i, key, (p.scene.to_dict(), p.bands, eng, p.observe)))
-    if todo:
-        log(f"  running {len(todo)} of {len(points)} points ({len(points) - len(todo)} cached), "
-            f"jobs={jobs}")
+    specs = [_spec(p) for p in points]
     t0 = time.time()
-    if jobs > 1 and len(todo) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = {ex.submit(_run_point, a): (i, key) for i, key, a in todo}
-            for n, f in enumerate(as_completed(futs), 1):
-                i, key = futs[f]
-                rec, arrays = f.result()
-                cache.put(key, rec, arrays)
-                out[i] = (rec, arrays)
-                log(f"  [{n}/{len(todo)}] R_s={rec['split_radius']} H={rec['fill_height']} "
-                    f"alpha={rec['disorder']} {rec['wall_s']:.1f}s (elapsed {time.time() - t0:.0f}s)")
-    else:
-        for n, (i, key, a) in enumerate(todo, 1):
-            rec, arrays = _run_point(a)
-            cache.put(key, rec, arrays)
-            out[i] = (rec, arrays)
-            log(f"  [{n}/{len(todo)}] R_s={rec['split_radius']} H={rec['fill_height']} "
-                f"alpha={rec['disorder']} {rec['wall_s']:.1f}s")
-    recs = [out[i][0] for i in range(len(points))]
-    arrs = [out[i][1] for i in range(len(points))]
+    rep = run_sweep(specs, store, LocalExecutor(jobs), progress=False, source="validation")
+    if rep.done:
+        log(f"  ran {rep.done} of {rep.planned} points ({rep.skipped} stored) "
+            f"in {time.time() - t0:.0f} s, jobs={jobs}")
+    if rep.failed:
+        raise RuntimeError(f"{len(rep.failed)} validation runs failed: {rep.failed[0]}")
+    recs, arrs = [], []
+    for sp in specs:
+        rec, arr = _record(store.get(sp.key))
+        recs.append(rec)
+        arrs.append(arr)
     return pd.DataFrame(recs), arrs
 
 
@@ -205,10 +143,10 @@ def entry(name, title, caption):
     return deco
 
 
-def run_entry(e: Entry, form: str, outdir: Path, jobs: int, cache: Cache, log=print) -> dict:
+def run_entry(e: Entry, form: str, outdir: Path, jobs: int, store: ResultStore, log=print) -> dict:
     t0 = time.time()
     points = e.build(form)
-    table, arrays = acquire(points, cache, jobs=jobs, log=log)
+    table, arrays = acquire(points, store, jobs=jobs, log=log)
     claims, csv_df, params = e.analyse(form, table, arrays, outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     csv_df.to_csv(outdir / f"{e.name}.csv", index=False)

@@ -24,6 +24,12 @@ from .common import Claim, Point, entry, within  # noqa: E402
 DEFAULT = dict(stencil=8, paths="free", cost_rule="midpoint", refresh="nn")
 
 
+def full_bands(rs):
+    """Bands for the full form: the transient (MSER burn-in) grew to ~1400 bands at R_s = 300
+    in 3000-band runs, so the run length grows with the lattice: 20 R_s, within [3000, 12000]."""
+    return int(max(3000, min(12000, 20 * rs)))
+
+
 def scene(rs, ratio, alpha, **kw):
     d = dict(DEFAULT)
     d.update(kw)
@@ -78,7 +84,7 @@ def fig1_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 2
 FIG2 = {"quick": dict(rs=30, ratios=(0.2, 0.4, 0.6), alphas=(0.0, 0.43, 0.5, 0.6), bands=1500),
         "full": dict(rs=90, ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7),
-                     alphas=(0.0, 0.43, 0.5, 0.6), bands=4000)}
+                     alphas=(0.0, 0.43, 0.5, 0.6), bands=6000)}
 
 
 def fig2_build(form):
@@ -165,13 +171,13 @@ def fig2_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 3
 FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=1500),
         "full": dict(sets=((0.43, (90, 150, 300, 600)), (0.0, (150, 300))),
-                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=3000)}
+                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None)}
 
 
 def fig3_build(form):
     g = FIG3[form]
-    return [Point(scene(rs, x, a), g["bands"]) for a, rss in g["sets"] for rs in rss
-            for x in g["ratios"]]
+    return [Point(scene(rs, x, a), g["bands"] or full_bands(rs)) for a, rss in g["sets"]
+            for rs in rss for x in g["ratios"]]
 
 
 def fig3_analyse(form, table, arrays, outdir):
@@ -235,12 +241,15 @@ def fig3_analyse(form, table, arrays, outdir):
 
 # --------------------------------------------------------------------------- Fig. 4
 FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=1500),
-        "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.25, 1.5, 2.0), alpha=0.43, bands=3000)}
+        "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.25, 1.5, 2.0), alpha=0.43, bands=None,
+                     extra=((600, (1.0, 1.5)),))}
 
 
 def fig4_build(form):
     g = FIG4[form]
-    return [Point(scene(rs, x, g["alpha"]), g["bands"]) for rs in g["rss"] for x in g["ratios"]]
+    pts = [(rs, x) for rs in g["rss"] for x in g["ratios"]]
+    pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
+    return [Point(scene(rs, x, g["alpha"]), g["bands"] or full_bands(rs)) for rs, x in pts]
 
 
 def fig4_analyse(form, table, arrays, outdir):
@@ -300,13 +309,16 @@ def fig4_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 5
 FIG5 = {"quick": dict(rss=(15, 30), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1), bands=1500),
         "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
-                                                    0.9, 0.95, 1.0, 1.1), bands=3000)}
+                                                    0.9, 0.95, 1.0, 1.1), bands=None,
+                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),))}
 
 
 def fig5_build(form):
     g = FIG5[form]
-    return [Point(scene(rs, x, 0.0), g["bands"], observe=("omega",)) for rs in g["rss"]
-            for x in g["ratios"]]
+    pts = [(rs, x) for rs in g["rss"] for x in g["ratios"]]
+    pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
+    return [Point(scene(rs, x, 0.0), g["bands"] or full_bands(rs), observe=("omega",))
+            for rs, x in pts]
 
 
 def _mstep(x, xc, d):
