@@ -23,6 +23,9 @@ from .numba_dag import NumbaDagEngine
 from .observables import band_omega2, band_omega2_directed, band_omega2_flood
 from .stats import integrated_time, mser_burn_in, stationarity
 from .scene import Scene
+from .config import run_config, sweep_grid
+from .store import ResultStore, StoreError
+from .sweep import plan_sweep, run_sweep
 from .strength import as_rng, strength_field, strength_from_xi, validate_strength
 
 try:
@@ -33,6 +36,7 @@ except PackageNotFoundError:  # running from a source tree without installing
 __all__ = [
     "Band", "DagEngine", "Engine", "EngineUnavailable", "NetworkxEngine", "RadialCutGraph",
     "Scene", "ScipyEngine", "arc_weights", "as_rng", "available_engines", "band_from_nodes",
+    "ResultStore", "StoreError", "plan_sweep", "run_sweep", "run_config", "sweep_grid",
     "get_engine", "fastest_engine", "IncrementalEngine", "NumbaDagEngine", "minimal_band", "path_cost", "register_engine", "strength_field",
     "strength_from_xi", "validate_strength", "__version__",
     "Simulation", "SimulationResult", "combine_replicas", "refresh_sites", "run_replicas",

@@ -91,7 +91,8 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
 
 
 # --- doctests ------------------------------------------------------------------------------
-MODULES = ["scene", "strength", "graph", "engines", "testing", "fits", "stats", "dynamics"]
+MODULES = ["scene", "strength", "graph", "engines", "testing", "fits", "stats", "dynamics",
+           "config", "store", "sweep", "observables", "continuum"]
 
 # Docstring examples that are wrong in the package (reported, not edited here).
 
