@@ -78,13 +78,19 @@ def oracle_step(scene, seed, bands):
     sim = Simulation(scene, engine="scipy", seed=seed)
     sim.run(3, progress=False)
     t0 = dict(sim.timings)
-    steps = []
+    steps, bare = [], []
+    g = sim.graph
     for _ in range(bands):
         t = time.perf_counter()
         sim.step()
         steps.append(time.perf_counter() - t)
+        # paired: a bare solve of the same matrix under the same machine load
+        t = time.perf_counter()
+        csgraph.dijkstra(g.csr, directed=True, indices=g.source)
+        bare.append(time.perf_counter() - t)
     d = {k: (sim.timings[k] - t0[k]) / bands for k in sim.timings}
     return {"median_s": float(np.median(steps)), "min_s": float(np.min(steps)), "n": bands,
+            "paired_step_over_bare": float(np.median(steps) / np.median(bare)),
             "solve_s": d["solve"], "refresh_s": d["refresh"], "observe_s": d["observe"],
             "overhead_fraction": (d["refresh"] + d["observe"]) / d["solve"]}
 
@@ -268,7 +274,7 @@ def main(argv=None):
         row(**base, engine="oracle step", **st,
             note=f"refresh+observables = {100 * st['overhead_fraction']:.1f}% of the solve")
         r["oracle step (bare/step)"] = bare / st["median_s"]
-        r["oracle_step_over_bare"] = st["median_s"] / bare
+        r["oracle_step_over_bare"] = st["paired_step_over_bare"]
         r["oracle_overhead_fraction"] = st["overhead_fraction"]
         r["bands_per_s scipy"] = 1 / st["median_s"]
         if R <= args.networkx_max:
@@ -423,7 +429,8 @@ def targets_summary(rows, ratios):
         ("numpy dag speed-up over scipy (directed)", di.get("dag_over_scipy", np.nan), ">= 2.5"),
         ("refresh + observables / scipy solve (free)", fr.get("oracle_overhead_fraction", np.nan),
          "< 0.25"),
-        ("oracle band step / bare dijkstra (free)", fr.get("oracle_step_over_bare", np.nan), "<= 1.3"),
+        ("oracle band step / bare dijkstra (free, paired)", fr.get("oracle_step_over_bare", np.nan),
+         "<= 1.3"),
         ("incremental step speed-up over bare (free, paired)",
          fr.get("incremental step (paired)", np.nan), ">= 5"),
         ("fastest directed engine over bare (paired)",
