@@ -484,6 +484,17 @@ def main(argv=None) -> int:
         return 2
     args.verbosity = args.verbose - args.quiet
     _setup_logging(args.verbosity)
+    # SIGTERM (a batch system's kill, `kill PID`) unwinds like Ctrl-C: workers are
+    # stopped and the store is closed; runs already committed stay committed.
+    import signal
+
+    def _terminated(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    try:
+        signal.signal(signal.SIGTERM, _terminated)
+    except ValueError:  # not the main thread (embedded use): leave the handler alone
+        pass
     try:
         return args.func(args)
     except (InputError, ConfigError, StoreError, ExecutorError) as exc:

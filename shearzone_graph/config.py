@@ -73,10 +73,20 @@ class ConfigError(ValueError):
 
 
 # --- reading ----------------------------------------------------------------------------
+# A scene or sweep file is a few lines; anything far larger is not one.
+MAX_TOML_BYTES = 1_000_000
+# A sweep of more runs than this is refused before any is planned in full.
+MAX_SWEEP_POINTS = 1_000_000
+
+
 def load_toml(path) -> dict:
-    """Parse a TOML file; unreadable or malformed files raise :class:`ConfigError`."""
+    """Parse a TOML file; unreadable, oversized or malformed files raise :class:`ConfigError`."""
     p = Path(path)
     try:
+        size = p.stat().st_size
+        if size > MAX_TOML_BYTES:
+            raise ConfigError(f"{str(p)!r} is {size} bytes, more than a scene or sweep file can "
+                              f"be (limit {MAX_TOML_BYTES})")
         text = p.read_bytes()
     except OSError as exc:
         raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
@@ -86,6 +96,8 @@ def load_toml(path) -> dict:
         raise ConfigError(f"{str(p)!r} is not UTF-8 text: {exc.reason}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{str(p)!r} is malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{str(p)!r} is malformed TOML: nested too deeply") from None
 
 
 def _canonical_names(table: dict, where: str) -> dict:
@@ -353,6 +365,12 @@ def sweep_grid(source, where: str | None = None) -> SweepGrid:
         raise ConfigError(f"{where}: store must be a path string, got {store!r}")
     engines = axes.get("engine", [DEFAULT_ENGINE])
     axes["engine"] = [_check_engine(e, None, where) for e in engines]
+    total = int(reps)
+    for v in axes.values():
+        total *= len(v)
+    if total > MAX_SWEEP_POINTS:
+        raise ConfigError(f"{where}: the grid has {total} runs, more than {MAX_SWEEP_POINTS}; "
+                          "split it into several sweeps")
     grid = SweepGrid(axes=axes, replicas=int(reps), seed=seed, store=store, source=where)
     grid.points()  # validates every scene and engine before anything runs
     return grid

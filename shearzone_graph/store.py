@@ -335,7 +335,11 @@ class ResultStore:
         arrays = [(key, name, _npy(getattr(result, name))) for name in ARRAY_FIELDS
                   if getattr(result, name) is not None]
         c = self.conn
-        c.execute("BEGIN IMMEDIATE")
+        try:
+            c.execute("BEGIN IMMEDIATE")
+        except sqlite3.OperationalError as exc:
+            raise StoreError(f"store {str(self.path)!r}: cannot start a write ({exc}); another "
+                             "program may hold it locked") from None
         try:
             if c.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone():
                 c.execute("ROLLBACK")
@@ -344,8 +348,14 @@ class ResultStore:
                       f"({', '.join('?' * len(cols))})", vals)
             c.executemany("INSERT INTO arrays (key, name, npy) VALUES (?, ?, ?)", arrays)
             c.execute("COMMIT")
-        except BaseException:
-            c.execute("ROLLBACK")
+        except BaseException as exc:
+            # SQLite may already have rolled back (SQLITE_FULL does): only roll back
+            # an open transaction, so the original error is the one reported.
+            if c.in_transaction:
+                c.execute("ROLLBACK")
+            if isinstance(exc, sqlite3.OperationalError):
+                raise StoreError(f"store {str(self.path)!r}: run not written ({exc}); the "
+                                 "store holds only complete runs") from None
             raise
         return True
 

@@ -187,9 +187,28 @@ class LocalExecutor(Executor):
             for f in as_completed(futs):
                 exc = f.exception()
                 yield futs[f], (None if exc else f.result()), exc
+        except BaseException:
+            # interrupted (Ctrl-C, SIGTERM) or closed early: stop the workers now rather
+            # than let them finish runs whose results nobody will store
+            self._terminate()
+            raise
         finally:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
+
+    def _terminate(self) -> None:
+        pool = self._pool
+        if pool is None:
+            return
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            if proc.is_alive():
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
+
+    def close(self) -> None:
+        self._terminate()
 
     def describe(self) -> str:
         return f"local process pool, {self.jobs} worker(s)"

@@ -201,9 +201,6 @@ def test_interrupted_sweep_many_kill_times(grid, tmp_path, reference, name, full
         assert any(0 < n < N_RUNS for n in partial), partial
 
 
-@pytest.mark.xfail(strict=True, reason="SIGTERM kills `shearzone sweep` but leaves its fork "
-                   "server, pool workers and resource tracker running (no SIGTERM handler, so "
-                   "the pool is never shut down); reported")
 def test_sigterm_leaves_no_orphans(grid, tmp_path):
     store = tmp_path / "orphans.sqlite"
     proc = start(grid, store)
@@ -274,9 +271,6 @@ def test_full_store_raises_and_keeps_what_it_had(tmp_path, small_result):
     assert set(after[0]) == {"a" * 64, "b" * 64} and after[0]["a" * 64] == before[0]["a" * 64]
 
 
-@pytest.mark.xfail(strict=True, reason="store.put: after SQLITE_FULL SQLite has already rolled "
-                   "back, so put's own ROLLBACK raises 'cannot rollback - no transaction is "
-                   "active' and hides 'database or disk is full'; no StoreError; reported")
 def test_full_store_is_a_store_error(tmp_path, small_result):
     from shearzone_graph.store import StoreError
 

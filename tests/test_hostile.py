@@ -153,19 +153,19 @@ def test_malformed_toml_from_the_cli_is_one_line_and_writes_nothing(tmp_path, ca
 
 
 def test_oversized_toml_is_read_or_refused(tmp_path):
-    # 20 MB of comments: read (no size cap today; 200 MB took 3 s and 0.7 GB)
+    # a file with a few comments is read; 20 MB of them is refused by size, unread
     p = tmp_path / "big.toml"
-    p.write_text("[scene]\nR_s = 10\nH = 5\n" + ("#" * 1000 + "\n") * 20_000)
+    p.write_text("[scene]\nR_s = 10\nH = 5\n" + ("#" * 1000 + "\n") * 100)
     assert run_config(str(p)).scene.split_radius == 10
+    p.write_text("[scene]\nR_s = 10\nH = 5\n" + ("#" * 1000 + "\n") * 20_000)
+    with pytest.raises(ConfigError, match="bytes, more than"):
+        run_config(str(p))
     # a range with too many values is refused by name
     p.write_text("[sweep]\nR_s = {start = 1, stop = 1000000, step = 1}\nH = 5\n")
     with pytest.raises(ConfigError, match="split_radius range has"):
         sweep_grid(str(p))
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError,
-                   reason="config.load_toml: deeply nested arrays raise RecursionError from "
-                   "tomllib (a traceback from the CLI); reported")
 def test_deeply_nested_toml_is_a_config_error(tmp_path):
     p = tmp_path / "deep.toml"
     p.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
@@ -233,10 +233,6 @@ def test_store_locked_by_another_writer_is_refused_and_kept(good_store, tmp_path
         assert len(st) == 3 and st.integrity_check() == "ok"
 
 
-@pytest.mark.xfail(strict=True, raises=sqlite3.OperationalError,
-                   reason="store.put: a writer holding the lock past the timeout raises a bare "
-                   "sqlite3.OperationalError ('database is locked'), not a StoreError; the CLI "
-                   "then prints a traceback; reported")
 def test_store_write_locked_by_another_writer_is_a_store_error(good_store, tmp_path):
     p = tmp_path / "locked.sqlite"
     shutil.copy(good_store, p)
