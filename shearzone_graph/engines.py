@@ -197,6 +197,7 @@ class _DagWorkspace:
         D = Dp[:, P:]
         D[0, 0] = 0.0
         tmp = self.tmp
+        minimum_reduce = np.minimum.reduce
         plan = [(i, lags[i], P - dh) for i, (dr, dh) in enumerate(moves)]
         for d in range(1, n_d):
             for i, lag, c0 in plan:
@@ -204,7 +205,7 @@ class _DagWorkspace:
                     np.add(Dp[d - lag, c0: c0 + n_h], Wsk[i][d], out=tmp[i])
                 else:
                     tmp[i].fill(np.inf)
-            np.min(tmp, axis=0, out=D[d])
+            minimum_reduce(tmp, 0, None, D[d])  # the ufunc method: np.min's wrapper costs more
         # Cheapest target: the axis (r = 0) and the surface (r >= 1, h = H).
         r_s = np.arange(1, rs + 1)
         cands = np.concatenate([D[rs + np.arange(n_h), np.arange(n_h)], D[rs - r_s + H, H]])
