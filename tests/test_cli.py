@@ -236,13 +236,9 @@ def test_continuum_subcommand(tmp_path, capsys):
     _check_refused(rc, capsys.readouterr().err, "--out", "a_file")
 
 
-def test_bench_subcommand_without_the_module(capsys):
-    import importlib.util
-
-    if importlib.util.find_spec("shearzone_graph.bench") is not None:
-        pytest.skip("shearzone_graph.bench is installed; its own tests cover it")
-    rc = main(["bench"])
-    _check_refused(rc, capsys.readouterr().err, "shearzone_graph.bench")
+def test_bench_subcommand_passes_through(tmp_path):
+    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "bench_engines.json").stat().st_size > 0
 
 
 def test_help_and_version(capsys):
