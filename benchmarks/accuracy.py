@@ -42,10 +42,39 @@ def run(rs, bands, stencil, engine, seed):
                 status=r.surface.status, burn_in=r.burn_in)
 
 
+def recommend(df):
+    """Cheapest (stencil, R_s, bands) meeting each relative accuracy in R_c/R_s, robustly.
+
+    A configuration qualifies only if every engine's run of it and every longer
+    run at the same R_s and stencil meet the target (single runs can be lucky:
+    engines that break exact ties differently give different band sequences).
+    """
+    rec = []
+    trials = df[df["role"] == "trial"]
+    for target in (0.05, 0.02, 0.01, 0.005):
+        best = None
+        for (st, rs), sub in trials.groupby(["stencil", "split_radius"]):
+            for b in sorted(sub["bands"].unique()):
+                longer = sub[sub["bands"] >= b]
+                if (longer["Rc_total_rel"] <= target).all():
+                    here = sub[sub["bands"] == b]
+                    fast = here.sort_values("seconds").iloc[0]
+                    if best is None or fast["seconds"] < best["seconds"]:
+                        best = dict(target=target, split_radius=int(rs), bands=int(b),
+                                    stencil=int(st), engine=fast["engine"],
+                                    seconds=float(fast["seconds"]),
+                                    achieved=float(here["Rc_total_rel"].max()))
+                    break
+        rec.append(best or dict(target=target, split_radius=None, bands=None, stencil=None,
+                                engine=None, seconds=None, achieved=None))
+    return rec
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--out", default="out/accuracy")
     p.add_argument("--quick", action="store_true", help="a small smoke form")
+    p.add_argument("--from-csv", default=None, help="redo the analysis of an earlier run's CSV")
     a = p.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -56,7 +85,7 @@ def main(argv=None):
         sizes, band_list, ref = (15, 30, 60, 120), (500, 1000, 2000, 4000), (120, 8000)
         engines = ("scipy", "incremental")
     rows = []
-    for stencil in (8, 16):
+    for stencil in (() if a.from_csv else (8, 16)):
         rows.append(dict(run(ref[0], ref[1], stencil, "auto", 1), role="reference"))
         for rs in sizes:
             for bands in band_list:
@@ -67,26 +96,16 @@ def main(argv=None):
                     rows.append(dict(run(rs, bands, stencil, eng, 2), role="trial"))
                     print({k: (round(v, 4) if isinstance(v, float) else v)
                            for k, v in rows[-1].items()}, flush=True)
-    df = pd.DataFrame(rows)
+    df = pd.read_csv(a.from_csv) if a.from_csv else pd.DataFrame(rows)
     refs = df[df["role"] == "reference"].set_index("stencil")
+    df = df[[c for c in df.columns if not c.endswith(("_sys", "_total", "_total_rel"))]].copy()
     for q in ("Rc", "W"):
         df[f"{q}_sys"] = (df[q] - df["stencil"].map(refs[q])).abs()
         df[f"{q}_total"] = np.sqrt(df[f"{q}_sys"] ** 2 + df[f"{q}_err"] ** 2)
     df["Rc_total_rel"] = df["Rc_total"] / df["stencil"].map(refs["Rc"])
     df.to_csv(out / "accuracy.csv", index=False)
-    # recommendation: cheapest trial reaching each relative accuracy in R_c/R_s
-    rec = []
+    rec = recommend(df)
     trials = df[df["role"] == "trial"]
-    for target in (0.05, 0.02, 0.01, 0.005):
-        ok = trials[trials["Rc_total_rel"] <= target]
-        if len(ok):
-            b = ok.sort_values("seconds").iloc[0]
-            rec.append(dict(target=target, split_radius=int(b["split_radius"]), bands=int(b["bands"]),
-                            stencil=int(b["stencil"]), engine=b["engine"], seconds=float(b["seconds"]),
-                            achieved=float(b["Rc_total_rel"])))
-        else:
-            rec.append(dict(target=target, split_radius=None, bands=None, stencil=None,
-                            engine=None, seconds=None, achieved=None))
     (out / "accuracy.json").write_text(json.dumps(
         {"version": szg.__version__, "ratio": RATIO, "alpha": ALPHA,
          "reference": refs.reset_index().to_dict("records"), "recommendation": rec}, indent=2,
