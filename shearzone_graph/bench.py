@@ -289,8 +289,11 @@ def main(argv=None):
                 peak_MiB=peak_mib(lambda: eng.solve(g)))
             r["dag"] = bare / t["median_s"]
             r["dag_s"] = t["median_s"]
-            r["dag_over_scipy"] = ref_t / t["median_s"]
             r["dag (paired)"] = t["paired_ratio"]
+            # paired with the scipy engine itself: the target compares these two
+            _, tp = timeit_paired(lambda: eng.solve(g), lambda: ScipyEngine().solve(g),
+                                  args.repeats)
+            r["dag_over_scipy"] = tp["paired_ratio"]
             if have_numba:
                 eng = NumbaDagEngine()
                 b, t = timeit_paired(lambda: eng.solve(g), bare_f, args.repeats)
@@ -426,7 +429,8 @@ def targets_summary(rows, ratios):
     checks = [
         ("scipy engine solve / bare dijkstra (free)", 1 / fr.get("scipy", np.nan), "<= 1.2"),
         ("update after nn refresh / scipy solve (free)", fr.get("update_fraction", np.nan), "< 0.10"),
-        ("numpy dag speed-up over scipy (directed)", di.get("dag_over_scipy", np.nan), ">= 2.5"),
+        ("numpy dag speed-up over the scipy engine (directed, paired)",
+         di.get("dag_over_scipy", np.nan), ">= 2.5"),
         ("refresh + observables / scipy solve (free)", fr.get("oracle_overhead_fraction", np.nan),
          "< 0.25"),
         ("oracle band step / bare dijkstra (free, paired)", fr.get("oracle_step_over_bare", np.nan),
