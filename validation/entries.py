@@ -38,6 +38,12 @@ def scene(rs, ratio, alpha, **kw):
 
 
 def _save(fig, outdir, name):
+    from matplotlib.ticker import NullFormatter
+
+    for ax in fig.axes:   # log axes: label decades only, not every minor tick
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == "log":
+                axis.set_minor_formatter(NullFormatter())
     outdir.mkdir(parents=True, exist_ok=True)
     fig.savefig(outdir / f"{name}.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
