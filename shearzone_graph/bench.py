@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 from scipy.sparse import csgraph
 
-from .dynamics import Simulation
+from .dynamics import Simulation, refresh_sites
 from .engines import DagEngine, NetworkxEngine, ScipyEngine
 from .graph import RadialCutGraph
 from .band import path_cost
@@ -119,12 +119,8 @@ def timeit_paired(f, bare, repeats):
 
 
 def nn_nodes(scene, band):
-    n_r, n_h = scene.shape
-    r, h = band.sites[:, 0], band.sites[:, 1]
-    rr = np.concatenate([r, r + 1, r - 1, r, r])
-    hh = np.concatenate([h, h, h, h + 1, h - 1])
-    ok = (rr >= 0) & (rr < n_r) & (hh >= 0) & (hh < n_h)
-    return np.unique(scene.node(rr[ok], hh[ok]))
+    """Band sites and their 4-neighbours (the nn refresh), as node numbers."""
+    return refresh_sites(scene.replace(refresh="nn"), band.sites)
 
 
 def rel(a, b):

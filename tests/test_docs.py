@@ -74,8 +74,6 @@ def _examples(page: Path):
 @pytest.mark.parametrize("page", ["reproducibility.md", "conformance.md"])
 def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
     path = DOCS / page
-    if not path.exists():
-        pytest.skip(f"docs/{page} not written yet")
     examples = _examples(path)
     assert examples, f"docs/{page} has no ```python / ```text example pair"
     monkeypatch.chdir(tmp_path)   # examples may write checkpoints into the working folder

@@ -13,6 +13,7 @@ from hypothesis import given, settings, strategies as st
 import shearzone_graph.incremental as inc_mod
 from shearzone_graph import (EngineUnavailable, RadialCutGraph, Scene, ScipyEngine,
                              available_engines, get_engine, minimal_band, strength_field)
+from shearzone_graph.dynamics import refresh_sites
 from shearzone_graph.incremental import IncrementalEngine
 from shearzone_graph.numba_dag import NumbaDagEngine
 from shearzone_graph.testing import check_band, conformance, random_cases, scenes_and_fields
@@ -82,13 +83,8 @@ def test_conformance_hypothesis(case):
 
 # --- consecutive bands with refresh ------------------------------------------------
 def nn_nodes(scene, band):
-    """Band sites and their 4-neighbours, clipped to the lattice, as node numbers."""
-    n_r, n_h = scene.shape
-    r, h = band.sites[:, 0], band.sites[:, 1]
-    rr = np.concatenate([r, r + 1, r - 1, r, r])
-    hh = np.concatenate([h, h, h, h + 1, h - 1])
-    ok = (rr >= 0) & (rr < n_r) & (hh >= 0) & (hh < n_h)
-    return np.unique(scene.node(rr[ok], hh[ok]))
+    """Band sites and their 4-neighbours (the nn refresh), as node numbers."""
+    return refresh_sites(scene.replace(refresh="nn"), band.sites)
 
 
 def run_side_by_side(scene, n_bands, seed, full_field_every=0):
