@@ -166,8 +166,9 @@ def fig2_analyse(form, table, arrays, outdir):
             sl = np.diff(np.log(y[ok]))[0] / np.diff(np.log(x[ok]))[0]
             claims.append(Claim("Fig. 2 inset: log-log slope of 1 - R_c/R_s at the two smallest "
                                 "H/R_s, alpha = 0.5 (paper: deviates slightly from 2.5)", 2.5,
-                                float(sl), float("nan"), "reported, not graded",
-                                "reproduced" if abs(sl - 2.5) < 0.5 else "partly reproduced",
+                                float(sl), float("nan"), "reproduced if below 2.4 (towards the "
+                                "continuum's small-H exponent 2)",
+                                "reproduced" if sl < 2.4 else "not reproduced",
                                 detail="continuum small-H law: 1 - R_c/R_s = x^2/2 + x^4/4"))
     cols = ["disorder", "split_radius", "fill_height", "x", "Rc_over_Rs", "Rc_err", "W", "W_err",
             "surface_status", "m", "bands", "burn_in", "tau_end_r"]
@@ -474,11 +475,18 @@ def variants_analyse(form, table, arrays, outdir):
     ax.legend(fontsize=8)
     _save(fig, outdir, "variants")
     best = score.idxmin()
+    paper = "free/midpoint/8"
+    # Two independent full runs of the paper's variant at R_s = 90 differed by 0.004 in R_c/R_s:
+    # variants closer than that to the best score are not distinguished.
+    tol = 0.004
+    tied = sorted(k for k, v in score.items() if v - score.min() <= tol)
     claims = [Claim("Variant study: which variant reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best",
-                    "free/midpoint/8 (the paper's)", float(score.min()), float("nan"),
-                    "reported: RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5",
-                    "reproduced" if best == "free/midpoint/8" else "partly reproduced",
-                    variant=best, detail="; ".join(f"{k}: {v:.2f}" for k, v in score.items()))]
+                    "free/midpoint/8 (the paper's)", float(score[paper]), float("nan"),
+                    f"reproduced if the paper's variant is within {tol} (run-to-run spread) of the "
+                    "best RMS deviation", "reproduced" if paper in tied else "not reproduced",
+                    variant=best, detail="RMS deviation of R_c/R_s from the law at H/R_s = 0.25, "
+                    "0.5: " + "; ".join(f"{k}: {v:.4f}" for k, v in score.sort_values().items())
+                    + f"; indistinguishable from the best: {', '.join(tied)}")]
     cols = ["variant", "x", "Rc_over_Rs", "Rc_err", "empirical", "dev", "W", "W_err", "bands"]
     return claims, t[cols], dict(g, scores=score.to_dict())
 
