@@ -144,7 +144,7 @@ def fig2_analyse(form, table, arrays, outdir):
                     "reproduced" if best == 0.5 else ("partly reproduced" if best in (0.43, 0.6)
                                                       else "not reproduced"),
                     detail="RMS deviation of R_c/R_s from the empirical law, H/R_s <= 0.6: " + ", ".join(
-                        f"alpha={k:g}: {v:.2f}" for k, v in chi.items()))]
+                        f"alpha={k:g}: {v:.4f}" for k, v in chi.items()))]
     # more disorder lowers R_c: mean difference alpha=0.6 minus alpha=0 over common H
     a0 = t[t["disorder"] == 0.0].set_index("x")
     a6 = t[t["disorder"] == 0.6].set_index("x")
