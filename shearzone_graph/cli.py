@@ -4,7 +4,7 @@ Subcommands: ``run`` (one scene: summary, JSON, CSV profiles, figure),
 ``sweep`` (a TOML grid into the result store, on a process pool or a Dask
 cluster), ``export`` (the store as CSV or Parquet), ``continuum`` (the
 alpha = 1 Unger curves), ``validate`` (the paper's figures, from a checkout)
-and ``bench`` (the benchmarks, when installed).
+and ``bench`` (the engine benchmarks).
 
 Bad input (a scene value out of range, an unknown engine or variant, a
 malformed TOML file, an output folder that cannot be written) is reported in
@@ -453,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the paper's figures and claims (validation/ of a checkout)",
                    description="Passes its arguments to python -m validation: "
                                "list | run [NAME ...] [--form quick|full] [--out DIR].")
-    sub.add_parser("bench", add_help=False, help="engine benchmarks (if installed)",
+    sub.add_parser("bench", add_help=False, help="engine benchmarks (shearzone bench --help)",
                    description="Passes its arguments to shearzone_graph.bench.")
     return p
 
