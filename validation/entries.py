@@ -398,13 +398,18 @@ def fig5_analyse(form, table, arrays, outdir, n_boot=200):
             A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
             return np.linalg.lstsq(A, xc, rcond=None)[0][0]
         xinf = float(xinf_of(F["x_c"].to_numpy()))
+        A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
+        coef = np.linalg.lstsq(A, F["x_c"].to_numpy(), rcond=None)[0]
+        resid = (F["x_c"].to_numpy() - A @ coef) / np.maximum(F["x_c_err"].to_numpy(), 1e-4)
+        fss_chi2 = float(np.sum(resid ** 2) / max(len(rsv) - 2, 1))
         xb = [xinf_of(np.array([f["boots"][b % len(f["boots"]), 0] for f in fits]))
               for b in range(n_boot)]
         xinf_err = float(np.std(xb))
         claims.append(Claim("Fig. 5: transition point (H/R_s)_c from finite-size scaling", 0.735,
                             xinf, xinf_err, "reproduced if within 2 err + 0.02",
                             within(xinf, xinf_err, 0.735, 0.02),
-                            detail=f"x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}); per size: " + ", ".join(
+                            detail=f"x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), quality chi2/dof = "
+                            f"{fss_chi2:.2f} (bootstrap errors of x_c); per size: " + ", ".join(
                                 f"R_s={int(r)}: {xc:.3f}+-{xe:.3f}" for r, xc, xe in
                                 zip(F["split_radius"], F["x_c"], F["x_c_err"])) +
                             f"; continuum switch {t_tr.switch:.4f}, open vanishes {t_tr.open_vanishes:.4f}"))
