@@ -27,6 +27,7 @@ from .engines import get_engine
 from .fits import ZoneFit, fit_profile_blocks
 from .graph import RadialCutGraph
 from .observables import OBSERVABLES, BlockAccumulator, band_omega2
+from .rules import refresh_rule, strength_rule
 from .scene import Scene
 from .stats import Stationarity, integrated_time, stationarity
 from .strength import strength_from_xi
@@ -34,22 +35,9 @@ from .strength import strength_from_xi
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",
            "combine_replicas"]
 
-_NEIGHBOURS = {
-    "path": np.zeros((0, 2), dtype=np.int64),
-    "nn": np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64),
-    "nnn": np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)],
-                    dtype=np.int64),
-}
-
-
 def refresh_sites(scene: Scene, sites: np.ndarray) -> np.ndarray:
-    """Flat node numbers (sorted, unique) whose strengths the refresh rule redraws."""
-    sites = np.asarray(sites, dtype=np.int64)
-    nb = _NEIGHBOURS[scene.refresh]
-    allp = np.concatenate([sites] + [sites + d for d in nb]) if len(nb) else sites
-    n_r, n_h = scene.shape
-    ok = (allp[:, 0] >= 0) & (allp[:, 0] < n_r) & (allp[:, 1] >= 0) & (allp[:, 1] < n_h)
-    return np.unique(scene.node(allp[ok, 0], allp[ok, 1]))
+    """Flat node numbers (sorted, unique) whose strengths the scene's refresh rule redraws."""
+    return refresh_rule(scene.refresh).sites(scene, sites)
 
 
 def _package_version() -> str:
@@ -272,8 +260,7 @@ class Simulation:
         # running sum of xi over live sites: O(band) per step instead of O(lattice)
         self._xi_sum += float(np.sum(new[live]) - np.sum(flat[nodes][live]))
         flat[nodes] = new
-        a = sc.disorder
-        u = self._u_max.reshape(-1)[nodes] * (a + (1.0 - a) * new)
+        u = strength_rule.from_xi(self._u_max.reshape(-1)[nodes], sc.disorder, new)
         pos = self.graph.update(nodes, u)
         self.engine.notify(pos)
         self.series["mean_xi"].append(self._xi_sum / self._n_live)

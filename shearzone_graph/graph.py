@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .rules import cost_rule as _cost_rule
 from .scene import Scene
 from .strength import validate_strength
 
@@ -25,15 +26,8 @@ __all__ = ["RadialCutGraph", "arc_weights"]
 
 
 def arc_weights(cost_rule: str, u_tail, u_head, length) -> np.ndarray:
-    """Arc weights under a cost rule.
-
-    ``midpoint``: ``(u_i/2 + u_j/2) * dl`` (halved first so that strengths up
-    to the float maximum cannot overflow the sum); ``arrival``: ``u_j * dl``.
-    Both commute exactly with scaling all strengths by a power of two.
-    """
-    if cost_rule == "midpoint":
-        return (0.5 * u_tail + 0.5 * u_head) * length
-    return u_head * length
+    """Arc weights under the cost rule named ``cost_rule`` (see :mod:`shearzone_graph.rules`)."""
+    return _cost_rule(cost_rule).weights(u_tail, u_head, length)
 
 
 class RadialCutGraph:

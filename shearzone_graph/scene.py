@@ -20,26 +20,19 @@ from numbers import Integral, Real
 
 import numpy as np
 
-__all__ = ["Scene", "STENCILS", "PATHS", "COST_RULES", "REFRESH_RULES", "ENGINE_NAMES"]
+from . import rules as _rules
 
-PATHS = ("free", "directed")
-COST_RULES = ("midpoint", "arrival")
-REFRESH_RULES = ("nn", "path", "nnn")
-STENCILS = (8, 16)
-ENGINE_NAMES = ("scipy", "networkx", "dag", "incremental")
+__all__ = ["Scene", "STENCILS", "PATHS", "COST_RULES", "REFRESH_RULES"]
 
-# Moves (dr, dh) of each stencil. Knight moves cut the angular bias of the
-# 8-stencil, which only knows 0/45/90 degree segments.
-_MOVES_8 = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
-_KNIGHT = ((1, 2), (2, 1), (-1, 2), (-2, 1), (1, -2), (2, -1), (-1, -2), (-2, -1))
+# The choices come from the rules themselves (one definition each).
+PATHS = _rules.PATHS
+COST_RULES = tuple(_rules.COST_RULES)
+REFRESH_RULES = tuple(_rules.REFRESH_RULES)
+STENCILS = tuple(_rules.STENCILS)
 
 
 def _moves(stencil: int, paths: str) -> np.ndarray:
-    moves = _MOVES_8 + (_KNIGHT if stencil == 16 else ())
-    if paths == "directed":
-        # A directed polymer: never outward (dr <= 0), never down (dh >= 0).
-        moves = tuple(m for m in moves if m[0] <= 0 and m[1] >= 0)
-    return np.array(moves, dtype=np.int64)
+    return _rules.stencil(stencil).moves(paths)
 
 
 def _check_int(name: str, value, minimum: int) -> int:
@@ -202,9 +195,7 @@ class Scene:
 
     def u_max(self) -> np.ndarray:
         """``u_max(r, h) = r^2 (H - h)`` on the lattice, indexed ``[r, h]``."""
-        r = np.arange(self.shape[0], dtype=np.float64)[:, None]
-        h = np.arange(self.shape[1], dtype=np.float64)[None, :]
-        return r * r * (self.fill_height - h)
+        return _rules.strength_rule.u_max(self.shape, self.fill_height)
 
     def target_mask(self) -> np.ndarray:
         """Absorbing targets: the surface ``h = H, r >= 1`` and the axis ``r = 0``."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rules import strength_rule
 from .scene import Scene
 
 __all__ = ["strength_field", "strength_from_xi", "validate_strength", "as_rng"]
@@ -23,8 +24,7 @@ def as_rng(rng=None) -> np.random.Generator:
 
 def strength_from_xi(scene: Scene, xi: np.ndarray) -> np.ndarray:
     """Strengths from uniform variates ``xi`` (same ``[r, h]`` shape)."""
-    a = scene.disorder
-    return scene.u_max() * (a + (1.0 - a) * xi)
+    return strength_rule.from_xi(scene.u_max(), scene.disorder, xi)
 
 
 def strength_field(scene: Scene, rng=None) -> np.ndarray:
