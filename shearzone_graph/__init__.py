@@ -5,7 +5,7 @@ Reference implementation of Torok, Unger, Kertesz and Wolf, Phys. Rev. E 75,
 random, self-organised strength field; the shear zone is the ensemble average.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from ._version import __version__
 
 from .band import Band, band_from_nodes, path_cost
 from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
@@ -27,11 +27,6 @@ from .config import run_config, sweep_grid
 from .store import ResultStore, StoreError
 from .sweep import plan_sweep, run_sweep
 from .strength import as_rng, strength_field, strength_from_xi, validate_strength
-
-try:
-    __version__ = _version("shearzone-graph")
-except PackageNotFoundError:  # running from a source tree without installing
-    __version__ = "0.1.0"
 
 __all__ = [
     "Band", "DagEngine", "Engine", "EngineUnavailable", "NetworkxEngine", "RadialCutGraph",

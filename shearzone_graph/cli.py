@@ -86,7 +86,7 @@ def _writable_file(path, flag: str) -> Path:
 
 
 def _atomic_write(path: Path, data) -> None:
-    from .store import atomic_write
+    from .persist import atomic_write
 
     atomic_write(path, data)
 
@@ -120,7 +120,7 @@ NUMBER_KEYS = ("R_c", "R_c_err", "W", "W_err", "h_top", "h_top_err", "W_c", "W_c
 
 def _numbers(res, cfg) -> dict:
     """The ``--json`` document: the headline numbers beside the scene (lattice units)."""
-    from .store import _jsonable
+    from .persist import json_value as _jsonable
 
     s = res.summary()
     d = {"scene": res.scene.to_dict()}
@@ -155,7 +155,7 @@ def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[P
     """result.json, the CSV tables and figure.png, each written atomically."""
     import numpy as np
 
-    from .store import _jsonable
+    from .persist import json_value as _jsonable
 
     written = []
     doc = {"config": cfg.to_dict(), "wall_seconds": wall}
@@ -374,7 +374,7 @@ def cmd_validate(args) -> int:
 
 # --- parser -------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from ._version import __version__
 
     common = _Parser(add_help=False)
     g = common.add_argument_group("messages")

@@ -14,7 +14,6 @@ checkpointed and resumed; with a stateless engine (``scipy``, ``networkx``,
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -23,13 +22,16 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ._version import __version__
 from .engines import get_engine
+from .executor import LocalExecutor
 from .fits import ZoneFit, fit_profile_blocks
 from .graph import RadialCutGraph
+from .persist import read_checkpoint, write_checkpoint
 from .observables import OBSERVABLES, BlockAccumulator, band_omega2
 from .rules import refresh_rule, strength_rule
 from .scene import Scene
-from .stats import Stationarity, integrated_time, stationarity
+from .stats import Stationarity, block_jackknife, integrated_time, stationarity
 from .strength import strength_from_xi
 
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",
@@ -40,15 +42,10 @@ def refresh_sites(scene: Scene, sites: np.ndarray) -> np.ndarray:
     return refresh_rule(scene.refresh).sites(scene, sites)
 
 
-def _package_version() -> str:
-    from . import __version__
-    return __version__
-
-
 def _versions() -> dict:
     import scipy
 
-    return {"shearzone_graph": _package_version(), "numpy": np.__version__,
+    return {"shearzone_graph": __version__, "numpy": np.__version__,
             "scipy": scipy.__version__, "python": sys.version.split()[0]}
 
 
@@ -309,36 +306,19 @@ class Simulation:
     # --- checkpoints --------------------------------------------------------------
     def save(self, path: str) -> None:
         """Write the complete state to ``path`` (``.npz``) atomically."""
-        meta = {"format": "shearzone-graph checkpoint", "format_version": 1,
-                "version": _package_version(), "scene": self.scene.to_dict(),
+        meta = {"version": __version__, "scene": self.scene.to_dict(),
                 "engine": self.engine_name, "observe": list(self.observe), "n": self.n,
                 "seed": _seed_record(self.seedseq),
                 "rng_state": self.rng.bit_generator.state, "timings": self.timings,
                 "series": self.series, "xi_sum": self._xi_sum}
         acc_meta, arrays = self.acc.state()
         meta["acc"] = acc_meta
-        tmp = f"{path}.tmp-{os.getpid()}"
-        with open(tmp, "wb") as fh:
-            np.savez(fh, xi=self.xi, meta=np.array(json.dumps(meta)), **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        write_checkpoint(path, meta, dict(arrays, xi=self.xi))
 
     @classmethod
     def load(cls, path: str, engine=None) -> "Simulation":
         """Restore a run saved by :meth:`save` (optionally on another engine)."""
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                meta = json.loads(str(z["meta"]))
-                arrays = {k: z[k] for k in z.files if k not in ("meta",)}
-        except Exception as exc:  # noqa: BLE001 - any unreadable file gets one clear error
-            raise ValueError(f"checkpoint {path!r} is not a readable shearzone-graph checkpoint: "
-                             f"{exc}") from None
-        if meta.get("format") != "shearzone-graph checkpoint":
-            raise ValueError(f"checkpoint {path!r} was not written by shearzone-graph")
-        if meta.get("format_version", 0) > 1:
-            raise ValueError(f"checkpoint {path!r} has format_version {meta['format_version']}, "
-                             "newer than this version understands (1)")
+        meta, arrays = read_checkpoint(path)
         scene = Scene.from_dict(meta["scene"])
         ss = np.random.SeedSequence(meta["seed"]["entropy"], spawn_key=meta["seed"]["spawn_key"])
         sim = cls.__new__(cls)
@@ -407,13 +387,10 @@ class Simulation:
             axis = fit_profile_blocks(h, axis_blocks, lens, kind="axis")
             m = float(omega[0, -1])
             w = np.asarray(lens, dtype=float)
-            mb = surf_blocks[:, 0]
-            k = len(mb)
-            if k > 1:   # jackknife of the length-weighted mean over blocks
-                loo = np.array([(np.dot(w, mb) - w[i] * mb[i]) / (w.sum() - w[i]) for i in range(k)])
-                m_err = float(np.sqrt((k - 1) / k * np.sum((loo - loo.mean()) ** 2)))
-            else:
-                m_err = np.nan
+            # the length-weighted mean of omega(0, H) over blocks
+            _, m_err = block_jackknife(surf_blocks[:, 0], lambda mb, wts: np.dot(wts, mb) / wts.sum(),
+                                       weights=w)
+            m_err = float(m_err)
             bands_used = int(w.sum())
             if self.deterministic:
                 m_err = 0.0
@@ -445,7 +422,7 @@ class Simulation:
                          f"r = {sc.r_max}: widen the margin")
         return SimulationResult(
             scene=sc, engine=self.engine_name, seed=_seed_record(self.seedseq),
-            version=_package_version(), bands=self.n, burn_in=int(burn_in), omega=omega,
+            version=__version__, bands=self.n, burn_in=int(burn_in), omega=omega,
             occurrence=occurrence, surface=surface, axis=axis, m=m, m_err=m_err,
             costs=costs if "costs" in self.observe else None,
             ends_r=end_r if "ends" in self.observe else None,
@@ -519,24 +496,47 @@ def _replica_job(args):
 
 
 def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4, engine="scipy", rng=None,
-                 jobs: int = 1, observe=("omega", "occurrence", "ends", "costs")):
-    """Independent replicas (``SeedSequence.spawn`` children), optionally in parallel.
+                 jobs: int = 1, observe=("omega", "occurrence", "ends", "costs"),
+                 executor=None) -> tuple[dict, list[SimulationResult]]:
+    """Independent replicas of one scene (``SeedSequence.spawn`` children), in parallel.
 
-    Returns ``(combined, results)``: a dict of replica means and standard
-    errors of the headline numbers, and the list of per-replica results.
-    Results do not depend on ``jobs`` or on scheduling.
+    Parameters
+    ----------
+    scene : Scene
+    bands : int
+        Bands per replica.
+    replicas : int
+    engine : str or Engine
+    rng : int, SeedSequence or None
+        Root seed; replica ``i`` runs with its ``i``-th spawned child.
+    jobs : int
+        Local worker processes (a :class:`~shearzone_graph.executor.LocalExecutor`);
+        ignored when ``executor`` is given.
+    observe : iterable
+    executor : Executor, optional
+        Where the replicas run (the same executors as sweeps: local pool, Dask).
+
+    Returns
+    -------
+    combined : dict
+        Replica means and standard errors of the headline numbers
+        (:func:`combine_replicas`).
+    results : list of SimulationResult
+        One per replica, in replica order.
+
+    Notes
+    -----
+    Results do not depend on ``jobs``, the executor or scheduling.
     """
     ss = _seed_sequence(rng)
     children = ss.spawn(int(replicas))
     args = [(scene.to_dict(), bands, engine if isinstance(engine, str) else engine.name, c,
              tuple(observe)) for c in children]
-    if jobs > 1 and replicas > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            results = list(ex.map(_replica_job, args))
+    if executor is None:
+        with LocalExecutor(jobs) as ex:
+            results = ex.map(_replica_job, args)
     else:
-        results = [_replica_job(a) for a in args]
+        results = executor.map(_replica_job, args)
     return combine_replicas(results), results
 
 

@@ -32,6 +32,8 @@ import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 from scipy.special import erf
 
+from .stats import block_jackknife
+
 __all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
 
 # A profile value within this of 0 or 1 counts as "reached" (one band in 200).
@@ -142,19 +144,17 @@ def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface
     P = np.asarray(profiles_per_block, dtype=float)
     nb = len(P)
     w = np.ones(nb) if weights is None else np.asarray(weights, dtype=float)
-    pooled = (w[:, None] * P).sum(axis=0) / w.sum()
-    full = fit_profile(x, pooled, kind)
+
+    def pooled_fit(blocks, wts) -> ZoneFit:
+        prof = (wts[:, None] * np.asarray(blocks)).sum(axis=0) / wts.sum()
+        return fit_profile(x, prof, kind)
+
+    full = pooled_fit(P, w)
     if full.status not in ("ok", "at_boundary") or nb < 2:
         return full
-    loo = []
-    for i in range(nb):
-        m = np.ones(nb, dtype=bool)
-        m[i] = False
-        prof = (w[m, None] * P[m]).sum(axis=0) / w[m].sum()
-        f = fit_profile(x, prof, kind)
-        loo.append((f.position, f.width))
-    loo = np.array(loo)
-    if np.isnan(loo).any():
-        return ZoneFit(full.position, full.width, np.nan, np.nan, full.status)
-    err = np.sqrt((nb - 1) / nb * ((loo - loo.mean(axis=0)) ** 2).sum(axis=0))
+    def position_width(blocks, wts):
+        f = pooled_fit(blocks, wts)
+        return f.position, f.width
+
+    _, err = block_jackknife(P, position_width, weights=w)
     return ZoneFit(full.position, full.width, float(err[0]), float(err[1]), full.status)

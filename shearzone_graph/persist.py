@@ -195,7 +195,11 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     """
     where = f"checkpoint {str(path)!r}"
     try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
         if not zipfile.is_zipfile(path):
+            if head == b"PK\x03\x04":  # a zip archive's start without its end
+                raise CheckpointError(f"{where} is damaged or truncated")
             raise CheckpointError(f"{where} is not a shearzone-graph checkpoint "
                                   "(not an .npz archive)")
     except OSError as exc:

@@ -3,7 +3,7 @@
 A :class:`Scene` is the single description every other module starts from. It
 holds the paper's three parameters (split radius ``R_s``, fill height ``H``,
 disorder ``alpha``) and the model's open choices (the *variants* of
-``MODEL.md``), and it derives the lattice that the configuration needs and
+docs/model.md), and it derives the lattice that the configuration needs and
 nothing more: ``directed`` paths never leave ``r <= R_s``, so their lattice
 stops there; ``free`` paths get a margin beyond ``R_s`` (or a given wall).
 

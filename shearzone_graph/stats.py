@@ -34,7 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["integrated_time", "mser_burn_in", "stationarity", "log_drift_z", "Stationarity", "block_jackknife"]
+__all__ = ["integrated_time", "mser_burn_in", "stationarity", "log_drift_z", "Stationarity",
+           "block_jackknife"]
 
 
 def _autocorr(x: np.ndarray) -> np.ndarray:
@@ -154,27 +155,52 @@ def stationarity(x, z_max: float = 4.0, upward_only: bool = False) -> Stationari
     return Stationarity(d, True, z, tau, "ok")
 
 
-def block_jackknife(values_per_block, estimator):
+def block_jackknife(values_per_block, estimator, weights=None):
     """Jackknife estimate and standard error of ``estimator`` over blocks.
+
+    The one jackknife of the package: the error bars of ``m`` and of the
+    fitted zones all come from here.
 
     Parameters
     ----------
     values_per_block : sequence
         One item per block (blocks longer than the correlation time).
     estimator : callable
-        Maps a list of blocks to a float or an array of floats.
+        ``estimator(blocks)`` (or ``estimator(blocks, weights)`` when
+        ``weights`` are given) maps a subset of blocks to a float or an array
+        of floats.
+    weights : sequence of float, optional
+        Bands per block, passed to the estimator beside the blocks it gets.
 
     Returns
     -------
-    estimate, error : float or ndarray
-        The full-sample estimate and the jackknife standard error.
+    estimate : float or ndarray
+        The estimator on all blocks.
+    error : float or ndarray
+        ``sqrt((n - 1)/n * sum_i (theta_i - mean theta)^2)`` over the ``n``
+        leave-one-block-out estimates ``theta_i``; NaN where fewer than two
+        blocks exist or where any leave-one-out estimate is NaN (an estimate
+        that fails on part of the data has no error bar).
+
+    Examples
+    --------
+    >>> est, err = block_jackknife([1.0, 2.0, 3.0, 4.0], np.mean)
+    >>> float(est), round(float(err), 4)
+    (2.5, 0.6455)
     """
     blocks = list(values_per_block)
     nb = len(blocks)
-    full = np.asarray(estimator(blocks), dtype=np.float64)
+    w = None if weights is None else np.asarray(weights, dtype=np.float64)
+
+    def est(idx):
+        sub = [blocks[i] for i in idx]
+        return estimator(sub) if w is None else estimator(sub, w[idx])
+
+    full = np.asarray(est(list(range(nb))), dtype=np.float64)
     if nb < 2:
         return full, np.full_like(full, np.nan)
-    loo = np.array([estimator(blocks[:i] + blocks[i + 1:]) for i in range(nb)], dtype=np.float64)
-    mean = np.nanmean(loo, axis=0)
-    err = np.sqrt((nb - 1) / nb * np.nansum((loo - mean) ** 2, axis=0))
+    loo = np.array([est([j for j in range(nb) if j != i]) for i in range(nb)], dtype=np.float64)
+    if np.isnan(loo).any():
+        return full, np.full_like(full, np.nan)
+    err = np.sqrt((nb - 1) / nb * ((loo - loo.mean(axis=0)) ** 2).sum(axis=0))
     return full, err

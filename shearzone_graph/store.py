@@ -22,13 +22,15 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
 import sqlite3
 import time
 from hashlib import sha256
 from pathlib import Path
 
 import numpy as np
+
+from ._version import __version__
+from .persist import canonical_json, json_value
 
 __all__ = ["ResultStore", "StoreError", "run_key", "SCHEMA_VERSION", "APPLICATION_ID",
            "SCALAR_COLUMNS"]
@@ -78,10 +80,6 @@ class StoreError(ValueError):
     """The store file cannot be used; the message says why. The file is left untouched."""
 
 
-def _canonical(obj) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
 def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None) -> str:
     """Hex SHA-256 of the canonical JSON of a run's inputs.
 
@@ -97,29 +95,12 @@ def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = No
     (64, True)
     """
     if version is None:
-        from . import __version__ as version
+        version = __version__
     sd = scene if isinstance(scene, dict) else scene.to_dict()
     doc = {"scene": sd, "bands": int(bands),
            "seed": {"entropy": seed["entropy"], "spawn_key": list(seed["spawn_key"])},
            "engine": str(engine), "version": str(version)}
-    return sha256(_canonical(doc).encode()).hexdigest()
-
-
-def _jsonable(v):
-    """Plain JSON values; non-finite floats become null (strict JSON has no NaN)."""
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    return v
+    return sha256(canonical_json(doc).encode()).hexdigest()
 
 
 def _npy(a) -> bytes:
@@ -136,7 +117,7 @@ def _seed_column(entropy):
     # SQLite integers stop at 2**63 - 1; fresh 128-bit entropy is kept as text.
     if isinstance(entropy, int) and 0 <= entropy < 2**63:
         return entropy
-    return _canonical(entropy)
+    return canonical_json(entropy)
 
 
 def _sql_value(v):
@@ -252,8 +233,6 @@ class ResultStore:
                              f"{SCHEMA_VERSION} is known")
 
     def _initialise(self) -> None:
-        from . import __version__
-
         c = self.conn
         c.execute("BEGIN IMMEDIATE")
         try:
@@ -317,7 +296,7 @@ class ResultStore:
         row["height_ratio"] = ratio
         row.update({"bands_requested": config.get("bands", result.bands), "engine": result.engine,
                     "seed": _seed_column(result.seed["entropy"]),
-                    "spawn_key": _canonical(list(result.seed["spawn_key"])),
+                    "spawn_key": canonical_json(list(result.seed["spawn_key"])),
                     "replica": config.get("replica"), "version": result.version})
         row.update({k: summ[k] for k in ("R_c", "R_c_err", "W", "W_err", "surface_status",
                                          "h_top", "h_top_err", "W_c", "W_c_err", "axis_status",
@@ -330,8 +309,8 @@ class ResultStore:
         row["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         record = {k: v for k, v in result.to_dict().items() if k not in ARRAY_FIELDS}
         cols = ["key", *SCALAR_COLUMNS, "scene_json", "config_json", "result_json"]
-        vals = [key, *(_sql_value(row.get(c)) for c in SCALAR_COLUMNS), _canonical(sd),
-                _canonical(_jsonable(config)), _canonical(_jsonable(record))]
+        vals = [key, *(_sql_value(row.get(c)) for c in SCALAR_COLUMNS), canonical_json(sd),
+                canonical_json(json_value(config)), canonical_json(json_value(record))]
         arrays = [(key, name, _npy(getattr(result, name))) for name in ARRAY_FIELDS
                   if getattr(result, name) is not None]
         c = self.conn
@@ -390,19 +369,3 @@ class ResultStore:
                 df[col] = pd.to_numeric(df[col], errors="coerce").astype("float64")
         df["stationary"] = df["stationary"].astype(bool)
         return df
-
-
-def atomic_write(path, data: bytes | str) -> None:
-    """Write a file through a temporary sibling and ``os.replace`` (never a half file)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    mode = "wb" if isinstance(data, bytes) else "w"
-    try:
-        with open(tmp, mode) as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()

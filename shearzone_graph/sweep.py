@@ -9,9 +9,9 @@ SHA-256 of the canonical scene JSON. The seed is therefore a function of
 on the number of workers, or on the order or extent of the grid (adding a
 value to an axis leaves the runs already stored valid, so they are skipped).
 
-Execution goes through one small interface, :class:`Executor`, with two
-implementations: :class:`LocalExecutor` (a local process pool, ``--jobs``)
-and :class:`DaskExecutor` (a ``distributed`` cluster, ``--scheduler``).
+Execution goes through the one executor interface of
+:mod:`shearzone_graph.executor`: :class:`LocalExecutor` (a local process pool,
+``--jobs``) or :class:`DaskExecutor` (a ``distributed`` cluster, ``--scheduler``).
 Workers only compute; the calling process alone writes the store, one
 transaction per finished run (see :mod:`shearzone_graph.store`), so a sweep
 killed at any moment restarts where it stopped.
@@ -20,7 +20,6 @@ killed at any moment restarts where it stopped.
 from __future__ import annotations
 
 import logging
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -29,8 +28,12 @@ from hashlib import sha256
 import numpy as np
 
 from .config import SweepGrid
+# The executors live in their own module; they are re-exported here because a
+# sweep is where most callers meet them.
+from .executor import DaskExecutor, Executor, ExecutorError, LocalExecutor, make_executor
+from .persist import canonical_json
 from .scene import Scene
-from .store import ResultStore, _canonical, run_key
+from .store import ResultStore, run_key
 
 __all__ = ["ExecutorError", "RunSpec", "plan_sweep", "execute_run", "run_sweep", "SweepReport", "Executor",
            "LocalExecutor", "DaskExecutor", "make_executor", "scene_word"]
@@ -38,13 +41,9 @@ __all__ = ["ExecutorError", "RunSpec", "plan_sweep", "execute_run", "run_sweep",
 log = logging.getLogger("shearzone_graph.sweep")
 
 
-class ExecutorError(ValueError):
-    """The executor cannot start (no Dask installed, scheduler unreachable)."""
-
-
 def scene_word(scene: Scene) -> int:
     """A 64-bit word identifying the scene: the first 8 bytes of SHA-256 of its canonical JSON."""
-    return int(sha256(_canonical(scene.to_dict()).encode()).hexdigest()[:16], 16)
+    return int(sha256(canonical_json(scene.to_dict()).encode()).hexdigest()[:16], 16)
 
 
 @dataclass(frozen=True)
@@ -121,159 +120,6 @@ def execute_run(spec: dict):
     result = simulate(rs.scene, bands=rs.bands, engine=rs.engine, rng=rs.seed_sequence(),
                       progress=False)
     return spec, result, time.perf_counter() - t0
-
-
-# --- executors ------------------------------------------------------------------------------
-class Executor:
-    """Where runs are computed. ``imap_unordered(fn, items)`` yields ``(item, value, error)``
-    as each finishes, in any order; exactly one of ``value``/``error`` is ``None``."""
-
-    name = "executor"
-
-    def imap_unordered(self, fn, items):  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def close(self) -> None:
-        return None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-def available_cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
-class LocalExecutor(Executor):
-    """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process."""
-
-    name = "local"
-
-    def __init__(self, jobs: int | None = None):
-        self.jobs = max(1, int(jobs or available_cpus()))
-        self._pool = None
-
-    def imap_unordered(self, fn, items):
-        items = list(items)
-        if self.jobs == 1 or len(items) <= 1:
-            for it in items:
-                try:
-                    v = fn(it)
-                except Exception as exc:  # noqa: BLE001 - reported per run by the caller
-                    yield it, None, exc
-                else:
-                    yield it, v, None
-            return
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        # Not fork: this process may hold threads (tqdm's monitor, BLAS, Dask),
-        # and forking a threaded process can deadlock. The fork server imports
-        # the package once and forks clean workers from it.
-        if "forkserver" in multiprocessing.get_all_start_methods():
-            ctx = multiprocessing.get_context("forkserver")
-            ctx.set_forkserver_preload(["shearzone_graph.sweep", "shearzone_graph.dynamics"])
-        else:  # pragma: no cover - Windows, macOS without forkserver
-            ctx = multiprocessing.get_context("spawn")
-        self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), mp_context=ctx)
-        try:
-            futs = {self._pool.submit(fn, it): it for it in items}
-            for f in as_completed(futs):
-                exc = f.exception()
-                yield futs[f], (None if exc else f.result()), exc
-        except BaseException:
-            # interrupted (Ctrl-C, SIGTERM) or closed early: stop the workers now rather
-            # than let them finish runs whose results nobody will store
-            self._terminate()
-            raise
-        finally:
-            if self._pool is not None:
-                self._pool.shutdown(wait=True, cancel_futures=True)
-                self._pool = None
-
-    def _terminate(self) -> None:
-        pool = self._pool
-        if pool is None:
-            return
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            if proc.is_alive():
-                proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = None
-
-    def close(self) -> None:
-        self._terminate()
-
-    def describe(self) -> str:
-        return f"local process pool, {self.jobs} worker(s)"
-
-
-class DaskExecutor(Executor):
-    """A Dask ``distributed`` cluster at ``address`` (or an existing ``client``).
-
-    The workers need shearzone-graph installed (same version: the version is
-    part of every run's key). Needs the ``dask`` extra.
-    """
-
-    name = "dask"
-
-    def __init__(self, address: str | None = None, client=None, timeout: str = "20s"):
-        try:
-            import distributed
-        except ImportError:
-            raise ExecutorError("--scheduler needs Dask: pip install 'shearzone-graph[dask]' "
-                                "(or pip install 'dask[distributed]')") from None
-        self._distributed = distributed
-        self._own = client is None
-        if client is None:
-            try:
-                client = distributed.Client(address, timeout=timeout)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise ExecutorError(f"--scheduler: cannot connect to {address!r} ({exc})") \
-                    from None
-        self.client = client
-        self.address = address or getattr(client.scheduler, "address", "?")
-
-    def imap_unordered(self, fn, items):
-        items = list(items)
-        if not items:
-            return
-        # pure=False: two equal specs are still two tasks (never merged by Dask).
-        futs = [self.client.submit(fn, it, pure=False) for it in items]
-        index = {f.key: it for f, it in zip(futs, items)}
-        try:
-            for f in self._distributed.as_completed(futs):
-                try:
-                    v = f.result()
-                except Exception as exc:  # noqa: BLE001 - reported per run by the caller
-                    yield index[f.key], None, exc
-                else:
-                    yield index[f.key], v, None
-                f.release()
-        finally:
-            for f in futs:
-                if not f.done():
-                    f.cancel()
-
-    def close(self) -> None:
-        if self._own:
-            self.client.close()
-
-    def describe(self) -> str:
-        return f"Dask cluster at {self.address}"
-
-
-def make_executor(jobs: int | None = None, scheduler: str | None = None) -> Executor:
-    """The executor the CLI flags ask for: Dask if ``scheduler`` is given, else local."""
-    if scheduler:
-        return DaskExecutor(scheduler)
-    return LocalExecutor(jobs)
 
 
 # --- the sweep ------------------------------------------------------------------------------

@@ -57,11 +57,44 @@ def test_simulate_resume_via_checkpoint(tmp_path):
         simulate(s.replace(fill_height=6), bands=100, checkpoint=ck, resume=True)
 
 
-def test_checkpoint_errors(tmp_path):
-    bad = tmp_path / "bad.npz"
-    bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable"):
+def _pickled_npz(path):
+    with open(path, "wb") as fh:
+        np.savez(fh, meta=np.array([{"format": "shearzone-graph checkpoint"}], dtype=object))
+
+
+def _foreign_npz(path):
+    with open(path, "wb") as fh:
+        np.savez(fh, xi=np.zeros(3))
+
+
+def _truncated(path):
+    Simulation(Scene(split_radius=6, fill_height=3), seed=1).save(str(path))
+    path.write_bytes(path.read_bytes()[:200])
+
+
+def _text_meta(path):
+    with open(path, "wb") as fh:
+        np.savez(fh, meta=np.array("not json {"))
+
+
+@pytest.mark.parametrize("make,reason", [
+    (lambda p: p.write_bytes(b"not a checkpoint"), "not an .npz archive"),
+    (lambda p: p.write_bytes(b""), "not an .npz archive"),
+    (_foreign_npz, "not written by shearzone-graph"),
+    (_pickled_npz, "never loaded"),
+    (_truncated, "damaged or truncated"),
+    (_text_meta, "not JSON"),
+])
+def test_junk_or_foreign_checkpoint_is_one_line_and_never_unpickled(tmp_path, make, reason):
+    from shearzone_graph.persist import CheckpointError
+
+    bad = tmp_path / "bad.ckpt"
+    make(bad)
+    with pytest.raises(CheckpointError, match=reason) as exc:
         Simulation.load(str(bad))
+    msg = str(exc.value)
+    assert "\n" not in msg and "allow_pickle" not in msg and "pickle.load" not in msg
+    assert str(bad) in msg
 
 
 def test_forced_band_ensemble_is_that_band():

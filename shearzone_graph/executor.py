@@ -1,0 +1,217 @@
+"""Where independent jobs are computed: this process, a local process pool, or a Dask cluster.
+
+One small interface, :class:`Executor`, serves every place that runs
+independent jobs: sweeps (:func:`~shearzone_graph.sweep.run_sweep`), replicas
+of one scene (:func:`~shearzone_graph.dynamics.run_replicas`) and the
+validation entries. ``imap_unordered(fn, items)`` yields ``(item, value,
+error)`` as each job finishes; callers that need order sort by the item.
+Jobs take and return picklable objects and depend only on their item, so
+results never depend on the executor, the number of workers or scheduling.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from functools import partial
+
+__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "make_executor",
+           "available_cpus"]
+
+
+class ExecutorError(ValueError):
+    """The executor cannot start (no Dask installed, scheduler unreachable)."""
+
+
+def _indexed(fn: Callable, pair: tuple):
+    return fn(pair[1])
+
+
+class Executor:
+    """Where jobs are computed.
+
+    ``imap_unordered(fn, items)`` yields ``(item, value, error)`` as each job
+    finishes, in any order; exactly one of ``value``/``error`` is ``None``.
+    Use it as a context manager so that workers are stopped on exit.
+    """
+
+    name = "executor"
+
+    def imap_unordered(self, fn: Callable, items: Iterable) -> Iterator[tuple]:
+        """Yield ``(item, fn(item), None)`` or ``(item, None, exception)`` per item."""
+        raise NotImplementedError  # pragma: no cover - interface
+
+    def map(self, fn: Callable, items: Iterable) -> list:
+        """``[fn(item) for item in items]`` computed by this executor, in the items' order.
+
+        Parameters
+        ----------
+        fn : callable
+            A picklable function of one item.
+        items : iterable
+            Picklable items.
+
+        Returns
+        -------
+        list
+            The values, in the order of ``items``.
+
+        Raises
+        ------
+        Exception
+            The first error of a job to fail; the remaining jobs are cancelled.
+        """
+        items = list(items)
+        values: list = [None] * len(items)
+        for (i, _), value, error in self.imap_unordered(partial(_indexed, fn),
+                                                        list(enumerate(items))):
+            if error is not None:
+                raise error
+            values[i] = value
+        return values
+
+    def close(self) -> None:
+        return None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def available_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class LocalExecutor(Executor):
+    """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process."""
+
+    name = "local"
+
+    def __init__(self, jobs: int | None = None,
+                 preload: tuple[str, ...] = ("shearzone_graph.sweep", "shearzone_graph.dynamics")):
+        self.jobs = max(1, int(jobs or available_cpus()))
+        self.preload = tuple(preload)
+        self._pool = None
+
+    def imap_unordered(self, fn, items):
+        items = list(items)
+        if self.jobs == 1 or len(items) <= 1:
+            for it in items:
+                try:
+                    v = fn(it)
+                except Exception as exc:  # noqa: BLE001 - reported per run by the caller
+                    yield it, None, exc
+                else:
+                    yield it, v, None
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # Not fork: this process may hold threads (tqdm's monitor, BLAS, Dask),
+        # and forking a threaded process can deadlock. The fork server imports
+        # the package once and forks clean workers from it.
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(list(self.preload))
+        else:  # pragma: no cover - Windows, macOS without forkserver
+            ctx = multiprocessing.get_context("spawn")
+        self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), mp_context=ctx)
+        try:
+            futs = {self._pool.submit(fn, it): it for it in items}
+            for f in as_completed(futs):
+                exc = f.exception()
+                yield futs[f], (None if exc else f.result()), exc
+        except BaseException:
+            # interrupted (Ctrl-C, SIGTERM) or closed early: stop the workers now rather
+            # than let them finish runs whose results nobody will store
+            self._terminate()
+            raise
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
+
+    def _terminate(self) -> None:
+        pool = self._pool
+        if pool is None:
+            return
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            if proc.is_alive():
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
+
+    def close(self) -> None:
+        self._terminate()
+
+    def describe(self) -> str:
+        return f"local process pool, {self.jobs} worker(s)"
+
+
+class DaskExecutor(Executor):
+    """A Dask ``distributed`` cluster at ``address`` (or an existing ``client``).
+
+    The workers need shearzone-graph installed (same version: the version is
+    part of every run's key). Needs the ``dask`` extra.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, client=None, timeout: str = "20s"):
+        try:
+            import distributed
+        except ImportError:
+            raise ExecutorError("--scheduler needs Dask: pip install 'shearzone-graph[dask]' "
+                                "(or pip install 'dask[distributed]')") from None
+        self._distributed = distributed
+        self._own = client is None
+        if client is None:
+            try:
+                client = distributed.Client(address, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ExecutorError(f"--scheduler: cannot connect to {address!r} ({exc})") \
+                    from None
+        self.client = client
+        self.address = address or getattr(client.scheduler, "address", "?")
+
+    def imap_unordered(self, fn, items):
+        items = list(items)
+        if not items:
+            return
+        # pure=False: two equal specs are still two tasks (never merged by Dask).
+        futs = [self.client.submit(fn, it, pure=False) for it in items]
+        index = {f.key: it for f, it in zip(futs, items)}
+        try:
+            for f in self._distributed.as_completed(futs):
+                try:
+                    v = f.result()
+                except Exception as exc:  # noqa: BLE001 - reported per run by the caller
+                    yield index[f.key], None, exc
+                else:
+                    yield index[f.key], v, None
+                f.release()
+        finally:
+            for f in futs:
+                if not f.done():
+                    f.cancel()
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+    def describe(self) -> str:
+        return f"Dask cluster at {self.address}"
+
+
+def make_executor(jobs: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor the CLI flags ask for: Dask if ``scheduler`` is given, else local."""
+    if scheduler:
+        return DaskExecutor(scheduler)
+    return LocalExecutor(jobs)
+
+
