@@ -44,7 +44,8 @@ from dataclasses import dataclass, field
 from numbers import Integral, Real
 from pathlib import Path
 
-from .scene import Scene
+from .scene import SCENE_ALIASES, SCENE_FIELD_NAMES, Scene
+from .scene import SCENE_FIELDS as _SCENE_TABLE
 
 __all__ = ["ConfigError", "RunConfig", "SweepGrid", "GridPoint", "load_toml", "run_config",
            "sweep_grid", "SCENE_FIELDS", "GRID_AXES", "DEFAULT_SEED", "DEFAULT_ENGINE"]
@@ -54,18 +55,18 @@ __all__ = ["ConfigError", "RunConfig", "SweepGrid", "GridPoint", "load_toml", "r
 DEFAULT_SEED = 2007
 DEFAULT_ENGINE = "scipy"
 
-SCENE_FIELDS = ("split_radius", "fill_height", "disorder", "stencil", "paths", "cost_rule",
-                "refresh", "margin", "outer_radius")
-# The paper's symbols, accepted as spellings of the scene's field names.
-ALIASES = {"R_s": "split_radius", "H": "fill_height", "alpha": "disorder"}
+# The scene's fields and their spellings come from the scene's one field table.
+SCENE_FIELDS = SCENE_FIELD_NAMES
+ALIASES = SCENE_ALIASES
 RUN_FIELDS = ("bands", "seed", "engine")
 
-# Grid axes in canonical order; ``fill_height`` and ``height_ratio`` exclude each other.
-GRID_AXES = ("split_radius", "fill_height", "height_ratio", "disorder", "stencil", "paths",
-             "cost_rule", "refresh", "margin", "outer_radius", "bands", "engine")
+# Grid axes in canonical order: the scene's fields, with ``height_ratio`` (which
+# excludes ``fill_height``) beside ``fill_height``, then the run's length and engine.
+_i = SCENE_FIELD_NAMES.index("fill_height") + 1
+GRID_AXES = SCENE_FIELD_NAMES[:_i] + ("height_ratio",) + SCENE_FIELD_NAMES[_i:] + ("bands", "engine")
 GRID_SCALARS = ("replicas", "seed", "store")
-_INT_AXES = {"split_radius", "fill_height", "stencil", "margin", "outer_radius", "bands"}
-_FLOAT_AXES = {"height_ratio", "disorder"}
+_INT_AXES = {f.name for f in _SCENE_TABLE if f.kind in ("int", "number_choice")} | {"bands"}
+_FLOAT_AXES = {f.name for f in _SCENE_TABLE if f.kind == "real"} | {"height_ratio"}
 
 
 class ConfigError(ValueError):
@@ -114,7 +115,7 @@ def _scene(fields: dict, where: str) -> Scene:
     try:
         return Scene(**fields)
     except TypeError as exc:  # a missing required field
-        missing = [f for f in ("split_radius", "fill_height") if f not in fields]
+        missing = [f.name for f in _SCENE_TABLE if f.required and f.name not in fields]
         raise ConfigError(f"{where}: missing {', '.join(missing)}" if missing
                           else f"{where}: {exc}") from None
     except ValueError as exc:

@@ -15,14 +15,17 @@ node number of site ``(r, h)`` is ``r * (H + 1) + h`` (C order of the
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from numbers import Integral, Real
 
 import numpy as np
 
 from . import rules as _rules
 
-__all__ = ["Scene", "STENCILS", "PATHS", "COST_RULES", "REFRESH_RULES"]
+__all__ = ["Scene", "SceneField", "SCENE_FIELDS", "SCENE_FIELD_NAMES", "SCENE_ALIASES",
+           "add_scene_arguments", "scene_arguments", "STENCILS", "PATHS", "COST_RULES",
+           "REFRESH_RULES"]
 
 # The choices come from the rules themselves (one definition each).
 PATHS = _rules.PATHS
@@ -54,6 +57,116 @@ def _check_choice(name: str, value, choices) -> str:
     if not isinstance(value, str) or value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
     return str(value)
+
+
+def _check_real(name: str, value, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(float(value)):
+        raise ValueError(f"{name} must be a finite number in [{lo:g}, {hi:g}], got {value!r}")
+    if not lo <= float(value) <= hi:
+        raise ValueError(f"{name} must be in [{lo:g}, {hi:g}], got {value!r}")
+    return float(value) + 0.0  # -0.0 -> 0.0: one canonical JSON, one run key
+
+
+def _check_number_choice(name: str, value, choices) -> int:
+    if isinstance(value, bool) or not isinstance(value, Real) or value not in choices:
+        raise ValueError(f"{name} must be {' or '.join(map(str, choices))}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class SceneField:
+    """One field of :class:`Scene`, declared once as data.
+
+    The configuration files, ``Scene.from_dict``, the result store's columns,
+    the CLI flags and :meth:`Scene.describe` are all generated from
+    :data:`SCENE_FIELDS`, so a new field (a new variant) is added in one place.
+
+    Attributes
+    ----------
+    name : str
+        The field (and TOML key, store column, ``--flag-name``).
+    kind : {"int", "real", "choice", "number_choice"}
+        How a value is checked.
+    help : str
+        One line for ``--help``.
+    default : object
+        The default, or :data:`REQUIRED`.
+    alias : str or None
+        The paper's symbol, accepted as a spelling in TOML files.
+    choices : tuple
+        Allowed values (for the choice kinds).
+    minimum, maximum : float or None
+        Range of a number.
+    column : {"INTEGER", "REAL", "TEXT"}
+        SQL type of the field's column in the result store.
+    label : str
+        How :meth:`Scene.describe` prints the field: a format string with
+        ``{v}`` (the value) and ``{ratio}`` (H / R_s).
+    rank : int
+        Place in that description (the paper's parameters first, then the
+        path variant, then the other variants).
+    metavar : str or None
+        The value's name in ``--help``.
+    free_only : bool
+        Meaningful only for free paths (the directed lattice stops at R_s).
+    """
+
+    name: str
+    kind: str
+    help: str
+    default: object
+    alias: str | None = None
+    choices: tuple = ()
+    minimum: float | None = None
+    maximum: float | None = None
+    column: str = "INTEGER"
+    label: str = "{v}"
+    rank: int = 0
+    metavar: str | None = None
+    free_only: bool = False
+
+    @property
+    def flag(self) -> str:
+        """The CLI flag, ``--split-radius`` for ``split_radius``."""
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    def check(self, value):
+        """``value`` validated and converted, or ``ValueError`` naming the field and value."""
+        if value is None and self.default is None:
+            return None
+        if self.kind == "int":
+            return _check_int(self.name, value, int(self.minimum))
+        if self.kind == "real":
+            return _check_real(self.name, value, self.minimum, self.maximum)
+        if self.kind == "number_choice":
+            return _check_number_choice(self.name, value, self.choices)
+        return _check_choice(self.name, value, self.choices)
+
+    def add_argument(self, parser) -> None:
+        """Add this field's flag to an argparse parser or argument group."""
+        convert = {"int": int, "real": float, "number_choice": int}.get(self.kind, str)
+        metavar = self.metavar or ("{" + ",".join(map(str, self.choices)) + "}")
+        text = self.help
+        if not self.required and self.default is not None:
+            text += f" (default {self.default})"
+        parser.add_argument(self.flag, dest=self.name, type=convert, metavar=metavar,
+                            default=None, help=text)
+
+
+REQUIRED = object()  # marks a field without a default
+_SPEC = "scene_field"
+
+
+def _field(kind: str, help: str, default=REQUIRED, **spec):
+    """A dataclass field of :class:`Scene` carrying its :class:`SceneField` description."""
+    meta = {_SPEC: dict(kind=kind, help=help, default=default, **spec)}
+    if default is REQUIRED:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
 
 
 # Sizes beyond which a lattice would not fit the memory of a workstation; a
@@ -103,45 +216,41 @@ class Scene:
     (11, 7)
     """
 
-    split_radius: int
-    fill_height: int
-    disorder: float = 0.5
-    stencil: int = 8
-    paths: str = "free"
-    cost_rule: str = "midpoint"
-    refresh: str = "nn"
-    margin: int | None = None
-    outer_radius: int | None = None
+    # The fields, in order, each declared once: everything that lists the
+    # scene's fields (files, store, CLI, descriptions) reads SCENE_FIELDS.
+    split_radius: int = _field("int", "R_s, lattice units (>= 1)", alias="R_s", minimum=1,
+                               label="R_s = {v}", rank=0, metavar="R_S")
+    fill_height: int = _field("int", "H, lattice units (>= 1)", alias="H", minimum=1,
+                              label="H = {v} (H/R_s = {ratio:.3g})", rank=1, metavar="H")
+    disorder: float = _field("real", "alpha in [0, 1]; 1 = deterministic", 0.5, alias="alpha",
+                             minimum=0.0, maximum=1.0, column="REAL", label="alpha = {v:g}", rank=2,
+                             metavar="ALPHA")
+    stencil: int = _field("number_choice", "moves", 8, choices=STENCILS, label="stencil {v}", rank=4)
+    paths: str = _field("choice", "path variant", "free", choices=PATHS, column="TEXT",
+                        label="{v} paths", rank=3)
+    cost_rule: str = _field("choice", "arc weight rule", "midpoint", choices=COST_RULES,
+                            column="TEXT", label="{v} cost", rank=5)
+    refresh: str = _field("choice", "refresh rule", "nn", choices=REFRESH_RULES, column="TEXT",
+                          label="refresh {v}", rank=6)
+    margin: int | None = _field("int", "free paths: columns beyond R_s", None, minimum=1,
+                                label="margin {v}", rank=7, metavar="N", free_only=True)
+    outer_radius: int | None = _field("int", "free paths: outer wall radius instead of a margin",
+                                      None, minimum=2, label="outer radius {v}", rank=8, metavar="R",
+                                      free_only=True)
     _moves: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 - frozen dataclass
-        set_("split_radius", _check_int("split_radius", self.split_radius, 1))
-        set_("fill_height", _check_int("fill_height", self.fill_height, 1))
-        a = self.disorder
-        if isinstance(a, bool) or not isinstance(a, Real) or not math.isfinite(float(a)):
-            raise ValueError(f"disorder must be a finite number in [0, 1], got {a!r}")
-        if not 0.0 <= float(a) <= 1.0:
-            raise ValueError(f"disorder must be in [0, 1], got {a!r}")
-        set_("disorder", float(a) + 0.0)  # -0.0 -> 0.0: one canonical JSON, one run key
-        st = self.stencil
-        if isinstance(st, bool) or not isinstance(st, Real) or st not in STENCILS:
-            raise ValueError(f"stencil must be 8 or 16, got {st!r}")
-        set_("stencil", int(st))
-        set_("paths", _check_choice("paths", self.paths, PATHS))
-        set_("cost_rule", _check_choice("cost_rule", self.cost_rule, COST_RULES))
-        set_("refresh", _check_choice("refresh", self.refresh, REFRESH_RULES))
-        if self.margin is not None:
-            set_("margin", _check_int("margin", self.margin, 1))
+        for f in SCENE_FIELDS:
+            set_(f.name, f.check(getattr(self, f.name)))
         if self.outer_radius is not None:
-            o = _check_int("outer_radius", self.outer_radius, 2)
+            o = self.outer_radius
             if o <= self.split_radius:
                 raise ValueError(
                     f"outer_radius must be > split_radius ({self.split_radius}), got {o!r}")
             if self.margin is not None:
                 raise ValueError("give margin or outer_radius, not both "
                                  f"(margin={self.margin!r}, outer_radius={o!r})")
-            set_("outer_radius", o)
         n = self.shape[0] * self.shape[1]
         if n > MAX_SITES:
             raise ValueError(f"lattice of {n} sites exceeds the limit of {MAX_SITES} "
@@ -204,26 +313,102 @@ class Scene:
         m[:, -1] = True
         return m
 
+    def fields(self) -> dict:
+        """The fields' values by name, in :data:`SCENE_FIELDS` order."""
+        return {f.name: getattr(self, f.name) for f in SCENE_FIELDS}
+
     def to_dict(self) -> dict:
-        """Canonical, JSON-ready parameters (the derived lattice included)."""
-        d = {k: v for k, v in asdict(self).items() if not k.startswith("_")}
+        """Canonical, JSON-ready parameters (the derived lattice included).
+
+        Returns
+        -------
+        dict
+            The fields in :data:`SCENE_FIELDS` order, then ``r_max``.
+        """
+        d = self.fields()
         d["r_max"] = self.r_max
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Scene":
-        """Inverse of :meth:`to_dict`; unknown keys raise a ``ValueError`` naming them."""
+    def from_dict(cls, d: dict) -> Scene:
+        """Inverse of :meth:`to_dict`.
+
+        Parameters
+        ----------
+        d : dict
+            Field values by name (``r_max`` is derived, and ignored).
+
+        Returns
+        -------
+        Scene
+
+        Raises
+        ------
+        ValueError
+            An unknown key (named in the message) or a bad value.
+        """
         d = dict(d)
         d.pop("r_max", None)
-        known = {"split_radius", "fill_height", "disorder", "stencil", "paths", "cost_rule",
-                 "refresh", "margin", "outer_radius"}
-        unknown = sorted(set(d) - known)
+        unknown = sorted(set(d) - set(SCENE_FIELD_NAMES))
         if unknown:
             raise ValueError(f"unknown scene field(s): {', '.join(unknown)}")
         return cls(**d)
 
-    def replace(self, **changes) -> "Scene":
+    def replace(self, **changes) -> Scene:
         """A copy with some fields changed (and validated again)."""
-        d = {k: v for k, v in asdict(self).items() if not k.startswith("_")}
+        d = self.fields()
         d.update(changes)
         return Scene(**d)
+
+    def describe(self) -> str:
+        """The scene in one line, as the CLI, the figures and sweep listings print it.
+
+        Examples
+        --------
+        >>> Scene(split_radius=60, fill_height=30).describe()
+        'R_s = 60, H = 30 (H/R_s = 0.5), alpha = 0.5; free paths, stencil 8, midpoint cost, refresh nn'
+        """
+        ratio = self.fill_height / self.split_radius
+        parts = [f.label.format(v=getattr(self, f.name), ratio=ratio)
+                 for f in sorted(SCENE_FIELDS, key=lambda f: f.rank)
+                 if getattr(self, f.name) is not None]
+        # the paper's three parameters, then the variants
+        return ", ".join(parts[:3]) + "; " + ", ".join(parts[3:])
+
+
+#: The scene's fields, in order (see :class:`SceneField`).
+SCENE_FIELDS: tuple[SceneField, ...] = tuple(
+    SceneField(f.name, **f.metadata[_SPEC]) for f in dataclass_fields(Scene) if _SPEC in f.metadata)
+SCENE_FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in SCENE_FIELDS)
+#: The paper's symbols accepted as spellings of field names (``R_s``, ``H``, ``alpha``).
+SCENE_ALIASES: dict[str, str] = {f.alias: f.name for f in SCENE_FIELDS if f.alias}
+
+
+def add_scene_arguments(parser) -> None:
+    """Add one flag per scene field (``--split-radius`` ...) to an argparse parser or group.
+
+    Every flag defaults to ``None`` ("not given"), so values from a file can
+    stand; :func:`scene_arguments` collects what was given.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser or argument group
+    """
+    for f in SCENE_FIELDS:
+        f.add_argument(parser)
+
+
+def scene_arguments(namespace) -> dict:
+    """The scene fields of parsed arguments (``None`` where a flag was not given).
+
+    Parameters
+    ----------
+    namespace : argparse.Namespace
+        Parsed by a parser that :func:`add_scene_arguments` set up.
+
+    Returns
+    -------
+    dict
+        ``{field name: value or None}`` for every scene field.
+    """
+    return {f.name: getattr(namespace, f.name, None) for f in SCENE_FIELDS}

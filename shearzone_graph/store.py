@@ -31,6 +31,7 @@ import numpy as np
 
 from ._version import __version__
 from .persist import canonical_json, json_value
+from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
 
 __all__ = ["ResultStore", "StoreError", "run_key", "SCHEMA_VERSION", "APPLICATION_ID",
            "SCALAR_COLUMNS"]
@@ -39,10 +40,18 @@ SCHEMA_VERSION = 1
 APPLICATION_ID = 0x535A4731  # "SZG1"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
-SCENE_COLUMNS = (("split_radius", "INTEGER"), ("fill_height", "INTEGER"),
-                 ("height_ratio", "REAL"), ("disorder", "REAL"), ("stencil", "INTEGER"),
-                 ("paths", "TEXT"), ("cost_rule", "TEXT"), ("refresh", "TEXT"),
-                 ("margin", "INTEGER"), ("outer_radius", "INTEGER"), ("r_max", "INTEGER"))
+def _scene_columns() -> tuple:
+    """The scene's fields (from its field table), ``height_ratio`` beside ``fill_height``,
+    and the derived ``r_max``."""
+    cols = []
+    for f in SCENE_FIELDS:
+        cols.append((f.name, f.column))
+        if f.name == "fill_height":
+            cols.append(("height_ratio", "REAL"))
+    return tuple(cols) + (("r_max", "INTEGER"),)
+
+
+SCENE_COLUMNS = _scene_columns()
 INPUT_COLUMNS = (("bands_requested", "INTEGER"), ("engine", "TEXT"), ("seed", "INTEGER"),
                  ("spawn_key", "TEXT"), ("replica", "INTEGER"), ("version", "TEXT"))
 RESULT_COLUMNS = (("R_c", "REAL"), ("R_c_err", "REAL"), ("W", "REAL"), ("W_err", "REAL"),
@@ -358,9 +367,9 @@ class ResultStore:
         """The scalar columns of every run as a pandas DataFrame (one row per run, by key)."""
         import pandas as pd
 
-        cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs ORDER BY "
-                                "split_radius, fill_height, disorder, stencil, paths, cost_rule, "
-                                "refresh, bands_requested, engine, replica, key")
+        order = ", ".join(SCENE_FIELD_NAMES + ("bands_requested", "engine", "replica", "key"))
+        cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs "
+                                f"ORDER BY {order}")
         df = pd.DataFrame(cur.fetchall(), columns=["key", *SCALAR_COLUMNS])
         # Types a CSV reader would infer: missing numbers are NaN (an integer
         # column with gaps becomes float), flags are booleans.

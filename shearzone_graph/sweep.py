@@ -85,10 +85,9 @@ class RunSpec:
                    int(d.get("replica", 0)), dict(d.get("values", {})))
 
     def describe(self) -> str:
-        s = self.scene
-        return (f"R_s={s.split_radius} H={s.fill_height} alpha={s.disorder:g} {s.paths} "
-                f"stencil={s.stencil} {s.cost_rule} refresh={s.refresh} bands={self.bands} "
-                f"engine={self.engine} replica={self.replica}")
+        """The run in one line: the scene's description, then length, engine and replica."""
+        return (f"{self.scene.describe()}; {self.bands} bands, engine {self.engine}, "
+                f"replica {self.replica}")
 
 
 def plan_sweep(grid: SweepGrid) -> list[RunSpec]:

@@ -75,3 +75,51 @@ def test_dict_round_trip_and_unknown_keys():
 def test_too_large_lattice_refused():
     with pytest.raises(ValueError, match="exceeds the limit"):
         Scene(split_radius=100_000, fill_height=100_000)
+
+
+# --- the field table ---------------------------------------------------------------------
+def test_field_table_is_the_dataclass():
+    from dataclasses import fields
+
+    from shearzone_graph.scene import SCENE_FIELD_NAMES
+
+    assert SCENE_FIELD_NAMES == tuple(f.name for f in fields(Scene) if f.init)
+
+
+def test_field_table_generates_files_store_and_flags():
+    import argparse
+
+    from shearzone_graph import config, store
+    from shearzone_graph.scene import (SCENE_ALIASES, SCENE_FIELDS, add_scene_arguments,
+                                       scene_arguments)
+
+    names = [f.name for f in SCENE_FIELDS]
+    assert [c for c, _ in store.SCENE_COLUMNS if c in names] == names
+    assert dict(store.SCENE_COLUMNS)["disorder"] == "REAL"
+    assert [a for a in config.GRID_AXES if a in names] == names
+    assert SCENE_ALIASES == {"R_s": "split_radius", "H": "fill_height", "alpha": "disorder"}
+    # every field is a flag, and the flags make the scene they describe
+    p = argparse.ArgumentParser()
+    add_scene_arguments(p)
+    want = Scene(split_radius=12, fill_height=5, disorder=0.25, stencil=16, paths="free",
+                 cost_rule="arrival", refresh="nnn", outer_radius=20)
+    argv = []
+    for f in SCENE_FIELDS:
+        v = getattr(want, f.name)
+        if v is not None:
+            argv += [f.flag, str(v)]
+    got = scene_arguments(p.parse_args(argv))
+    assert Scene(**{k: v for k, v in got.items() if v is not None}) == want
+    assert scene_arguments(p.parse_args([])) == dict.fromkeys(names)
+    # and the TOML spellings
+    c = config.run_config(overrides={"split_radius": 12, "fill_height": 5})
+    assert c.scene == Scene(12, 5)
+
+
+def test_describe():
+    assert Scene(60, 30).describe() == ("R_s = 60, H = 30 (H/R_s = 0.5), alpha = 0.5; free paths, "
+                                        "stencil 8, midpoint cost, refresh nn")
+    d = Scene(10, 7, disorder=0.0, paths="directed", stencil=16, refresh="path").describe()
+    assert d == ("R_s = 10, H = 7 (H/R_s = 0.7), alpha = 0; directed paths, stencil 16, "
+                 "midpoint cost, refresh path")
+    assert Scene(5, 3, outer_radius=9).describe().endswith("refresh nn, outer radius 9")
