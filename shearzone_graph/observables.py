@@ -11,15 +11,50 @@ the one to the right of the direction of travel is outer (the inner region
 lies to the left of a band walked from the split point), so it is closed
 for the flood, and it keeps omega = 0.
 
+Two ways to the same integers
+-----------------------------
+:func:`band_omega2_flood` labels the 4-connected regions of the whole lattice:
+the definition, kept as the test oracle. :class:`BlockAccumulator` gets the
+same integers from the band alone, in ``O(band length)`` per band:
+
+* Close the band into a loop outside the lattice: from its end straight up
+  past the surface (open band) or left past the axis (closed band), down
+  outside the axis, and back under the bottom to the split point. Inner
+  sites are the sites inside that loop, off the band and off the knight
+  blockers.
+* A horizontal ray from a site towards the axis, at height ``h + 0`` (just
+  above the row, so that it never meets a vertex), crosses the loop an odd
+  number of times exactly when the site is inside. Each crossing of row
+  ``h`` "toggles" insideness from some ``r = t`` on: the outside-the-axis
+  part of the loop toggles at ``t = 0`` (every row of an open band; the rows
+  below a closed band's end), each band step spanning the row toggles where
+  it crosses it, and an open band's closing segment toggles at ``r_end + 1``
+  on the surface row. Sorted by ``r``, a row's toggles alternate ``+1, -1,
+  ...``: a difference array along ``r``, summed (``cumsum``) only when the
+  field is read.
+* Band sites then get 1 and blockers 0, by point corrections.
+
+The loop's inside equals the flood fill's inner region when the band (with
+its knight blockers threaded in) does not come back next to itself: a
+pocket closed off by the band touching itself is not connected to the bottom
+and is outer for the flood. Bands that do touch themselves (two wall sites
+8-adjacent but three or more steps apart along the band) are rare; they are
+detected in ``O(band length)`` and measured by the flood fill, so the
+integers are identical in every case. ``tests/test_observables.py`` compares
+both on bands of every engine and variant.
+
 Fields are accumulated as integers (``2 * omega``: 2 inner, 1 band), so sums
 are exact and a resumed run reproduces an uninterrupted one bit for bit.
 """
 
 from __future__ import annotations
 
+from typing import Iterable, Sequence
+
 import numpy as np
 from scipy import ndimage
 
+from .rules import Stencil
 from .scene import Scene
 
 __all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAccumulator",
@@ -27,44 +62,64 @@ __all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAcc
 
 OBSERVABLES = ("omega", "occurrence", "ends", "costs")
 
+#: Fields a :class:`BlockAccumulator` can hold.
+FIELDS = ("omega", "occurrence")
+
 _FOUR = ndimage.generate_binary_structure(2, 1)
+_EIGHT = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)],
+                  dtype=np.int64)
 
 
-def _knight_blockers(sites: np.ndarray) -> np.ndarray:
-    """Sites right of each knight segment, which must stop a 4-connected flood."""
+def _knight_blockers(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sites right of each knight segment, which must stop a 4-connected flood.
+
+    Returns ``(blockers, steps)``: the ``(k, 2)`` blocker sites and the index
+    ``i`` of the step ``sites[i] -> sites[i + 1]`` each one belongs to.
+    """
+    sites = np.asarray(sites, dtype=np.int64)
     d = np.diff(sites, axis=0)
-    knight = (np.abs(d).sum(axis=1) == 3)
-    if not knight.any():
-        return np.zeros((0, 2), dtype=np.int64)
-    p = sites[:-1][knight]
+    knight = np.flatnonzero(Stencil.is_knight(d))
+    if not knight.size:
+        return np.zeros((0, 2), dtype=np.int64), knight
+    p = sites[knight]
     d = d[knight]
+    dr, dh = d[:, 0], d[:, 1]
     # The two sites straddling the midpoint m = p + d/2 are m +- e, with e a
     # half step along the axis of the odd component; inner is the one with a
     # positive component along the left normal (-dh, dr).
-    odd_r = (np.abs(d[:, 0]) == 1)
-    out = np.empty_like(p)
-    for i in range(len(p)):
-        dr, dh = int(d[i, 0]), int(d[i, 1])
-        if odd_r[i]:
-            a = (p[i, 0] + (dr - 1) // 2, p[i, 1] + dh // 2)   # left of m in r
-            b = (a[0] + 1, a[1])
-        else:
-            a = (p[i, 0] + dr // 2, p[i, 1] + (dh - 1) // 2)   # below m in h
-            b = (a[0], a[1] + 1)
-        m = (p[i, 0] + dr / 2, p[i, 1] + dh / 2)
-        left = (-dh, dr)
-        sa = (a[0] - m[0]) * left[0] + (a[1] - m[1]) * left[1]
-        out[i] = b if sa > 0 else a
-    return out
+    odd_r = np.abs(dr) == 1
+    a = np.where(odd_r[:, None],
+                 np.column_stack([p[:, 0] + (dr - 1) // 2, p[:, 1] + dh // 2]),
+                 np.column_stack([p[:, 0] + dr // 2, p[:, 1] + (dh - 1) // 2]))
+    b = a + np.where(odd_r[:, None], [1, 0], [0, 1])
+    # (a - m) . left, doubled to stay in integers
+    sa = (2 * a[:, 0] - 2 * p[:, 0] - dr) * (-dh) + (2 * a[:, 1] - 2 * p[:, 1] - dh) * dr
+    return np.where((sa > 0)[:, None], b, a), knight
 
 
 def band_omega2_flood(scene: Scene, sites: np.ndarray) -> np.ndarray:
-    """``2 * omega`` of one band by 4-connected flood fill (any path variant)."""
+    """``2 * omega`` of one band by 4-connected flood fill (any path variant).
+
+    The definition, in ``O(lattice)`` per band: the oracle that
+    :class:`BlockAccumulator` is tested against.
+
+    Parameters
+    ----------
+    scene : Scene
+    sites : ndarray of int, shape (k, 2)
+        The band's ``(r, h)`` sites in path order.
+
+    Returns
+    -------
+    ndarray of int8, shape ``scene.shape``
+        2 on inner sites, 1 on band sites, 0 elsewhere.
+    """
+    sites = np.asarray(sites, dtype=np.int64)
     shape = scene.shape
     band = np.zeros(shape, dtype=bool)
     band[sites[:, 0], sites[:, 1]] = True
     wall = band.copy()
-    kb = _knight_blockers(sites)
+    kb, _ = _knight_blockers(sites)
     if len(kb):
         wall[kb[:, 0], kb[:, 1]] = True
     labels, _ = ndimage.label(~wall, structure=_FOUR)
@@ -83,8 +138,19 @@ def band_omega2_directed(scene: Scene, sites: np.ndarray) -> np.ndarray:
     it crosses holds one run of band sites, and inner is ``r`` left of the
     run. A knight move ``(-1, +2)`` skips a row, which it crosses at
     ``r - 1/2``; rows above a closed band's end are outer.
+
+    Parameters
+    ----------
+    scene : Scene
+        A directed scene.
+    sites : ndarray of int, shape (k, 2)
+
+    Returns
+    -------
+    ndarray of int8, shape ``scene.shape``
     """
     n_r, n_h = scene.shape
+    sites = np.asarray(sites, dtype=np.int64)
     thresh = np.zeros(n_h)          # inner iff r < thresh[h]
     r, h = sites[:, 0], sites[:, 1]
     # first visit of each row is the run's right end; the run's left end is the min
@@ -100,45 +166,264 @@ def band_omega2_directed(scene: Scene, sites: np.ndarray) -> np.ndarray:
     return out
 
 
+class _BandGeometry:
+    """Scratch space of one scene for the row-crossing rule (one stamp array)."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.n_r, self.n_h = scene.shape
+        # stamp[r, h] = position of (r, h) along the current wall path, -1 elsewhere;
+        # padded by one site on each side so that neighbour look-ups need no bounds test
+        self.stamp = np.full((self.n_r + 2, self.n_h + 2), -1, dtype=np.int64)
+        self.fallbacks = 0      # bands measured by the flood fill (they touch themselves)
+        self.bands = 0
+
+    def touches_itself(self, wall: np.ndarray) -> bool:
+        """Whether two wall sites 3 or more steps apart are equal or 8-adjacent."""
+        st = self.stamp
+        r = wall[:, 0] + 1
+        h = wall[:, 1] + 1
+        idx = np.arange(len(wall), dtype=np.int64)
+        st[r, h] = idx
+        try:
+            if not np.array_equal(st[r, h], idx):     # a site visited twice
+                return True
+            for dr, dh in _EIGHT:
+                j = st[r + dr, h + dh]
+                if np.any((j >= 0) & (np.abs(j - idx) >= 3)):
+                    return True
+            return False
+        finally:
+            st[r, h] = -1
+
+    def omega2_updates(self, sites: np.ndarray):
+        """Difference-array updates ``(flat positions, values)`` of ``2 * omega``.
+
+        Positions index an ``(n_r + 1, n_h)`` array ``D`` in C order; the band's
+        field is ``cumsum(D, axis=0)[:n_r]``. Returns ``None`` when the band
+        touches itself (measure it by the flood fill instead).
+        """
+        n_r, n_h = self.n_r, self.n_h
+        sites = np.asarray(sites, dtype=np.int64)
+        self.bands += 1
+        kb, kstep = _knight_blockers(sites)
+        if len(kb):
+            wall = np.insert(sites, kstep + 1, kb, axis=0)
+        else:
+            wall = sites
+        if self.touches_itself(wall):
+            self.fallbacks += 1
+            return None
+        r, h = sites[:, 0], sites[:, 1]
+        lo_is_a = h[:-1] <= h[1:]
+        rl = np.where(lo_is_a, r[:-1], r[1:])
+        hl = np.where(lo_is_a, h[:-1], h[1:])
+        ru = np.where(lo_is_a, r[1:], r[:-1])
+        dh = np.abs(np.diff(h))
+        # where a step spanning row hl (and hl + 1 for a knight (+-1, +-2)) crosses it,
+        # seen from just above the row: the first site right of the crossing
+        t = rl + (ru >= rl)
+        t2 = rl + (ru > rl)
+        one = dh >= 1
+        two = dh == 2
+        end_r, end_h = int(r[-1]), int(h[-1])
+        closed = end_r == 0
+        left_rows = np.arange(end_h if closed else n_h, dtype=np.int64)
+        tog_t = [np.zeros(left_rows.size, dtype=np.int64), t[one], t2[two]]
+        tog_h = [left_rows, hl[one], hl[two] + 1]
+        if not closed:          # the closing segment up from the surface end
+            tog_t.append(np.array([end_r + 1]))
+            tog_h.append(np.array([end_h]))
+        tt = np.concatenate(tog_t)
+        th = np.concatenate(tog_h)
+        key = th * (n_r + 1) + tt              # row-major by (h, t)
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        th = th[order]
+        tt = tt[order]
+        row_start = np.searchsorted(key, th * (n_r + 1), side="left")
+        k_in_row = np.arange(key.size) - row_start
+        sign = 1 - 2 * (k_in_row & 1)           # +1, -1, +1, ... along each row
+        # insideness (before corrections) at the band sites and the blockers
+        pts = np.concatenate([sites, kb]) if len(kb) else sites
+        pk = pts[:, 1] * (n_r + 1) + pts[:, 0]
+        below = np.searchsorted(key, pk, side="right") - np.searchsorted(
+            key, pts[:, 1] * (n_r + 1), side="left")
+        inside = below & 1
+        n_band = len(sites)
+        want = np.zeros(len(pts), dtype=np.int64)
+        want[:n_band] = 1                        # band sites 1, blockers 0
+        corr = want - 2 * inside
+        pos = np.concatenate([tt * n_h + th, pts[:, 0] * n_h + pts[:, 1],
+                              (pts[:, 0] + 1) * n_h + pts[:, 1]])
+        val = np.concatenate([2 * sign, corr, -corr])
+        return pos, val
+
+
+def _dense_from_updates(scene: Scene, pos: np.ndarray, val: np.ndarray) -> np.ndarray:
+    n_r, n_h = scene.shape
+    D = np.zeros((n_r + 1) * n_h, dtype=np.int64)
+    np.add.at(D, pos, val)
+    return np.cumsum(D.reshape(n_r + 1, n_h), axis=0)[:n_r]
+
+
 def band_omega2(scene: Scene, sites: np.ndarray) -> np.ndarray:
-    """``2 * omega`` of one band: the row rule for directed scenes, else the flood fill."""
-    if scene.paths == "directed":
-        return band_omega2_directed(scene, sites)
-    return band_omega2_flood(scene, sites)
+    """``2 * omega`` of one band (any path variant), by the row-crossing rule.
+
+    Equal to :func:`band_omega2_flood` for every band; a band that touches
+    itself is measured by the flood fill.
+
+    Parameters
+    ----------
+    scene : Scene
+    sites : ndarray of int, shape (k, 2)
+        The band's ``(r, h)`` sites in path order.
+
+    Returns
+    -------
+    ndarray of int8, shape ``scene.shape``
+    """
+    up = _BandGeometry(scene).omega2_updates(sites)
+    if up is None:
+        return band_omega2_flood(scene, sites)
+    return _dense_from_updates(scene, *up).astype(np.int8)
 
 
 class BlockAccumulator:
-    """Sums of per-band fields in blocks of consecutive bands.
+    """Exact integer sums of per-band fields, in blocks of consecutive bands.
 
     Blocks start one band long; whenever ``2 * max_blocks`` blocks are
     complete, neighbours are merged and the block length doubles. Burn-in is
     discarded in whole blocks, and the blocks feed the jackknife error bars.
-    Storage is ``O(max_blocks * lattice)``, independent of the run length.
+    Storage is ``O(max_blocks * lattice)``, independent of the run length;
+    the work per band is ``O(band length)``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene whose bands are accumulated (a shape tuple is accepted for
+        the dense methods :meth:`add` and :meth:`add_field` only).
+    fields : iterable of {"omega", "occurrence"}
+    max_blocks : int
+    band_weight : int
+        The sum of the weights given to :meth:`add_band` between two
+        :meth:`close_band` calls (checked there). Ties share a band among its
+        ``k`` tied ends with integer weights ``band_weight // k``; choose
+        ``band_weight`` divisible by every ``k`` that can occur (840, the
+        least common multiple of 1..8, serves up to 8 tied ends).
+
+    Notes
+    -----
+    How the band dynamics calls it, once per band::
+
+        acc = BlockAccumulator(scene, ("omega", "occurrence"), max_blocks, band_weight=W)
+        for sites_k, w_k in zip(paths_of_tied_ends, weights):   # sum(w_k) == W
+            acc.add_band(sites_k, w_k)
+        acc.close_band()
+
+    and to read it, ``blocks, lengths, first = acc.blocks("omega", burn_in)``:
+    each block holds the int64 sum over its bands of ``weight * 2 * omega_b``
+    (``omega``) or ``weight * [site on band]`` (``occurrence``), so the mean
+    field of a block is ``block / (2 * length * band_weight)`` for omega and
+    ``block / (length * band_weight)`` for the occurrence.
+
+    Internally omega is kept as a difference array along ``r`` (the band's
+    row crossings) and summed once per block read; :meth:`state` writes plain
+    fields, so checkpoints do not depend on the representation.
     """
 
-    def __init__(self, shape, fields, max_blocks: int = 16):
-        self.shape = tuple(shape)
+    def __init__(self, scene, fields: Iterable[str], max_blocks: int = 16, band_weight: int = 1):
+        if isinstance(scene, Scene):
+            self.scene = scene
+            self.shape = scene.shape
+        else:
+            self.scene = None
+            self.shape = tuple(int(x) for x in scene)
         self.fields = tuple(fields)
+        bad = [f for f in self.fields if f not in FIELDS]
+        if bad:
+            raise ValueError(f"fields must be among {', '.join(FIELDS)}; got {bad[0]!r}")
         self.max_blocks = int(max_blocks)
+        if isinstance(band_weight, bool) or int(band_weight) != band_weight or band_weight < 1:
+            raise ValueError(f"band_weight must be an integer >= 1, got {band_weight!r}")
+        self.band_weight = int(band_weight)
+        n_r, n_h = self.shape
+        self._store_shape = {f: ((n_r + 1, n_h) if f == "omega" else (n_r, n_h))
+                             for f in self.fields}
         self.block_len = 1
-        self.done = {f: [] for f in self.fields}   # complete blocks
-        self.cur = {f: np.zeros(self.shape, dtype=np.int32) for f in self.fields}
+        self.done = {f: [] for f in self.fields}   # complete blocks (internal form)
+        self.cur = {f: self._zeros(f) for f in self.fields}
         self.cur_n = 0
         self.n_done = 0                             # bands in complete blocks
+        self._cur_weight = 0                        # add_band weight since the last close
+        self._geom = _BandGeometry(self.scene) if self.scene is not None else None
+
+    def _zeros(self, f):
+        return np.zeros(self._store_shape[f], dtype=np.int64)
+
+    # --- adding ---------------------------------------------------------------------
+    def add_band(self, sites: np.ndarray, weight: int = 1) -> None:
+        """Add one band (or one tied end's share of it) with an integer weight.
+
+        Parameters
+        ----------
+        sites : ndarray of int, shape (k, 2)
+            The band's ``(r, h)`` sites in path order, split point first.
+        weight : int
+            Integer weight (exact, int64); the weights of one band must sum to
+            ``band_weight`` before :meth:`close_band`.
+        """
+        if self._geom is None:
+            raise ValueError("add_band needs the accumulator to be built from a Scene")
+        if isinstance(weight, bool) or int(weight) != weight or weight < 1:
+            raise ValueError(f"weight must be an integer >= 1, got {weight!r}")
+        w = int(weight)
+        sites = np.asarray(sites, dtype=np.int64)
+        n_h = self.shape[1]
+        if "omega" in self.cur:
+            D = self.cur["omega"].reshape(-1)
+            up = self._geom.omega2_updates(sites)
+            if up is None:          # the band touches itself: the flood fill decides
+                f = band_omega2_flood(self.scene, sites).astype(np.int64)
+                self._add_dense_omega(w * f)
+            else:
+                pos, val = up
+                np.add.at(D, pos, w * val)
+        if "occurrence" in self.cur:
+            occ = self.cur["occurrence"].reshape(-1)
+            np.add.at(occ, sites[:, 0] * n_h + sites[:, 1], w)
+        self._cur_weight += w
+
+    def _add_dense_omega(self, arr) -> None:
+        D = self.cur["omega"]
+        D[:-1] += arr
+        D[1:] -= arr
 
     def add(self, name: str, where, value) -> None:
-        """Add ``value`` at ``where`` (an index expression) to field ``name``."""
+        """Add ``value`` at ``where`` (an index expression) to the occurrence field (dense)."""
+        if name == "omega":
+            raise ValueError("omega is added per band (add_band) or as a whole field (add_field)")
         self.cur[name][where] += value
 
     def add_field(self, name: str, arr) -> None:
-        self.cur[name] += arr
+        """Add a whole field (``O(lattice)``; :meth:`add_band` is the fast way)."""
+        arr = np.asarray(arr, dtype=np.int64)
+        if name == "omega":
+            self._add_dense_omega(arr)
+        else:
+            self.cur[name] += arr
 
     def close_band(self) -> None:
+        """End the current band (after its :meth:`add_band` calls)."""
+        if self._cur_weight and self._cur_weight != self.band_weight:
+            raise ValueError(f"the weights added for this band sum to {self._cur_weight}, "
+                             f"not band_weight = {self.band_weight}")
+        self._cur_weight = 0
         self.cur_n += 1
         if self.cur_n == self.block_len:
             for f in self.fields:
                 self.done[f].append(self.cur[f])
-                self.cur[f] = np.zeros(self.shape, dtype=np.int32)
+                self.cur[f] = self._zeros(f)
             self.n_done += self.cur_n
             self.cur_n = 0
             if self.fields and len(self.done[self.fields[0]]) == 2 * self.max_blocks:
@@ -147,36 +432,77 @@ class BlockAccumulator:
                     self.done[f] = [b[2 * i] + b[2 * i + 1] for i in range(self.max_blocks)]
                 self.block_len *= 2
 
+    # --- reading --------------------------------------------------------------------
+    def _field(self, f, block) -> np.ndarray:
+        if f == "omega":
+            return np.cumsum(block, axis=0)[:-1]
+        return block
+
+    @property
+    def fallback_fraction(self) -> float:
+        """Fraction of bands so far whose omega was measured by the flood fill."""
+        g = self._geom
+        return g.fallbacks / g.bands if g is not None and g.bands else 0.0
+
     def blocks(self, name: str, skip_bands: int = 0):
         """Blocks of ``name`` from band ``skip_bands`` on (rounded up to a block boundary).
 
-        Returns ``(blocks, lengths, first_band)``. The block being filled is
-        included with its own (shorter) length, so every band after the
-        burn-in is used; estimators weight blocks by length.
+        Returns
+        -------
+        blocks : list of ndarray of int64, shape ``scene.shape``
+            Weighted sums over each block's bands (see the class notes).
+        lengths : list of int
+            Bands per block. The block being filled is included with its own
+            (shorter) length, so every band after the burn-in is used;
+            estimators weight blocks by length.
+        first_band : int
+            The first band used.
         """
         first = -(-skip_bands // self.block_len)   # ceil: only whole blocks after burn-in
-        bl = list(self.done[name][first:])
+        bl = [self._field(name, b) for b in self.done[name][first:]]
         lens = [self.block_len] * len(bl)
         if self.cur_n and first * self.block_len <= self.n_done:
-            bl.append(self.cur[name])
+            bl.append(self._field(name, self.cur[name]))
             lens.append(self.cur_n)
         return bl, lens, min(first * self.block_len, self.n_done)
 
-    def state(self) -> dict:
+    # --- checkpoints ------------------------------------------------------------------
+    def state(self) -> tuple[dict, dict]:
+        """``(meta, arrays)``: JSON-ready numbers and plain int64 fields per block."""
         d = {"block_len": self.block_len, "cur_n": self.cur_n, "n_done": self.n_done,
-             "max_blocks": self.max_blocks, "shape": list(self.shape), "fields": list(self.fields)}
+             "max_blocks": self.max_blocks, "shape": list(self.shape), "fields": list(self.fields),
+             "band_weight": self.band_weight}
         arrays = {}
         for f in self.fields:
-            arrays[f"cur_{f}"] = self.cur[f]
-            arrays[f"done_{f}"] = (np.stack(self.done[f]) if self.done[f]
-                                   else np.zeros((0,) + self.shape, dtype=np.int32))
+            arrays[f"cur_{f}"] = self._field(f, self.cur[f])
+            arrays[f"done_{f}"] = (np.stack([self._field(f, b) for b in self.done[f]])
+                                   if self.done[f] else np.zeros((0,) + self.shape, dtype=np.int64))
         return d, arrays
 
     @classmethod
-    def from_state(cls, d: dict, arrays: dict) -> "BlockAccumulator":
-        acc = cls(d["shape"], d["fields"], d["max_blocks"])
+    def from_state(cls, d: dict, arrays: dict, scene: Scene | None = None) -> "BlockAccumulator":
+        """Inverse of :meth:`state` (checkpoints without ``band_weight`` have weight 1).
+
+        Parameters
+        ----------
+        d, arrays
+            What :meth:`state` returned.
+        scene : Scene, optional
+            Needed to continue with :meth:`add_band`.
+        """
+        shape = tuple(d["shape"])
+        if scene is not None and tuple(scene.shape) != shape:
+            raise ValueError(f"accumulator shape {shape} does not match the scene {scene.shape}")
+        acc = cls(scene if scene is not None else shape, d["fields"], d["max_blocks"],
+                  band_weight=d.get("band_weight", 1))
         acc.block_len, acc.cur_n, acc.n_done = d["block_len"], d["cur_n"], d["n_done"]
         for f in acc.fields:
-            acc.cur[f] = np.array(arrays[f"cur_{f}"], dtype=np.int32)
-            acc.done[f] = [np.array(b, dtype=np.int32) for b in arrays[f"done_{f}"]]
+            acc.cur[f] = acc._internal(f, arrays[f"cur_{f}"])
+            acc.done[f] = [acc._internal(f, b) for b in arrays[f"done_{f}"]]
         return acc
+
+    def _internal(self, f, arr) -> np.ndarray:
+        arr = np.asarray(arr, dtype=np.int64)
+        if f == "omega":
+            return np.diff(arr, axis=0, prepend=0, append=0) if arr.size else self._zeros(f)
+        return arr.copy()
