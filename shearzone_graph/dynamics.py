@@ -28,7 +28,7 @@ from .executor import LocalExecutor
 from .fits import ZoneFit, fit_profile_blocks
 from .graph import RadialCutGraph
 from .persist import read_checkpoint, write_checkpoint
-from .observables import OBSERVABLES, BlockAccumulator, band_omega2
+from .observables import OBSERVABLES, BlockAccumulator
 from .rules import refresh_rule, strength_rule
 from .scene import Scene
 from .stats import Stationarity, block_jackknife, integrated_time, stationarity
@@ -223,7 +223,7 @@ class Simulation:
         self._u_max = scene.u_max()
         self.graph = RadialCutGraph(scene, strength_from_xi(scene, self.xi))
         fields = tuple(f for f in ("omega", "occurrence") if f in self.observe)
-        self.acc = BlockAccumulator(scene.shape, fields, max_blocks=max_blocks)
+        self.acc = BlockAccumulator(scene, fields, max_blocks=max_blocks)
         self.n = 0
         self.series = {"mean_xi": [], "cost": [], "end_r": [], "end_h": [], "wall": []}
         self.timings = {"solve": 0.0, "refresh": 0.0, "observe": 0.0}
@@ -240,10 +240,8 @@ class Simulation:
         t1 = time.perf_counter()
         sc = self.scene
         s = band.sites
-        if "omega" in self.observe:
-            self.acc.add_field("omega", band_omega2(sc, s))
-        if "occurrence" in self.observe:
-            self.acc.add("occurrence", (s[:, 0], s[:, 1]), 1)
+        if self.acc.fields:
+            self.acc.add_band(s)
         self.acc.close_band()
         self.series["cost"].append(band.cost)
         self.series["end_r"].append(band.end[0])
@@ -333,7 +331,7 @@ class Simulation:
         sim.xi = np.array(arrays.pop("xi"))
         sim._u_max = scene.u_max()
         sim.graph = RadialCutGraph(scene, strength_from_xi(scene, sim.xi))
-        sim.acc = BlockAccumulator.from_state(meta["acc"], arrays)
+        sim.acc = BlockAccumulator.from_state(meta["acc"], arrays, scene=scene)
         sim.n = meta["n"]
         sim.series = {k: list(v) for k, v in meta["series"].items()}
         sim.timings = dict(meta["timings"])

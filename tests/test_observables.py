@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
-from shearzone_graph import (Scene, band_omega2_directed, band_omega2_flood, erf_profile,
-                             fit_profile, fit_profile_blocks, minimal_band, strength_field)
+from shearzone_graph import (Scene, band_omega2, band_omega2_directed, band_omega2_flood,
+                             erf_profile, fit_profile, fit_profile_blocks, minimal_band,
+                             strength_field)
+from shearzone_graph.observables import BlockAccumulator
 from shearzone_graph.testing import scenes_and_fields
 
 
@@ -78,3 +80,221 @@ def test_fit_statuses():
     assert fit_profile(x, wall).status == "at_boundary"
     f = fit_profile(x, np.zeros(30))
     assert np.isnan(f.position) and np.isnan(f.width)
+
+
+# --- the O(band length) accumulation against the flood fill --------------------------------
+def _engine_names():
+    """Every registered engine (the numba ones load on import of the package)."""
+    import shearzone_graph.engines as eng
+
+    names = getattr(eng, "registered", None)
+    names = names() if callable(names) else [n for n in eng.available_engines() if n != "auto"]
+    return [n for n in names if n != "networkx"]    # networkx: the same oracle, only slower
+
+
+def _bands_of_every_engine(scene, u):
+    from shearzone_graph.engines import get_engine
+
+    for name in _engine_names():
+        eng = get_engine(name, scene)
+        if eng.unsupported(scene) is None:
+            yield name, minimal_band(scene, u, name)
+
+
+def _accumulated(scene, paths_and_weights, fields=("omega", "occurrence")):
+    w = sum(k for _, k in paths_and_weights)
+    acc = BlockAccumulator(scene, fields, band_weight=w)
+    for p, k in paths_and_weights:
+        acc.add_band(p, k)
+    acc.close_band()
+    return acc
+
+
+def _one_band_omega2(scene, sites):
+    acc = _accumulated(scene, [(sites, 1)], fields=("omega",))
+    (blk,), (n,), _ = acc.blocks("omega")
+    assert n == 1
+    return blk
+
+
+@settings(max_examples=150, deadline=None)
+@given(scenes_and_fields(max_radius=10, max_height=9))
+def test_accumulation_equals_flood_fill_for_every_engine(case):
+    """Every variant (free/directed, stencil 8/16, both cost rules, narrow margins so that
+    bands touch the wall, tall scenes with closed bands), every engine's band."""
+    scene, u = case
+    for name, b in _bands_of_every_engine(scene, u):
+        want = band_omega2_flood(scene, b.sites)
+        np.testing.assert_array_equal(_one_band_omega2(scene, b.sites), want, err_msg=name)
+        np.testing.assert_array_equal(band_omega2(scene, b.sites), want, err_msg=name)
+
+
+def test_accumulation_equals_flood_fill_on_engine_bands_brute_force():
+    rng = np.random.default_rng(11)
+    kinds = {"open": 0, "closed": 0, "wall": 0}
+    for _ in range(120):
+        s = Scene(split_radius=int(rng.integers(2, 30)), fill_height=int(rng.integers(1, 40)),
+                  disorder=float(rng.choice([0.0, 0.5, 1.0])),
+                  paths=str(rng.choice(["free", "directed"])), stencil=int(rng.choice([8, 16])),
+                  cost_rule=str(rng.choice(["midpoint", "arrival"])),
+                  margin=int(rng.integers(1, 5)))
+        u = strength_field(s, rng)
+        if rng.random() < 0.3:          # exact ties and zeros
+            u = np.round(3 * u / max(u.max(), 1.0))
+        for name, b in _bands_of_every_engine(s, u):
+            np.testing.assert_array_equal(_one_band_omega2(s, b.sites),
+                                          band_omega2_flood(s, b.sites), err_msg=f"{name} {s}")
+            kinds[b.kind] += 1
+            kinds["wall"] += b.touched_wall
+    assert min(kinds.values()) > 0, kinds     # open, closed and wall-touching bands all seen
+
+
+def _random_walk_band(scene, rng):
+    """A random self-avoiding walk of the scene's moves from the source to a target.
+
+    Far more convoluted than a minimal band (it doubles back and touches itself),
+    so it exercises the pockets that the flood fill closes off.
+    """
+    n_r, n_h = scene.shape
+    tmask = scene.target_mask()
+    moves = [tuple(m) for m in scene.moves]
+    while True:
+        cur = scene.source
+        seen, path = {cur}, [cur]
+        while True:
+            nxt = [(cur[0] + dr, cur[1] + dh) for dr, dh in moves]
+            nxt = [p for p in nxt if 0 <= p[0] < n_r and 0 <= p[1] < n_h and p not in seen]
+            if not nxt:
+                break
+            cur = nxt[rng.integers(len(nxt))]
+            seen.add(cur)
+            path.append(cur)
+            if tmask[cur]:
+                return np.array(path, dtype=np.int64)
+
+
+def test_accumulation_equals_flood_fill_on_random_walks():
+    from shearzone_graph.observables import _BandGeometry
+
+    rng = np.random.default_rng(3)
+    row_rule = 0
+    for _ in range(600):
+        s = Scene(split_radius=int(rng.integers(2, 9)), fill_height=int(rng.integers(1, 7)),
+                  stencil=int(rng.choice([8, 16])), paths=str(rng.choice(["free", "directed"])),
+                  margin=int(rng.integers(1, 4)))
+        p = _random_walk_band(s, rng)
+        np.testing.assert_array_equal(_one_band_omega2(s, p), band_omega2_flood(s, p),
+                                      err_msg=f"{s} {p.tolist()}")
+        row_rule += _BandGeometry(s).omega2_updates(p) is not None
+    assert row_rule > 200    # most walks are measured by the row rule, not the fallback
+
+
+def test_self_touching_band_is_measured_like_the_flood_fill():
+    # The band closes a pocket around (2, 2) by touching itself diagonally; the pocket is
+    # cut off from the bottom, so the flood leaves it outer, though it lies left of the band.
+    #   h=4   .  .  .  .  B  .
+    #   h=3   .  .  B  B  B  .      B: band, p: pocket (outer)
+    #   h=2   .  B  p  B  .  .
+    #   h=1   .  .  B  .  .  .
+    #   h=0   .  .  .  B  .  .
+    s = Scene(split_radius=3, fill_height=4, margin=2)
+    sites = np.array([[3, 0], [2, 1], [1, 2], [2, 3], [3, 2], [3, 3], [4, 3], [4, 4]])
+    want = band_omega2_flood(s, sites)
+    assert want[2, 2] == 0
+    np.testing.assert_array_equal(_one_band_omega2(s, sites), want)
+
+
+def test_weighted_bands_are_exact_integers():
+    """Tied ends share a band: weights w_k summing to band_weight give sum w_k * field_k."""
+    s = Scene(split_radius=8, fill_height=6, margin=2, stencil=16)
+    rng = np.random.default_rng(0)
+    paths = [_random_walk_band(s, rng) for _ in range(3)]
+    acc = _accumulated(s, list(zip(paths, [280, 280, 280])))
+    (om,), _, _ = acc.blocks("omega")
+    (oc,), _, _ = acc.blocks("occurrence")
+    want = sum(280 * band_omega2_flood(s, p).astype(np.int64) for p in paths)
+    np.testing.assert_array_equal(om, want)
+    assert om.dtype == np.int64 and oc.dtype == np.int64
+    occ = np.zeros(s.shape, dtype=np.int64)
+    for p in paths:
+        occ[p[:, 0], p[:, 1]] += 280
+    np.testing.assert_array_equal(oc, occ)
+
+
+def test_band_weights_must_sum_to_band_weight():
+    s = Scene(split_radius=4, fill_height=3)
+    acc = BlockAccumulator(s, ("omega",), band_weight=6)
+    sites = minimal_band(s, strength_field(s, 0)).sites
+    acc.add_band(sites, 2)
+    acc.add_band(sites, 2)
+    with pytest.raises(ValueError, match="sum to 4, not band_weight = 6"):
+        acc.close_band()
+    with pytest.raises(ValueError, match="weight must be an integer >= 1"):
+        acc.add_band(sites, 1.5)
+    with pytest.raises(ValueError, match="band_weight must be"):
+        BlockAccumulator(s, ("omega",), band_weight=0)
+
+
+def test_blocks_state_roundtrip_and_old_checkpoints():
+    """Blocks double, burn-in is in whole blocks, and state() is plain fields (format 1)."""
+    s = Scene(split_radius=10, fill_height=6)
+    rng = np.random.default_rng(2)
+    acc = BlockAccumulator(s, ("omega", "occurrence"), max_blocks=2)
+    ref = []
+    for _ in range(11):
+        p = minimal_band(s, strength_field(s, rng)).sites
+        acc.add_band(p)
+        acc.close_band()
+        ref.append(band_omega2_flood(s, p).astype(np.int64))
+    # 4 blocks of 1 band merge into 2 of 2; 4 of 2 into 2 of 4; 3 bands fill the current block
+    assert acc.block_len == 4 and acc.cur_n == 3
+    bl, lens, first = acc.blocks("omega", skip_bands=3)
+    assert first == 4 and sum(lens) == 11 - 4
+    np.testing.assert_array_equal(np.sum(bl, axis=0), np.sum(ref[4:], axis=0))
+    meta, arrays = acc.state()
+    np.testing.assert_array_equal(arrays["cur_omega"], np.sum(ref[8:], axis=0))
+    # a checkpoint written before the row-crossing form: int32 fields, no band_weight
+    old = {k: v.astype(np.int32) for k, v in arrays.items()}
+    back = BlockAccumulator.from_state({k: v for k, v in meta.items() if k != "band_weight"},
+                                       old, scene=s)
+    for name in ("omega", "occurrence"):
+        b1, l1, f1 = acc.blocks(name, 3)
+        b2, l2, f2 = back.blocks(name, 3)
+        assert (l1, f1) == (l2, f2)
+        for x, y in zip(b1, b2):
+            np.testing.assert_array_equal(x, y)
+    p = minimal_band(s, strength_field(s, rng)).sites
+    for a in (acc, back):
+        a.add_band(p)
+        a.close_band()
+    np.testing.assert_array_equal(acc.blocks("omega")[0][-1], back.blocks("omega")[0][-1])
+
+
+@pytest.mark.parametrize("paths", ["free", "directed"])
+def test_simulation_fields_equal_the_flood_fill_sum(paths):
+    """A fixed-seed run: the accumulated integers equal the flood fill of every band it ran,
+    so omega, the fits and m are those of the flood-fill accumulation."""
+    from shearzone_graph import Simulation
+    from shearzone_graph.fits import fit_profile_blocks
+
+    s = Scene(split_radius=24, fill_height=20, disorder=0.3, paths=paths, stencil=16)
+    sim = Simulation(s, seed=7, max_blocks=4)
+    flood = []
+    for _ in range(60):
+        b = sim.step()
+        flood.append(band_omega2_flood(s, b.sites).astype(np.int64))
+    bl, lens, first = sim.acc.blocks("omega", 0)
+    np.testing.assert_array_equal(np.sum(bl, axis=0), np.sum(flood, axis=0))
+    # block by block, so the jackknife errors are those of the flood fill too
+    edges = np.cumsum([0] + lens)
+    for blk, a, z in zip(bl, edges[:-1], edges[1:]):
+        np.testing.assert_array_equal(blk, np.sum(flood[a:z], axis=0))
+    res = sim.result()
+    fb, fl, _ = sim.acc.blocks("omega", res.burn_in)
+    ref_blocks = []
+    edges = np.cumsum([res.burn_in] + fl)
+    for a, z, L in zip(edges[:-1], edges[1:], fl):
+        ref_blocks.append(np.sum(flood[a:z], axis=0)[:, -1] / (2.0 * L))
+    ref = fit_profile_blocks(np.arange(s.shape[0], dtype=float), np.array(ref_blocks), fl,
+                             kind="surface")
+    assert (res.surface.position, res.surface.width) == (ref.position, ref.width)
