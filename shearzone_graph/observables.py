@@ -429,7 +429,9 @@ class BlockAccumulator:
             if self.fields and len(self.done[self.fields[0]]) == 2 * self.max_blocks:
                 for f in self.fields:
                     b = self.done[f]
-                    self.done[f] = [b[2 * i] + b[2 * i + 1] for i in range(self.max_blocks)]
+                    for i in range(self.max_blocks):
+                        b[2 * i] += b[2 * i + 1]      # in place: no new lattice-sized arrays
+                    self.done[f] = b[::2]
                 self.block_len *= 2
 
     # --- reading --------------------------------------------------------------------
