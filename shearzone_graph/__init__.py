@@ -8,18 +8,19 @@ random, self-organised strength field; the shear zone is the ensemble average.
 from ._version import __version__
 
 from .band import Band, band_from_nodes, path_cost
-from .engines import (DagEngine, Engine, EngineUnavailable, NetworkxEngine, ScipyEngine,
-                      available_engines, fastest_engine, get_engine, minimal_band,
-                      register_engine)
+from .engines import (Engine, EngineUnavailable, available_engines, fastest_engine, get_engine,
+                      minimal_band, register_engine)
+from .engines.dag import DagEngine
+from .engines.networkx_engine import NetworkxEngine
+from .engines.scipy_engine import ScipyEngine
 from .continuum import (UngerBand, UngerTransition, band_curve, discretised_band,
                         small_height_gap, unger_band, unger_curves, unger_transition)
 from .dynamics import (Simulation, SimulationResult, combine_replicas, refresh_sites,
                        run_replicas, simulate)
 from .fits import ZoneFit, erf_profile, fit_profile, fit_profile_blocks
 from .graph import RadialCutGraph, arc_weights
-# compiled engines register themselves; without numba they say so when asked to serve
-from .incremental import IncrementalEngine
-from .numba_dag import NumbaDagEngine
+from .engines.incremental import IncrementalEngine
+from .engines.dag_numba import NumbaDagEngine
 from .observables import band_omega2, band_omega2_directed, band_omega2_flood
 from .stats import integrated_time, mser_burn_in, stationarity
 from .scene import Scene

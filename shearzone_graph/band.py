@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .graph import arc_weights
+from .rules import cost_rule
 from .scene import Scene
 
 __all__ = ["Band", "band_from_nodes", "path_cost"]
@@ -32,6 +32,11 @@ class Band:
         (free paths only; such bands may be cut by the finite lattice).
     engine : str
         Name of the engine that found it.
+    tied_ends : tuple of (r, h)
+        Every target whose final step from the band's exit site (its last
+        non-target site) ties exactly with the band's own, in node order; the
+        band's ``end`` is the first. ``(end,)`` when the final step is unique.
+        Observables share the band's weight equally among them.
     """
 
     sites: np.ndarray
@@ -40,12 +45,28 @@ class Band:
     end: tuple
     touched_wall: bool
     engine: str = ""
+    tied_ends: tuple = ()
+
+    def __post_init__(self):
+        if not self.tied_ends:
+            object.__setattr__(self, "tied_ends", (tuple(self.end),))
+
+    @property
+    def exit_site(self) -> tuple:
+        """The band's last non-target site, from which every tied end is one step."""
+        return (int(self.sites[-2, 0]), int(self.sites[-2, 1]))
+
+    def with_end(self, end) -> np.ndarray:
+        """The band's sites with its final step into ``end`` (one of :attr:`tied_ends`)."""
+        s = np.array(self.sites)
+        s[-1] = end
+        return s
 
     def __len__(self) -> int:
         return len(self.sites)
 
 
-def band_from_nodes(scene: Scene, nodes, cost: float, engine: str) -> Band:
+def band_from_nodes(scene: Scene, nodes, cost: float, engine: str, tied_ends=()) -> Band:
     """Build a :class:`Band` from flat node numbers (sink excluded)."""
     nodes = np.asarray(nodes, dtype=np.int64)
     if nodes.size < 2:
@@ -58,7 +79,7 @@ def band_from_nodes(scene: Scene, nodes, cost: float, engine: str) -> Band:
     touched = bool(scene.paths == "free" and np.any(sites[:, 0] == scene.r_max))
     sites.setflags(write=False)
     return Band(sites=sites, cost=float(cost), kind=kind, end=end, touched_wall=touched,
-                engine=engine)
+                engine=engine, tied_ends=tuple(tied_ends))
 
 
 def path_cost(scene: Scene, strength: np.ndarray, sites) -> float:
@@ -71,4 +92,4 @@ def path_cost(scene: Scene, strength: np.ndarray, sites) -> float:
     dl = np.sqrt((d ** 2).sum(axis=1).astype(np.float64))
     ua = strength[a[:, 0], a[:, 1]]
     ub = strength[b[:, 0], b[:, 1]]
-    return float(np.sum(arc_weights(scene.cost_rule, ua, ub, dl)))
+    return float(np.sum(cost_rule(scene.cost_rule).weights(ua, ub, dl)))

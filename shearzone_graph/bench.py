@@ -54,7 +54,9 @@ import numpy as np
 from scipy.sparse import csgraph
 
 from .dynamics import Simulation, refresh_sites
-from .engines import DagEngine, NetworkxEngine, ScipyEngine
+from .engines.dag import DagEngine
+from .engines.networkx_engine import NetworkxEngine
+from .engines.scipy_engine import ScipyEngine
 from .graph import RadialCutGraph
 from .band import path_cost
 from .scene import Scene
@@ -129,7 +131,7 @@ def rel(a, b):
 
 def bench_incremental(scene, seed, burn, bands):
     """Steady-state band steps of the incremental engine, each band checked against the oracle."""
-    from shearzone_graph.incremental import IncrementalEngine
+    from shearzone_graph.engines.incremental import IncrementalEngine
 
     rng = np.random.default_rng(seed)
     g = RadialCutGraph(scene, strength_field(scene, rng))
@@ -216,7 +218,7 @@ def main(argv=None):
 
     try:
         import numba  # noqa: F401
-        from shearzone_graph.numba_dag import NumbaDagEngine
+        from shearzone_graph.engines.dag_numba import NumbaDagEngine
         have_numba = True
     except ImportError:
         have_numba = False

@@ -100,7 +100,9 @@ class RadialCutGraph:
         by_head = np.argsort(self.head, kind="stable")
         in_ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.head, minlength=self.n_nodes), out=in_ptr[1:])
-        self._in_pos, self._in_ptr = by_head, in_ptr
+        self.in_pos, self.in_ptr = by_head, in_ptr
+        # targets as a node mask (the sink is not one), for the band rule's final step
+        self.is_target = np.append(targets, False)
         self._nx = None
         self.strength = validate_strength(scene, strength).copy()
         self._u_ext = np.append(self.strength.ravel(), 0.0)  # the sink's strength is 0
@@ -121,7 +123,7 @@ class RadialCutGraph:
         """CSR positions of all arcs with tail or head in ``nodes`` (may repeat)."""
         nodes = np.asarray(nodes, dtype=np.int64).ravel()
         out = _ranges(self.indptr, nodes)
-        inn = self._in_pos[_ranges(self._in_ptr, nodes)]
+        inn = self.in_pos[_ranges(self.in_ptr, nodes)]
         return np.concatenate([out, inn])
 
     def update(self, sites_or_nodes, values) -> np.ndarray:

@@ -14,11 +14,15 @@ What is checked:
 * :func:`check_band` validates a band *by its own merits*: it starts at the
   split point, uses only the scene's moves, stays on the lattice, visits no
   site twice, ends at the first target it enters, has the right kind, and its
-  reported cost equals the cost re-summed along its sites. Ties are
-  legitimate, so node lists are never compared between engines.
+  reported cost equals the cost re-summed along its sites. Given the
+  reference band too, it checks that the band *is* the reference band: the
+  model defines one band per field (docs/model.md), so sites, tied ends and
+  cost must all agree; :func:`band_difference` says where they part.
 * :func:`conformance` runs an engine callable on many ``(scene, strength)``
-  cases, checks every band, and reports the worst relative cost disagreement
-  with the reference engine.
+  cases, checks every band against the reference's, and reports the worst
+  relative cost disagreement and every band that differs.
+* :func:`engine_bands` runs every registered engine that can serve a scene
+  (the compiled ones included) and checks each against the oracle.
 * :func:`brute_force_cost` enumerates every simple path on tiny lattices: an
   oracle independent of Dijkstra.
 * hypothesis strategies :func:`scenes`, :func:`strength_fields` and
@@ -34,16 +38,47 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .band import Band, path_cost
-from .engines import get_engine, minimal_band
+from .engines import engines_for, get_engine, minimal_band
 from .scene import COST_RULES, PATHS, STENCILS, Scene
 from .strength import as_rng, strength_field, validate_strength
 
-__all__ = ["check_band", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
+__all__ = ["check_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
            "scenes", "strength_fields", "scenes_and_fields"]
 
 
-def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12) -> None:
-    """Raise ``AssertionError`` unless ``band`` is a valid band of ``scene`` with its stated cost."""
+def band_difference(reference: Band, band: Band) -> str | None:
+    """``None`` if ``band`` is ``reference`` (sites, tied ends, cost), else where they part.
+
+    The message names the first differing site and says whether the two paths
+    cost the same (a tie broken another way) or not.
+    """
+    a, b = np.asarray(reference.sites), np.asarray(band.sites)
+    n = min(len(a), len(b))
+    diff = np.flatnonzero(np.any(a[:n] != b[:n], axis=1))
+    if len(diff) or len(a) != len(b):
+        i = int(diff[0]) if len(diff) else n
+        ra = tuple(int(v) for v in a[i]) if i < len(a) else "(ended)"
+        rb = tuple(int(v) for v in b[i]) if i < len(b) else "(ended)"
+        prev = tuple(int(v) for v in a[i - 1]) if i > 0 else None
+        tie = ("equal costs: a tie broken differently" if band.cost == reference.cost else
+               f"costs {band.cost!r} vs reference {reference.cost!r}")
+        return (f"band differs from the reference at step {i} (after {prev}): reference goes to "
+                f"{ra}, {band.engine or 'engine'} to {rb}; {tie}")
+    if tuple(map(tuple, reference.tied_ends)) != tuple(map(tuple, band.tied_ends)):
+        return (f"same sites, but tied ends {band.tied_ends} vs reference {reference.tied_ends} "
+                f"(exit site {reference.exit_site})")
+    if band.cost != reference.cost:
+        return f"same sites, but cost {band.cost!r} vs reference {reference.cost!r}"
+    return None
+
+
+def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12,
+               reference: Band | None = None) -> None:
+    """Raise ``AssertionError`` unless ``band`` is a valid band of ``scene`` with its stated cost.
+
+    With ``reference`` (the oracle's band of the same field), also unless it
+    is that band: same sites, same tied ends, same cost bit for bit.
+    """
     u = validate_strength(scene, strength)
     s = np.asarray(band.sites)
     assert s.ndim == 2 and s.shape[1] == 2 and len(s) >= 2, f"sites must be (k>=2, 2), got {s.shape}"
@@ -69,6 +104,35 @@ def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12) -> None:
     assert np.isfinite(band.cost), f"band cost is not finite: {band.cost}"
     assert np.isclose(band.cost, recomputed, rtol=rtol, atol=0.0), \
         f"reported cost {band.cost!r} != cost re-summed along the band {recomputed!r}"
+    ends = [tuple(int(v) for v in t) for t in band.tied_ends]
+    assert end in ends, f"band.end {end} is not among its tied ends {ends}"
+    ex = np.asarray(s[-2])
+    for t in ends:
+        assert tmask[t] and tuple(np.subtract(t, ex)) in steps, \
+            f"tied end {t} is not a target one step from the exit site {tuple(ex)}"
+    if reference is not None:
+        why = band_difference(reference, band)
+        assert why is None, why
+
+
+def engine_bands(scene: Scene, strength, rtol: float = 1e-12) -> dict:
+    """The band on every registered engine that serves ``scene``, each checked against the oracle.
+
+    Returns ``{engine name: Band}``; raises ``AssertionError`` naming the engine
+    and the first difference if any engine's band is not the oracle's.
+    """
+    u = validate_strength(scene, strength)
+    ref = minimal_band(scene, u, "scipy")
+    check_band(scene, u, ref, rtol=rtol)
+    out = {}
+    for name in engines_for(scene):
+        b = ref if name == "scipy" else minimal_band(scene, u, name)
+        try:
+            check_band(scene, u, b, rtol=rtol, reference=ref)
+        except AssertionError as exc:
+            raise AssertionError(f"engine {name!r}: {exc}") from None
+        out[name] = b
+    return out
 
 
 @dataclass
@@ -114,7 +178,8 @@ def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12)
     rep = ConformanceReport()
     for i, (scene, u) in enumerate(cases):
         rep.n_cases += 1
-        want = ref(scene, u).cost
+        ref_band = ref(scene, u)
+        want = ref_band.cost
         try:
             band = run(scene, u)
         except Exception as exc:  # noqa: BLE001 - an engine that crashes fails this case
@@ -130,6 +195,8 @@ def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12)
             rep.worst_rel, rep.worst_case = max(rel, rep.worst_rel), i
         if rel > rtol:
             rep.failures.append((i, f"cost {band.cost!r} vs reference {want!r} (rel {rel:.3g})"))
+        elif (why := band_difference(ref_band, band)) is not None:
+            rep.failures.append((i, why))
     return rep
 
 

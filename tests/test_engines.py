@@ -1,7 +1,8 @@
 """Engines against exact answers: hand-solved lattices, brute force, properties, extremes.
 
-Every test loops over every engine that can serve the scene: they must all
-reach the same known answers.
+Every test loops over every registered engine that can serve the scene (the
+registry's list, so an engine registered later is tested too): each must
+return the oracle's band, site for site, and reach the known answers.
 """
 
 import itertools
@@ -13,20 +14,15 @@ from hypothesis import given, settings, strategies as st
 
 from shearzone_graph import (EngineUnavailable, Scene, minimal_band, path_cost,
                              strength_field)
-from shearzone_graph.testing import (brute_force_cost, check_band, conformance, random_cases,
-                                     scenes_and_fields)
-
-ENGINES = ["scipy", "networkx", "dag"]
-
-
-def engines_for(scene):
-    return [e for e in ENGINES if e != "dag" or scene.paths == "directed"]
+from shearzone_graph.engines import engines_for, registered
+from shearzone_graph.testing import (brute_force_cost, check_band, conformance, engine_bands,
+                                     random_cases, scenes_and_fields)
 
 
 def all_bands(scene, u):
-    bands = {e: minimal_band(scene, u, e) for e in engines_for(scene)}
-    for b in bands.values():
-        check_band(scene, u, b)
+    """Every serving engine's band, each checked to be the oracle's band."""
+    bands = engine_bands(scene, u)
+    assert set(bands) == set(engines_for(scene))
     return bands
 
 
@@ -145,8 +141,8 @@ def test_power_of_two_scaling_is_exact(case, k):
         b = minimal_band(scene, u, e)
         b2 = minimal_band(scene, u * c, e)
         assert b2.cost == b.cost * c, e
-        # the band found may differ only among ties: it must still be optimal
-        assert path_cost(scene, u, b2.sites) == pytest.approx(b.cost, rel=1e-12, abs=0)
+        # scaling by a power of two keeps every tie: the band itself must not move
+        assert np.array_equal(b2.sites, b.sites) and b2.tied_ends == b.tied_ends, e
 
 
 @given(scenes_and_fields(), st.data())
@@ -190,6 +186,22 @@ def test_conformance_kit_reports_worst_disagreement():
         minimal_band(s, u))
     rep = conformance(bad, cases[:5])
     assert not rep.ok and len(rep.failures) == 5
+
+
+def test_conformance_rejects_a_tie_broken_the_other_way():
+    """Equal cost is not enough: an engine that ends on another tied target fails."""
+    s = Scene(split_radius=8, fill_height=4, cost_rule="arrival")
+    cases = [(s, strength_field(s, rng=i)) for i in range(6)]
+
+    def other_side(scene, u):
+        b = minimal_band(scene, u)
+        alt = b.tied_ends[-1]
+        return type(b)(b.with_end(alt), b.cost, "closed" if alt[0] == 0 else "open", alt,
+                       b.touched_wall, "other-side", b.tied_ends)
+
+    rep = conformance(other_side, cases)
+    assert len(rep.failures) == len(cases), rep.failures
+    assert all("tie broken differently" in msg for _, msg in rep.failures)
 
 
 def test_check_band_catches_defects():

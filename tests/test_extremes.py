@@ -18,7 +18,7 @@ from hypothesis.extra import numpy as hnp
 from shearzone_graph import (Scene, available_engines, get_engine, minimal_band,
                              path_cost, simulate, strength_field)
 from shearzone_graph.fits import fit_profile
-from shearzone_graph.testing import brute_force_cost, check_band, scenes
+from shearzone_graph.testing import brute_force_cost, check_band, engine_bands, scenes
 
 ALPHAS = (0.0, 1e-12, 1.0 - 1e-12, 1.0)
 FIT_STATUSES = {"ok", "no_open_bands", "no_closed_bands", "narrower_than_lattice", "at_boundary",
@@ -33,15 +33,10 @@ def serving(scene):
 
 
 def all_bands(scene, u, rtol=1e-12):
-    """The band on every serving engine: each valid, all at the oracle's cost."""
-    ref = minimal_band(scene, u, "scipy")
-    check_band(scene, u, ref, rtol=rtol)
-    out = {}
-    for e in serving(scene):
-        b = minimal_band(scene, u, e)
-        check_band(scene, u, b, rtol=rtol)
-        np.testing.assert_allclose(b.cost, ref.cost, rtol=rtol, atol=0, err_msg=e)
-        out[e] = b
+    """The band on every serving engine and 'auto': each the oracle's band, site for site."""
+    out = engine_bands(scene, u, rtol=rtol)
+    out["auto"] = minimal_band(scene, u, "auto")
+    check_band(scene, u, out["auto"], rtol=rtol, reference=out["scipy"])
     return out
 
 
@@ -226,23 +221,20 @@ def test_many_equal_strengths_give_optimal_valid_bands(case):
         np.testing.assert_allclose(bands["scipy"].cost, brute_force_cost(s, u), rtol=1e-12)
 
 
+@pytest.mark.parametrize("paths", ["free", "directed"])
 @pytest.mark.parametrize("R_s, H", [(4, 3), (7, 2), (3, 6)])
-def test_documented_tie_break_rules(R_s, H):
-    """engines.py says how dag and dag-numba break exact ties; check it on all-zero fields."""
-    s = Scene(R_s, H, 0.5, paths="directed")
+def test_band_rule_on_all_zero_and_target_tie_fields(R_s, H, paths):
+    """docs/model.md's band rule on fields where everything ties, on every engine."""
+    s = Scene(R_s, H, 0.5, paths=paths)
     u = np.zeros(s.shape)
-    # dag: the axis wins, lowest first; backtracking takes the first move in
-    # scene.moves order, (-1, 0): the bottom row
-    b = minimal_band(s, u, "dag")
-    assert b.sites.tolist() == [[r, 0] for r in range(R_s, -1, -1)]
-    if get_engine("dag-numba").unsupported(s) is None:
-        # dag-numba: first in sweep order (r descending): straight up at r = R_s
-        b = minimal_band(s, u, "dag-numba")
-        assert b.sites.tolist() == [[R_s, h] for h in range(H + 1)]
-    # a tie between targets only: strengths 1 except a zero-cost way to both
+    # every path costs 0: the end is the smallest-numbered target, (0, 0); back
+    # from it, the fewest steps from the split point: the bottom row
+    for e, b in all_bands(s, u).items():
+        assert b.sites.tolist() == [[r, 0] for r in range(R_s, -1, -1)], e
+        assert b.cost == 0.0
+    # a tie between two zero-cost routes, one to the axis and one up the column r = R_s
     u = np.ones(s.shape)
     u[:, 0] = 0.0
     u[R_s, :] = 0.0
-    assert minimal_band(s, u, "dag").end == (0, 0)
-    if get_engine("dag-numba").unsupported(s) is None:
-        assert minimal_band(s, u, "dag-numba").end == (R_s, H)
+    for e, b in all_bands(s, u).items():
+        assert b.end == (0, 0), e

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import shearzone_graph.incremental as inc_mod
+import shearzone_graph.engines.incremental as inc_mod
 from shearzone_graph import (EngineUnavailable, RadialCutGraph, Scene, ScipyEngine,
                              available_engines, get_engine, minimal_band, strength_field)
 from shearzone_graph.dynamics import refresh_sites
-from shearzone_graph.incremental import IncrementalEngine
-from shearzone_graph.numba_dag import NumbaDagEngine
+from shearzone_graph.engines.incremental import IncrementalEngine
+from shearzone_graph.engines.dag_numba import NumbaDagEngine
 from shearzone_graph.testing import check_band, conformance, random_cases, scenes_and_fields
 
 NO_NUMBA = "numba is not installed (optional extra 'fast'): compiled engines not tested"

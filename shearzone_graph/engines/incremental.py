@@ -43,29 +43,17 @@ run (:class:`~shearzone_graph.engines.EngineUnavailable`).
 from __future__ import annotations
 
 import functools
-import importlib.util
 
 import numpy as np
 import scipy.sparse as sp
 
-from .band import Band, band_from_nodes
-from .engines import Engine, EngineUnavailable, register_engine
-from .graph import RadialCutGraph
-from .scene import Scene
+from .base import Engine, ReverseField
 
-__all__ = ["IncrementalEngine", "numba_missing", "ReversedGraph"]
+__all__ = ["IncrementalEngine", "ReversedGraph"]
 
 #: Full solve instead of an incremental one when more than this fraction of
 #: the arcs changed since the previous band.
 FULL_SOLVE_FRACTION = 0.25
-
-
-def numba_missing() -> str | None:
-    """``None`` if numba can be imported, else a sentence saying how to get it."""
-    if importlib.util.find_spec("numba") is None:
-        return ("it needs numba, which is not installed "
-                "(pip install 'shearzone-graph[fast]' or pip install numba)")
-    return None
 
 
 class ReversedGraph:
@@ -78,7 +66,7 @@ class ReversedGraph:
     is :attr:`weight`, the engine's copy of the weights in reversed order.
     """
 
-    def __init__(self, graph: RadialCutGraph):
+    def __init__(self, graph):
         self.scene = graph.scene
         self.n_nodes, self.n_arcs = graph.n_nodes, graph.n_arcs
         # int32 indices where they fit: half the memory traffic in the kernels
@@ -102,7 +90,7 @@ class ReversedGraph:
         self.fwd_head = np.ascontiguousarray(graph.head, dtype=idx)
         self.fwd_tail = np.ascontiguousarray(graph.tail, dtype=idx)
 
-    def matches(self, graph: RadialCutGraph) -> bool:
+    def matches(self, graph) -> bool:
         return (graph.scene == self.scene and graph.n_arcs == self.n_arcs
                 and graph.n_nodes == self.n_nodes)
 
@@ -127,8 +115,10 @@ class IncrementalEngine(Engine):
     """
 
     name = "incremental"
+    requires = ("numba",)
 
     def __init__(self, trust_notify: bool = True):
+        super().__init__()
         self.trust_notify = trust_notify
         self._rev = None
         self._graph = None
@@ -137,15 +127,11 @@ class IncrementalEngine(Engine):
         self.stats = {}
 
     # --- Engine interface ---------------------------------------------------
-    def unsupported(self, scene: Scene) -> str | None:
-        return numba_missing()
-
     def notify(self, positions) -> None:
         self._pending.append(np.asarray(positions, dtype=np.int64).ravel())
         self._notified = True
 
-    def solve(self, graph: RadialCutGraph) -> Band:
-        self.check(graph.scene)
+    def compute(self, graph) -> ReverseField:
         k = _kernels()
         if graph is not self._graph or self._rev is None or not self._rev.matches(graph):
             self._attach(graph)
@@ -161,10 +147,10 @@ class IncrementalEngine(Engine):
                 self._incremental(k, pos)
         self._pending.clear()
         self._notified = False
-        return self._band(k, graph)
+        return self._field(k, graph)
 
     # --- state ----------------------------------------------------------------
-    def _attach(self, graph: RadialCutGraph) -> None:
+    def _attach(self, graph) -> None:
         if self._rev is None or not self._rev.matches(graph):
             self._rev = ReversedGraph(graph)
             n = graph.n_nodes
@@ -217,14 +203,14 @@ class IncrementalEngine(Engine):
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
                           invalidated=int(out[0]), settled=int(out[1]), n_nodes=g.n_nodes)
 
-    def _band(self, k, graph) -> Band:
+    def _field(self, k, graph) -> ReverseField:
         nodes = np.empty(graph.n_nodes, dtype=np.int64)
         m = k.read_path(self.succ, graph.source, graph.sink, nodes)
         cost = self.D[graph.source]
         if m < 0 or not np.isfinite(cost):
             raise RuntimeError("no path from the split point to a target "
                                "(costs overflowed to inf?)")
-        return band_from_nodes(graph.scene, nodes[:m], cost, self.name)
+        return ReverseField(self.D, nodes[:m])
 
     # --- checks ---------------------------------------------------------------
     def cost_to_go(self) -> np.ndarray:
@@ -254,9 +240,10 @@ def _kernels():
     ``n_arcs + n_nodes`` entries always suffice.
     """
     import numba
-    from numba import njit
 
-    jit = njit(cache=True, nogil=True, boundscheck=False)
+    from ._numba import jit as _jit
+
+    jit = _jit()
 
     @jit
     def push(hkey, hnode, size, node, key):
@@ -420,5 +407,3 @@ def _kernels():
     k.numba_version = numba.__version__
     return k
 
-
-register_engine("incremental", IncrementalEngine)

@@ -1,0 +1,127 @@
+"""The engine interface: what an engine declares, what it computes, and how its band is made canonical.
+
+An engine computes a *field* on the graph and returns it from :meth:`Engine.compute`:
+
+* :class:`ForwardField` - costs ``D[v]`` from the split point, as Dijkstra or a
+  DAG sweep computes them (each value one addition ``D[pred] + w``);
+* :class:`ReverseField` - costs-to-go ``D[v]`` to the targets with the path the
+  engine read off them (reverse solvers: ``incremental``);
+* :class:`PathOnly` - just a path (an engine that keeps no field).
+
+:meth:`Engine.solve` hands the field to :mod:`shearzone_graph.engines.canonical`,
+which applies the model's one band rule (docs/model.md, "One band per field"):
+every engine returns the same band, site for site, and the same cost, bit for
+bit. Engines never choose among equal-cost bands themselves.
+
+What an engine can serve is declared as data (:attr:`Engine.paths`,
+:attr:`Engine.stencils`, :attr:`Engine.cost_rules`, :attr:`Engine.requires`),
+which the registry reads; no engine hand-writes a check.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..rules import COST_RULES, PATHS, STENCILS
+
+__all__ = ["Engine", "EngineUnavailable", "ForwardField", "ReverseField", "PathOnly"]
+
+
+class EngineUnavailable(ValueError):
+    """The engine cannot serve this scene (for example ``dag`` on free paths)."""
+
+
+@dataclass
+class ForwardField:
+    """Costs from the split point, node order (sink last): ``D[source] = 0``."""
+
+    D: np.ndarray
+
+
+@dataclass
+class ReverseField:
+    """Costs-to-go to the sink, node order, and the engine's own path (source first, sink excluded)."""
+
+    D: np.ndarray
+    nodes: np.ndarray
+
+
+@dataclass
+class PathOnly:
+    """A path (source first, sink excluded) without a field."""
+
+    nodes: np.ndarray
+
+
+_INSTALL = {"numba": "pip install 'shearzone-graph[fast]' or pip install numba"}
+
+
+class Engine:
+    """Base of every engine.
+
+    Subclasses set :attr:`name`, their capabilities, and :meth:`compute`.
+    Engines that keep state between bands (``incremental``) are told of weight
+    changes through :meth:`notify`; stateless engines ignore it.
+
+    Attributes
+    ----------
+    name : str
+    paths, stencils, cost_rules : tuple
+        The variants the engine serves.
+    requires : tuple of str
+        Optional modules it needs (for example ``("numba",)``).
+    stats : dict
+        What the last solve did; ``tie_fallback`` is true when the canonical
+        band had to be recomputed by the reference procedure.
+    """
+
+    name = "engine"
+    paths: tuple = PATHS
+    stencils: tuple = tuple(STENCILS)
+    cost_rules: tuple = tuple(COST_RULES)
+    requires: tuple = ()
+
+    def __init__(self):
+        self.stats = {}
+
+    @classmethod
+    def unsupported(cls, scene) -> str | None:
+        """``None`` if the engine can serve ``scene``, else a sentence saying why not."""
+        if scene.paths not in cls.paths:
+            return (f"it needs paths={' or '.join(map(repr, cls.paths))} "
+                    f"(this scene has paths={scene.paths!r})")
+        if scene.stencil not in cls.stencils:
+            return f"it serves stencil {' or '.join(map(str, cls.stencils))}, not {scene.stencil}"
+        if scene.cost_rule not in cls.cost_rules:
+            return f"it serves cost_rule {' or '.join(cls.cost_rules)}, not {scene.cost_rule!r}"
+        for mod in cls.requires:
+            if importlib.util.find_spec(mod) is None:
+                return f"it needs {mod}, which is not installed ({_INSTALL.get(mod, 'pip install ' + mod)})"
+        return None
+
+    def check(self, scene) -> None:
+        """Raise :class:`EngineUnavailable` unless the engine can serve ``scene``."""
+        why = self.unsupported(scene)
+        if why:
+            raise EngineUnavailable(f"engine {self.name!r} cannot serve this scene: {why}")
+
+    def compute(self, graph):  # pragma: no cover - interface
+        """The engine's field on ``graph``: a ForwardField, ReverseField or PathOnly."""
+        raise NotImplementedError
+
+    def solve(self, graph):
+        """The canonical band of the graph's strength field, found through this engine."""
+        from .canonical import band_from_field
+
+        self.check(graph.scene)
+        field = self.compute(graph)
+        band, fallback = band_from_field(graph, field, self.name)
+        self.stats["tie_fallback"] = fallback
+        return band
+
+    def notify(self, positions) -> None:
+        """Weights at these CSR positions changed (stateless engines ignore it)."""
+        return None

@@ -1,0 +1,238 @@
+"""One band per field: the model's rule for choosing among equal-cost bands, implemented once.
+
+The rule (docs/model.md, "One band per field"):
+
+1. **Costs are summed forward.** ``D[v]`` is the cost of the cheapest path from
+   the split point to ``v``, each value formed as ``D[p] + w(p -> v)`` in one
+   float64 addition (Dijkstra from the source, or a DAG sweep). The band's cost
+   is ``C = min D[t]`` over the targets.
+2. **The end** is the target of smallest node number (smallest r, then
+   smallest h: the axis bottom-up, then the surface inside-out) with
+   ``D[t] == C``.
+3. **Backwards from the end**, each site's predecessor is a *tight* in-neighbour
+   ``p`` (``D[p] + w(p -> v) == D[v]`` exactly); among several, the one with
+   the fewest steps from the split point along tight arcs, then the smallest
+   node number.
+4. **Tied ends.** The band's last non-target site is its *exit site* ``x``.
+   Every target ``t`` one step from ``x`` with ``D[x] + w(x -> t) == C`` is a
+   tied end: the same band with another final step. Observables share the
+   band's weight equally among them (:attr:`~shearzone_graph.band.Band.tied_ends`).
+
+Forward engines (scipy, networkx, dag, dag-numba) hand over ``D`` and
+:func:`canonical_from_forward` applies steps 2-4. A reverse engine
+(incremental) keeps costs-to-go, rounded in the other order, so it cannot
+apply step 3 exactly; :func:`canonical_from_reverse` instead *certifies* that
+its path is the only one within a relative ``TIE_RTOL`` of the optimum, apart
+from the final step (far above any rounding: a forward and a reverse sum of the
+same path differ by about ``length * 2**-52``). Then the forward sum along the
+path is ``D`` on it, and steps 2 and 4 follow from the exit site alone. If the
+certificate fails (a near tie anywhere before the final step: alpha = 1,
+equal or zero strengths), the band is recomputed by the reference procedure
+(scipy Dijkstra from the source, then steps 2-4). Either way the band, its
+cost (bit for bit) and its tied ends are the ones the rule defines.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ..band import Band, band_from_nodes
+from ._numba import numba_missing
+from .base import ForwardField, PathOnly, ReverseField
+
+__all__ = ["band_from_field", "canonical_from_forward", "canonical_from_reverse",
+           "reference_band", "forward_costs", "TIE_RTOL"]
+
+#: Relative distance to the optimum within which a reverse engine's path counts as tied.
+TIE_RTOL = 1e-10
+
+
+def _in_arcs(graph):
+    return graph.in_ptr, graph.in_pos
+
+
+def forward_costs(graph) -> np.ndarray:
+    """``D`` of rule 1 by scipy Dijkstra from the split point (node order, sink last)."""
+    from scipy.sparse import csgraph
+
+    return csgraph.dijkstra(graph.csr, directed=True, indices=graph.source)
+
+
+# --- the kernels (numba when available, the same loops in Python otherwise) ---------------
+def _backtrack_py(D, in_ptr, in_pos, tail, weight, source, sink, hop, out):
+    """Rules 2-3 from the sink; returns the path length, -2 on a tie without ``hop``, -1 if lost."""
+    n = 0
+    x = sink
+    limit = out.shape[0]
+    while True:
+        best = -1
+        count = 0
+        dx = D[x]
+        for k in range(in_ptr[x], in_ptr[x + 1]):
+            q = in_pos[k]
+            p = tail[q]
+            if D[p] + weight[q] == dx:
+                if hop.shape[0] == 0 or x == sink:
+                    count += 1
+                    if best < 0 or p < best:
+                        best = p
+                elif hop[p] == hop[x] - 1 and (best < 0 or p < best):
+                    best = p
+                    count = 1
+        if x != sink and count > 1:
+            return -2
+        if best < 0:
+            return -1
+        if n >= limit:
+            return -1
+        out[n] = best
+        n += 1
+        if best == source:
+            return n
+        x = best
+
+
+def _certify_py(nodes, m, D, ptr, head, weight, is_target, tol):
+    """Index of the first path site with a second near-tight out-arc (final step excluded), else -1."""
+    for i in range(m - 1):
+        x = nodes[i]
+        nxt = nodes[i + 1]
+        last = i == m - 2
+        for q in range(ptr[x], ptr[x + 1]):
+            y = head[q]
+            if y == nxt or (last and is_target[y]):
+                continue
+            if weight[q] + D[y] <= D[x] + tol:
+                return i
+    return -1
+
+
+def _fold_py(nodes, m, ptr, head, weight):
+    """Forward sum of the arc weights along ``nodes[:m]``; -1.0 if a step is not an arc."""
+    s = 0.0
+    for i in range(m - 1):
+        x = nodes[i]
+        nxt = nodes[i + 1]
+        found = False
+        for q in range(ptr[x], ptr[x + 1]):
+            if head[q] == nxt:
+                s = s + weight[q]
+                found = True
+                break
+        if not found:
+            return -1.0
+    return s
+
+
+@functools.lru_cache(maxsize=None)
+def _kernels():
+    if numba_missing() is None:
+        from ._numba import jit
+
+        j = jit()
+        return j(_backtrack_py), j(_certify_py), j(_fold_py)
+    return _backtrack_py, _certify_py, _fold_py
+
+
+# --- the rule --------------------------------------------------------------------------
+def _tied_ends(graph, D_exit: float, exit_node: int, is_target) -> tuple[float, list]:
+    """``(C, tied targets)`` of the final step from the exit site (rule 4), in node order."""
+    lo, hi = graph.indptr[exit_node], graph.indptr[exit_node + 1]
+    heads = graph.head[lo:hi]
+    w = graph.weight[lo:hi]
+    tgt = is_target[heads]
+    vals = D_exit + w[tgt]          # one addition each, as in rule 1
+    if vals.size == 0:
+        return np.inf, []
+    c = vals.min()
+    return float(c), [int(t) for t in np.sort(heads[tgt][vals == c])]
+
+
+def _make_band(graph, nodes, cost, ends, name) -> Band:
+    scene = graph.scene
+    tied = tuple(tuple(int(v) for v in scene.site(t)) for t in ends)
+    return band_from_nodes(scene, nodes, cost, name, tied_ends=tied)
+
+
+def _hops(graph, D) -> np.ndarray:
+    """Fewest steps from the split point along tight arcs (rule 3's first key)."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    tight = np.isfinite(D[graph.tail]) & (D[graph.tail] + graph.weight == D[graph.head])
+    t = sp.csr_matrix((np.ones(int(tight.sum())), (graph.tail[tight], graph.head[tight])),
+                      shape=(graph.n_nodes, graph.n_nodes))
+    hop = csgraph.dijkstra(t, directed=True, indices=graph.source, unweighted=True)
+    return np.where(np.isfinite(hop), hop, -10.0).astype(np.int64)
+
+
+def canonical_from_forward(graph, D, name: str) -> Band:
+    """The canonical band from forward costs ``D`` (rules 2-4)."""
+    D = np.asarray(D, dtype=np.float64)
+    cost = D[graph.sink]
+    if not np.isfinite(cost):
+        raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
+    back, _, _ = _kernels()
+    in_ptr, in_pos = _in_arcs(graph)
+    out = np.empty(graph.n_nodes, dtype=np.int64)
+    no_hop = np.zeros(0, dtype=np.int64)
+    m = back(D, in_ptr, in_pos, graph.tail, graph.weight, graph.source, graph.sink, no_hop, out)
+    if m == -2:
+        m = back(D, in_ptr, in_pos, graph.tail, graph.weight, graph.source, graph.sink,
+                 _hops(graph, D), out)
+    if m < 0:  # pragma: no cover - would mean D is not a forward cost field of this graph
+        raise RuntimeError(f"engine {name!r}: its costs are not consistent with the graph's "
+                           "weights (backtracking from the end found no tight predecessor)")
+    nodes = out[:m][::-1].copy()
+    is_target = graph.is_target
+    if len(nodes) >= 2:
+        c, ends = _tied_ends(graph, D[nodes[-2]], int(nodes[-2]), is_target)
+    else:  # pragma: no cover - a band has at least the source and its end
+        c, ends = cost, [int(nodes[-1])]
+    return _make_band(graph, nodes, cost, ends if ends else [int(nodes[-1])], name)
+
+
+def reference_band(graph, name: str = "scipy") -> Band:
+    """The canonical band by the reference procedure: scipy Dijkstra, then rules 2-4."""
+    return canonical_from_forward(graph, forward_costs(graph), name)
+
+
+def canonical_from_reverse(graph, D_to_go, nodes, name: str) -> tuple[Band, bool]:
+    """The canonical band from a reverse engine's costs-to-go and path.
+
+    Returns ``(band, fell_back)``: ``fell_back`` is true when the path was not
+    certified unique and the reference procedure was used.
+    """
+    nodes = np.ascontiguousarray(nodes, dtype=np.int64)
+    D_to_go = np.asarray(D_to_go, dtype=np.float64)
+    m = nodes.size
+    total = D_to_go[graph.source]
+    if m < 2 or not np.isfinite(total):
+        raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
+    _, certify, fold = _kernels()
+    is_target = graph.is_target
+    tol = TIE_RTOL * total
+    if certify(nodes, m, D_to_go, graph.indptr, graph.head, graph.weight, is_target, tol) >= 0:
+        return reference_band(graph, name), True
+    d_exit = fold(nodes, m - 1, graph.indptr, graph.head, graph.weight)
+    c, ends = _tied_ends(graph, d_exit, int(nodes[-2]), is_target)
+    if not ends or not np.isfinite(c):
+        return reference_band(graph, name), True
+    body = nodes[:-1]
+    path = np.append(body, ends[0])
+    return _make_band(graph, path, c, ends, name), False
+
+
+def band_from_field(graph, field, name: str) -> tuple[Band, bool]:
+    """Apply the rule to whatever an engine computed; ``(band, fell_back)``."""
+    if isinstance(field, ForwardField):
+        return canonical_from_forward(graph, field.D, name), False
+    if isinstance(field, ReverseField):
+        return canonical_from_reverse(graph, field.D, field.nodes, name)
+    if isinstance(field, PathOnly):
+        # No field to certify the path with: the rule's own procedure decides.
+        return reference_band(graph, name), True
+    raise TypeError(f"engine {name!r} returned {type(field).__name__}; expected a ForwardField, "
+                    "ReverseField or PathOnly")

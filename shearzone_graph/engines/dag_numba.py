@@ -1,0 +1,71 @@
+"""``dag-numba``: one compiled topological sweep over a directed scene's CSR."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from .base import Engine, ForwardField
+
+__all__ = ["NumbaDagEngine"]
+
+
+class NumbaDagEngine(Engine):
+    """Columns by decreasing ``r``, each by increasing ``h``: a topological order of the
+    directed lattice, so one pass relaxing each arc once gives the forward costs."""
+
+    name = "dag-numba"
+    paths = ("directed",)
+    requires = ("numba",)
+
+    def __init__(self):
+        super().__init__()
+        self._scene = None
+
+    def _prepare(self, graph) -> None:
+        scene = graph.scene
+        nh = scene.fill_height + 1
+        live = ~graph.is_sink_arc
+        rank_t = (scene.split_radius - graph.tail[live] // nh) * nh + graph.tail[live] % nh
+        rank_h = (scene.split_radius - graph.head[live] // nh) * nh + graph.head[live] % nh
+        if not np.all(rank_h > rank_t):  # pragma: no cover
+            raise RuntimeError("directed lattice arcs do not follow the sweep order")
+        idx = np.int32 if graph.n_arcs < 2**31 - 1 else np.int64
+        self._ptr = graph.indptr.astype(idx)
+        self._head = graph.head.astype(idx)
+        self._D = np.empty(graph.n_nodes)
+        self._scene = scene
+        self._n_arcs = graph.n_arcs
+
+    def compute(self, graph) -> ForwardField:
+        scene = graph.scene
+        if self._scene != scene or self._n_arcs != graph.n_arcs:
+            self._prepare(graph)
+        _kernel()(scene.split_radius, scene.fill_height + 1, graph.source,
+                  self._ptr, self._head, graph.weight, self._D)
+        return ForwardField(self._D)
+
+
+@functools.lru_cache(maxsize=None)
+def _kernel():
+    from ._numba import jit
+
+    @jit()
+    def sweep(rs, nh, source, ptr, head, w, D):
+        D[:] = np.inf
+        D[source] = 0.0
+        for r in range(rs, -1, -1):
+            base = r * nh
+            for h in range(nh):
+                v = base + h
+                dv = D[v]
+                if dv == np.inf:
+                    continue
+                for q in range(ptr[v], ptr[v + 1]):
+                    x = head[q]
+                    c = dv + w[q]
+                    if c < D[x]:
+                        D[x] = c
+
+    return sweep

@@ -1,0 +1,150 @@
+"""The engine registry: one way to register, capabilities read as data, the public one-shot call."""
+
+from __future__ import annotations
+
+import importlib
+
+from .base import Engine, EngineUnavailable
+
+__all__ = ["register_engine", "registered", "available_engines", "engines_for", "fastest_engine",
+           "get_engine", "engine_class", "minimal_band"]
+
+# The package's own engines, imported on first use (``import shearzone_graph`` stays quick).
+_REGISTRY: dict = {
+    "scipy": "shearzone_graph.engines.scipy_engine:ScipyEngine",
+    "networkx": "shearzone_graph.engines.networkx_engine:NetworkxEngine",
+    "dag": "shearzone_graph.engines.dag:DagEngine",
+    "dag-numba": "shearzone_graph.engines.dag_numba:NumbaDagEngine",
+    "incremental": "shearzone_graph.engines.incremental:IncrementalEngine",
+}
+
+#: Preference of ``engine="auto"``, fastest first, per path variant (measured in docs/speed.md).
+FASTEST = {"directed": ("dag-numba", "incremental", "dag", "scipy"),
+           "free": ("incremental", "scipy")}
+
+
+def register_engine(name: str, factory=None):
+    """Make an engine available by ``name``: ``register_engine("mine", MyEngine)``.
+
+    ``factory`` is an :class:`Engine` subclass (its capabilities are read from
+    the class) or a callable returning an :class:`Engine`. Used without
+    ``factory``, it is a class decorator. Every test that loops over
+    :func:`registered` then runs on the new engine.
+    """
+    if not isinstance(name, str) or not name or name == "auto":
+        raise ValueError(f"engine name must be a non-empty string other than 'auto', got {name!r}")
+
+    def add(f):
+        if not callable(f):
+            raise ValueError(f"engine factory for {name!r} must be callable, got {f!r}")
+        _REGISTRY[name] = f
+        return f
+
+    return add if factory is None else add(factory)
+
+
+def engine_class(name: str):
+    """The factory registered under ``name`` (importing a built-in engine's module on first use)."""
+    try:
+        f = _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"engine must be one of {', '.join(map(repr, available_engines()))}; "
+                         f"got {name!r}") from None
+    if isinstance(f, str):
+        mod, attr = f.split(":")
+        f = _REGISTRY[name] = getattr(importlib.import_module(mod), attr)
+    return f
+
+
+def registered() -> list[str]:
+    """Names of every registered engine (``"auto"`` excluded), sorted."""
+    return sorted(_REGISTRY)
+
+
+def available_engines() -> list[str]:
+    """Names accepted by ``engine=``: the registered engines and ``"auto"``."""
+    return registered() + ["auto"]
+
+
+def _unsupported(name: str, scene) -> str | None:
+    f = engine_class(name)
+    if isinstance(f, type) and issubclass(f, Engine):
+        return f.unsupported(scene)
+    return f().unsupported(scene)
+
+
+def engines_for(scene) -> list[str]:
+    """The registered engines that can serve ``scene`` here (their declared capabilities)."""
+    return [n for n in registered() if _unsupported(n, scene) is None]
+
+
+def fastest_engine(scene) -> str:
+    """The quickest engine that can serve ``scene`` here (all give the oracle's band).
+
+    Directed scenes: ``dag-numba``, then ``incremental``, ``dag``; free scenes:
+    ``incremental``, then ``scipy``. The compiled engines need the ``fast``
+    extra (numba).
+    """
+    for name in FASTEST[scene.paths]:
+        if name in _REGISTRY and _unsupported(name, scene) is None:
+            return name
+    return "scipy"
+
+
+def get_engine(engine, scene=None) -> Engine:
+    """An :class:`Engine` from a name or an instance; unknown names raise ``ValueError``.
+
+    ``"auto"`` (with ``scene``) picks :func:`fastest_engine`.
+    """
+    if isinstance(engine, Engine):
+        return engine
+    if engine == "auto":
+        if scene is None:
+            raise ValueError("engine='auto' needs the scene to choose for")
+        engine = fastest_engine(scene)
+    if not isinstance(engine, str):
+        raise ValueError(f"engine must be a name or an Engine, got {engine!r}")
+    eng = engine_class(engine)()
+    if not isinstance(eng, Engine):
+        raise ValueError(f"engine factory {engine!r} returned {type(eng).__name__}, not an Engine")
+    return eng
+
+
+def minimal_band(scene, strength, engine="scipy"):
+    """The instantaneous shear band of one strength field.
+
+    Parameters
+    ----------
+    scene : Scene
+    strength : array_like, shape ``scene.shape``
+        Site strengths ``u[r, h]`` (finite, >= 0).
+    engine : str or Engine
+        ``"scipy"`` (the reference), ``"networkx"``, ``"dag"``, ``"dag-numba"``
+        (directed scenes), ``"incremental"``, ``"auto"`` or any registered engine.
+        Every engine returns the same band: the model's one band per field
+        (docs/model.md).
+
+    Returns
+    -------
+    Band
+
+    Raises
+    ------
+    EngineUnavailable
+        If the engine cannot serve the scene.
+
+    Examples
+    --------
+    >>> from shearzone_graph import Scene, strength_field
+    >>> s = Scene(split_radius=6, fill_height=2, disorder=1.0)
+    >>> b = minimal_band(s, strength_field(s, rng=0))
+    >>> b.kind, b.end, round(b.cost, 6)
+    ('open', (6, 2), 72.0)
+    """
+    from ..graph import RadialCutGraph
+    from ..strength import validate_strength
+
+    eng = get_engine(engine, scene)
+    eng.check(scene)
+    u = validate_strength(scene, strength)
+    return eng.solve(RadialCutGraph(scene, u))

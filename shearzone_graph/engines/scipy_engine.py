@@ -1,0 +1,18 @@
+"""``scipy``: ``scipy.sparse.csgraph.dijkstra`` from the split point, the correctness oracle."""
+
+from __future__ import annotations
+
+from .base import Engine, ForwardField
+
+__all__ = ["ScipyEngine"]
+
+
+class ScipyEngine(Engine):
+    """csgraph Dijkstra on the graph's CSR matrix (explicit zero weights kept); every variant."""
+
+    name = "scipy"
+
+    def compute(self, graph) -> ForwardField:
+        from .canonical import forward_costs
+
+        return ForwardField(forward_costs(graph))
