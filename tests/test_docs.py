@@ -78,8 +78,8 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
     assert examples, f"docs/{page} has no ```python / ```text example pair"
     monkeypatch.chdir(tmp_path)   # examples may write checkpoints into the working folder
     # examples may register engines: keep them out of the registry other tests see
-    from shearzone_graph import engines
-    monkeypatch.setattr(engines, "_ENGINES", dict(engines._ENGINES))
+    from shearzone_graph.engines import registry
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     namespace = {"__name__": "__docs__"}   # the blocks of a page run in one session, in order
     for code, want in examples:
         buf = io.StringIO()
@@ -89,7 +89,7 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
 
 
 # --- doctests ------------------------------------------------------------------------------
-MODULES = ["scene", "strength", "graph", "engines", "testing", "fits", "stats", "dynamics",
+MODULES = ["scene", "rules", "strength", "graph", "engines.registry", "testing", "fits", "stats", "dynamics",
            "config", "store", "sweep", "observables", "continuum"]
 
 # Docstring examples that are wrong in the package (reported, not edited here).
