@@ -14,7 +14,6 @@ checkpointed and resumed; with a stateless engine (``scipy``, ``networkx``,
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import time
@@ -31,7 +30,7 @@ from .persist import read_checkpoint, write_checkpoint
 from .observables import OBSERVABLES, BlockAccumulator
 from .rules import refresh_rule, strength_rule
 from .scene import Scene
-from .stats import Stationarity, block_jackknife, integrated_time, stationarity
+from .stats import Stationarity, block_jackknife, integrated_time, replica_estimate, stationarity
 from .strength import strength_from_xi
 
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",
@@ -539,13 +538,14 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4, engine="sci
 
 
 def combine_replicas(results) -> dict:
-    """Mean and standard error over replicas of each summary number (NaNs skipped)."""
+    """Mean and standard error over replicas of each summary number (NaNs skipped).
+
+    The error is the replicas' spread (:func:`stats.replica_estimate`), the
+    calibrated error bar of the package (docs/accuracy.md).
+    """
     keys = ["R_c", "W", "h_top", "W_c", "m"]
     out = {"replicas": len(results)}
     for k in keys:
-        v = np.array([r.summary()[k] for r in results], dtype=float)
-        v = v[np.isfinite(v)]
-        out[k] = float(v.mean()) if len(v) else float("nan")
-        out[f"{k}_err"] = float(v.std(ddof=1) / math.sqrt(len(v))) if len(v) > 1 else float("nan")
-        out[f"{k}_n"] = int(len(v))
+        out[k], out[f"{k}_err"], out[f"{k}_n"] = replica_estimate(
+            [r.summary()[k] for r in results])
     return out

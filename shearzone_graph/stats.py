@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["integrated_time", "mser_burn_in", "stationarity", "log_drift_z", "Stationarity",
-           "block_jackknife"]
+           "block_jackknife", "replica_estimate"]
 
 
 def _autocorr(x: np.ndarray) -> np.ndarray:
@@ -204,3 +204,31 @@ def block_jackknife(values_per_block, estimator, weights=None):
         return full, np.full_like(full, np.nan)
     err = np.sqrt((nb - 1) / nb * ((loo - loo.mean(axis=0)) ** 2).sum(axis=0))
     return full, err
+
+
+def replica_estimate(values) -> tuple[float, float, int]:
+    """Mean and standard error of a number over independent replicas.
+
+    The error is the replicas' spread, ``std(ddof=1) / sqrt(n)``: independent runs
+    share no correlation, however slow, so this error covers the scatter of repeated
+    measurements (``validation/calibration.py`` measures it; docs/accuracy.md has the
+    table). Non-finite values (a fit that did not apply) are left out; the count used
+    is returned.
+
+    Returns
+    -------
+    mean, error : float
+        ``nan`` error for fewer than two finite values.
+    n : int
+
+    Examples
+    --------
+    >>> replica_estimate([1.0, 2.0, 3.0, float("nan")])
+    (2.0, 0.5773502691896258, 3)
+    """
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    n = len(v)
+    mean = float(v.mean()) if n else float("nan")
+    err = float(v.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    return mean, err, n

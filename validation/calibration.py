@@ -1,0 +1,233 @@
+"""Do the error bars cover?  Scatter of independent runs against the errors the runs report.
+
+    python -m validation.calibration [--form quick|full] [--out DIR]
+
+For each scene, ``K`` independent runs give values ``x_k`` with reported errors
+``e_k``; the *calibration ratio* of an estimator is
+
+    ratio = std(x_k, ddof=1) / sqrt(mean(e_k^2)),
+
+about 1 for an honest error, with its own uncertainty ``ratio / sqrt(2 (K - 1))``
+(the relative error of a standard deviation from ``K`` values). Two estimators
+are measured, on the same total number of bands per result:
+
+``single``
+    one run of ``bands`` bands; the error is the run's own block jackknife
+    (``simulate``; blocks of consecutive bands after the burn-in).
+``replicas``
+    ``REPLICAS`` independent runs of ``bands / REPLICAS`` bands each
+    (``run_replicas``); the value is their mean and the error their spread,
+    ``std / sqrt(REPLICAS)`` (``combine_replicas``).
+
+Seeds: run ``k`` of scene ``s`` uses ``SeedSequence(ROOT_SEED, spawn_key=(w, 2, k))``
+(single) or the children of ``SeedSequence(ROOT_SEED, spawn_key=(w, 3, k))``
+(replicas), with ``w`` the scene's 64-bit word, so every number is reproducible
+and no two runs share a stream.
+
+Writes ``calibration_runs.csv`` (every result), ``calibration.csv`` (one row per
+scene, estimator and observable) and ``calibration.json`` (parameters, version).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import shearzone_graph as szg
+from shearzone_graph import Scene, simulate
+from shearzone_graph.dynamics import run_replicas
+from shearzone_graph.sweep import scene_word
+
+from .common import ROOT_SEED
+
+OBSERVABLES = ("R_c", "W", "h_top", "W_c", "m")
+REPLICAS = 4
+# A calibrated estimator has a ratio within this band (the issue's acceptance range).
+ACCEPT = (0.75, 1.33)
+
+
+@dataclass(frozen=True)
+class CalScene:
+    """One scene of the study: lattice, run length, number of independent results."""
+
+    label: str
+    split_radius: int
+    fill_height: int
+    disorder: float
+    bands: int
+    runs: int
+    replica_runs: int
+    observables: tuple
+
+    def scene(self) -> Scene:
+        return Scene(split_radius=self.split_radius, fill_height=self.fill_height,
+                     disorder=self.disorder)
+
+
+_OPEN = ("R_c", "W")
+_CLOSED = ("h_top", "W_c")
+SCENES = {
+    # CI: tiny lattices, short runs; enough results to bound the ratio to ~+-0.2.
+    "quick": (
+        CalScene("open, tiny", 12, 6, 0.5, 240, 12, 12, _OPEN),
+        CalScene("closed, tiny", 10, 10, 0.43, 240, 12, 12, _CLOSED),
+    ),
+    # The table in docs/accuracy.md: R_s = 30-300, short (bands < 20 R_s) and long runs,
+    # alpha = 0 and 0.5 (0.43 for closed zones), open and closed zones. More replica
+    # groups than single runs: the ratio's own error, 1/sqrt(2K), must resolve the
+    # 0.75-1.33 band for the estimator that the package adopts.
+    "full": (
+        CalScene("open, long", 30, 15, 0.5, 1600, 24, 48, _OPEN),
+        CalScene("open, short", 60, 30, 0.5, 800, 24, 48, _OPEN),
+        CalScene("open, long", 90, 45, 0.5, 3200, 16, 32, _OPEN),
+        CalScene("open, short", 150, 75, 0.5, 800, 16, 32, _OPEN),
+        CalScene("open, short", 300, 150, 0.5, 1200, 10, 24, _OPEN),
+        CalScene("open, alpha 0, short", 60, 30, 0.0, 800, 24, 48, _OPEN),
+        CalScene("closed, long", 30, 30, 0.43, 1600, 24, 48, _CLOSED),
+        CalScene("closed, short", 90, 90, 0.43, 800, 16, 32, _CLOSED),
+        CalScene("transition, alpha 0", 30, 23, 0.0, 1600, 24, 48, _OPEN + _CLOSED + ("m",)),
+    ),
+}
+ESTIMATORS = ("single", "replicas")
+
+
+def _seed(sc: Scene, stream: int, k: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence(ROOT_SEED, spawn_key=(scene_word(sc), stream, k))
+
+
+def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print) -> pd.DataFrame:
+    """Every result of one scene: ``runs`` single runs and ``replica_runs`` replica groups."""
+    sc = cs.scene()
+    engine = szg.fastest_engine(sc)
+    rows = []
+    t0 = time.perf_counter()
+    for k in range(cs.runs if "single" in estimators else 0):
+        res = simulate(sc, bands=cs.bands, engine=engine, rng=_seed(sc, 2, k), observe=("omega",),
+                       progress=False)
+        s = res.summary()
+        rows.append(dict(estimator="single", k=k, **{o: s[o] for o in OBSERVABLES},
+                         **{f"{o}_err": s[f"{o}_err"] for o in OBSERVABLES},
+                         burn_in=res.burn_in, block_len=res.block_len))
+    for k in range(cs.replica_runs if "replicas" in estimators else 0):
+        comb, reps = run_replicas(sc, bands=cs.bands // REPLICAS, replicas=REPLICAS, engine=engine,
+                                  rng=_seed(sc, 3, k), observe=("omega",))
+        rows.append(dict(estimator="replicas", k=k, **{o: comb[o] for o in OBSERVABLES},
+                         **{f"{o}_err": comb[f"{o}_err"] for o in OBSERVABLES},
+                         burn_in=int(np.mean([r.burn_in for r in reps])),
+                         block_len=int(np.mean([r.block_len for r in reps]))))
+    d = pd.DataFrame(rows)
+    for f, v in (("label", cs.label), ("split_radius", cs.split_radius),
+                 ("fill_height", cs.fill_height), ("disorder", cs.disorder), ("bands", cs.bands),
+                 ("engine", engine)):
+        d.insert(0, f, v)
+    log(f"  R_s={cs.split_radius} H={cs.fill_height} alpha={cs.disorder} {cs.bands} bands, "
+        f"{'+'.join(estimators)}: {time.perf_counter() - t0:.0f} s")
+    return d
+
+
+def ratio(values, errors) -> tuple[float, float, int]:
+    """Calibration ratio ``std(values) / rms(errors)``, its uncertainty, and the count used.
+
+    Results with a non-finite value or error are left out (and counted out).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> r, e, n = ratio(rng.normal(0, 2, 400), np.full(400, 2.0))
+    >>> abs(r - 1) < 3 * e, n
+    (True, 400)
+    """
+    v = np.asarray(values, dtype=float)
+    e = np.asarray(errors, dtype=float)
+    ok = np.isfinite(v) & np.isfinite(e)
+    v, e = v[ok], e[ok]
+    n = len(v)
+    if n < 3 or not np.any(e > 0):
+        return float("nan"), float("nan"), n
+    r = float(np.std(v, ddof=1) / math.sqrt(np.mean(e ** 2)))
+    return r, r / math.sqrt(2 * (n - 1)), n
+
+
+def table(runs: pd.DataFrame, scenes) -> pd.DataFrame:
+    """One row per scene, estimator and observable: the ratio and its uncertainty."""
+    out = []
+    for cs in scenes:
+        sub = runs[(runs["split_radius"] == cs.split_radius) & (runs["fill_height"] == cs.fill_height)
+                   & (runs["disorder"] == cs.disorder) & (runs["bands"] == cs.bands)]
+        for est, g in sub.groupby("estimator", sort=False):
+            for o in cs.observables:
+                r, re, n = ratio(g[o], g[f"{o}_err"])
+                out.append(dict(label=cs.label, split_radius=cs.split_radius,
+                                fill_height=cs.fill_height, disorder=cs.disorder, bands=cs.bands,
+                                estimator=est, observable=o, runs=n, ratio=r, ratio_err=re,
+                                scatter=float(np.nanstd(g[o], ddof=1)),
+                                rms_error=float(np.sqrt(np.nanmean(g[f"{o}_err"] ** 2))),
+                                within=bool(ACCEPT[0] <= r <= ACCEPT[1])))
+    return pd.DataFrame(out)
+
+
+def markdown(tab: pd.DataFrame) -> str:
+    """The table of docs/accuracy.md: one line per scene, ratio +- error per observable."""
+    lines = ["| scene | R_s | H | alpha | bands | results | error | " + " | ".join(OBSERVABLES) + " |",
+             "|---|---|---|---|---|---|---|" + "---|" * len(OBSERVABLES)]
+    keys = ["label", "split_radius", "fill_height", "disorder", "bands", "estimator"]
+    for key, g in tab.groupby(keys, sort=False):
+        cells = {r["observable"]: f"{r['ratio']:.2f} ± {r['ratio_err']:.2f}" for _, r in g.iterrows()}
+        est = "single run (jackknife)" if key[5] == "single" else f"{REPLICAS} replicas (spread)"
+        lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {key[3]:g} | {key[4]} | {g['runs'].max()} | "
+                     f"{est} | " + " | ".join(cells.get(o, "") for o in OBSERVABLES) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def study(form: str = "quick", out: Path | None = None, estimators=ESTIMATORS,
+          merge: Path | None = None, log=print):
+    """Run the study of ``form``; write its files into ``out`` (if given). Returns ``(runs, table)``.
+
+    ``estimators`` limits the runs to some estimators; ``merge`` names an earlier
+    ``calibration_runs.csv`` whose results of the other estimators are kept.
+    """
+    scenes = SCENES[form]
+    t0 = time.perf_counter()
+    runs = pd.concat([run_scene(cs, estimators, log=log) for cs in scenes], ignore_index=True)
+    if merge is not None:
+        old = pd.read_csv(merge)
+        runs = pd.concat([old[~old["estimator"].isin(estimators)], runs], ignore_index=True)
+    tab = table(runs, scenes)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        runs.to_csv(out / "calibration_runs.csv", index=False)
+        tab.to_csv(out / "calibration.csv", index=False)
+        rec = {"form": form, "version": szg.__version__, "root_seed": ROOT_SEED,
+               "replicas": REPLICAS, "accept": list(ACCEPT), "wall_s": time.perf_counter() - t0,
+               "scenes": [cs.__dict__ for cs in scenes],
+               "command": f"python -m validation.calibration --form {form} --out {out}"}
+        (out / "calibration.json").write_text(json.dumps(rec, indent=2, default=str))
+    return runs, tab
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m validation.calibration",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--form", choices=sorted(SCENES), default="quick")
+    p.add_argument("--out", default="out/calibration")
+    p.add_argument("--only", choices=ESTIMATORS, default=None,
+                   help="run one estimator; with --merge, keep the other's results")
+    p.add_argument("--merge", default=None, help="an earlier calibration_runs.csv")
+    a = p.parse_args(argv)
+    est = (a.only,) if a.only else ESTIMATORS
+    runs, tab = study(a.form, Path(a.out), est, Path(a.merge) if a.merge else None,
+                      log=lambda s: print(s, flush=True))
+    print(markdown(tab))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
