@@ -66,6 +66,38 @@ def _seed_record(ss: np.random.SeedSequence) -> dict:
             else [int(e) for e in ss.entropy], "spawn_key": [int(k) for k in ss.spawn_key]}
 
 
+#: Integer weight of one band in the accumulated fields: divisible by every number of tied
+#: ends that can occur (at most 10 targets are one step of the 16-stencil from a site).
+TIE_WEIGHT = 2520
+#: ``share``: a band with k tied final steps counts 1/k for each (the default, tie-symmetric);
+#: ``canonical``: only the band the rule picks (its end: smallest r, then smallest h).
+TIE_CONVENTIONS = ("share", "canonical")
+
+
+def share_tied_ends(acc, band, weight: int = TIE_WEIGHT) -> None:
+    """Add ``band`` to ``acc`` with its weight shared equally among its tied ends.
+
+    The tie-symmetric convention of docs/model.md: a band whose final step ties
+    between ``k`` targets counts ``1/k`` for each of the ``k`` equally cheap
+    bands, so no side of a symmetric tie is preferred in omega, P or m.
+    """
+    ends = band.tied_ends
+    k = len(ends)
+    if weight % k:
+        raise ValueError(f"band weight {weight} is not divisible by {k} tied ends")
+    if k == 1:
+        acc.add_band(band.sites, weight)
+        return
+    for t in ends:
+        acc.add_band(band.with_end(t), weight // k)
+
+
+def open_share(band) -> float:
+    """Fraction of the band's tied ends on the surface (1.0 or 0.0 without a tie)."""
+    ends = band.tied_ends
+    return sum(1 for t in ends if t[0] > 0) / len(ends)
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """What a run measured, with the record needed to reproduce it.
@@ -207,7 +239,12 @@ class Simulation:
     """
 
     def __init__(self, scene: Scene, engine="scipy", seed=None,
-                 observe=("omega", "occurrence", "ends", "costs"), max_blocks: int = 16):
+                 observe=("omega", "occurrence", "ends", "costs"), max_blocks: int = 16,
+                 ties: str = "share"):
+        if ties not in TIE_CONVENTIONS:
+            raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
+                             f"got {ties!r}")
+        self.ties = ties
         bad = [o for o in observe if o not in OBSERVABLES]
         if bad:
             raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")
@@ -222,7 +259,7 @@ class Simulation:
         self._u_max = scene.u_max()
         self.graph = RadialCutGraph(scene, strength_from_xi(scene, self.xi))
         fields = tuple(f for f in ("omega", "occurrence") if f in self.observe)
-        self.acc = BlockAccumulator(scene, fields, max_blocks=max_blocks)
+        self.acc = BlockAccumulator(scene, fields, max_blocks=max_blocks, band_weight=TIE_WEIGHT)
         self.n = 0
         self.series = {"mean_xi": [], "cost": [], "end_r": [], "end_h": [], "wall": []}
         self.timings = {"solve": 0.0, "refresh": 0.0, "observe": 0.0}
@@ -240,11 +277,15 @@ class Simulation:
         sc = self.scene
         s = band.sites
         if self.acc.fields:
-            self.acc.add_band(s)
+            if self.ties == "share":
+                share_tied_ends(self.acc, band)
+            else:   # the canonical band alone, one-sided on symmetric ties
+                self.acc.add_band(s, TIE_WEIGHT)
         self.acc.close_band()
         self.series["cost"].append(band.cost)
         self.series["end_r"].append(band.end[0])
         self.series["end_h"].append(band.end[1])
+        self.series.setdefault("open_share", []).append(open_share(band))
         self.series["wall"].append(int(band.touched_wall))
         t2 = time.perf_counter()
         nodes = refresh_sites(sc, s)
@@ -304,7 +345,7 @@ class Simulation:
     def save(self, path: str) -> None:
         """Write the complete state to ``path`` (``.npz``) atomically."""
         meta = {"version": __version__, "scene": self.scene.to_dict(),
-                "engine": self.engine_name, "observe": list(self.observe), "n": self.n,
+                "engine": self.engine_name, "observe": list(self.observe), "ties": self.ties, "n": self.n,
                 "seed": _seed_record(self.seedseq),
                 "rng_state": self.rng.bit_generator.state, "timings": self.timings,
                 "series": self.series, "xi_sum": self._xi_sum}
@@ -324,6 +365,7 @@ class Simulation:
         sim.engine.check(scene)
         sim.engine_name = sim.engine.name
         sim.observe = tuple(meta["observe"])
+        sim.ties = meta.get("ties", "share")
         sim.seedseq = ss
         sim.rng = np.random.default_rng(ss)
         sim.rng.bit_generator.state = meta["rng_state"]
@@ -350,7 +392,8 @@ class Simulation:
         mean_xi = np.array(self.series["mean_xi"])
         end_r = np.array(self.series["end_r"], dtype=np.int64)
         end_h = np.array(self.series["end_h"], dtype=np.int64)
-        is_open = (end_r > 0).astype(float)
+        # tied ends share the band: its open share, not only its canonical end's kind
+        is_open = np.array(self.series.get("open_share") or (end_r > 0), dtype=float)
         notes = []
         if self.deterministic:
             verdicts = {"mean_xi": Stationarity(0, True, 0.0, 1.0, "deterministic (alpha = 1)"),
@@ -375,9 +418,10 @@ class Simulation:
             n_blocks = len(ob)
             nb = float(sum(lens))
             total = np.sum(ob, axis=0, dtype=np.int64)
-            omega = total / (2.0 * nb)
-            surf_blocks = np.array([b[:, -1] / (2.0 * L) for b, L in zip(ob, lens)])
-            axis_blocks = np.array([b[0, :] / (2.0 * L) for b, L in zip(ob, lens)])
+            bw = float(self.acc.band_weight)
+            omega = total / (2.0 * nb * bw)
+            surf_blocks = np.array([b[:, -1] / (2.0 * L * bw) for b, L in zip(ob, lens)])
+            axis_blocks = np.array([b[0, :] / (2.0 * L * bw) for b, L in zip(ob, lens)])
             r = np.arange(sc.shape[0], dtype=float)
             h = np.arange(sc.shape[1], dtype=float)
             surface = fit_profile_blocks(r, surf_blocks, lens, kind="surface")
@@ -397,7 +441,8 @@ class Simulation:
             obk, lens, burn_in = self._blocks("occurrence", want)
             n_blocks = len(obk)
             bands_used = int(sum(lens))
-            occurrence = np.sum(obk, axis=0, dtype=np.int64) / float(sum(lens))
+            occurrence = (np.sum(obk, axis=0, dtype=np.int64)
+                          / (float(sum(lens)) * self.acc.band_weight))
         tau, neff = {}, {}
         keep = slice(burn_in, None)
         for k, series in (("cost", costs), ("open", is_open), ("end_r", end_r.astype(float)),
@@ -424,7 +469,7 @@ class Simulation:
             costs=costs if "costs" in self.observe else None,
             ends_r=end_r if "ends" in self.observe else None,
             ends_h=end_h if "ends" in self.observe else None,
-            kinds_open=is_open.astype(bool) if keep_series else None,
+            kinds_open=(end_r > 0) if keep_series else None,
             mean_xi=mean_xi, stationary=stationary,
             stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
             n_blocks=n_blocks, block_len=self.acc.block_len, timings=dict(self.timings),

@@ -146,6 +146,15 @@ def test_accumulation_equals_flood_fill_on_engine_bands_brute_force():
                                           band_omega2_flood(s, b.sites), err_msg=f"{name} {s}")
             kinds[b.kind] += 1
             kinds["wall"] += b.touched_wall
+    # a band forced along the bottom and up the outer wall (the only zero-cost route)
+    s = Scene(split_radius=6, fill_height=5, margin=2)
+    u = np.ones(s.shape)
+    u[s.split_radius:, 0] = 0.0
+    u[s.r_max, :] = 0.0
+    for name, b in _bands_of_every_engine(s, u):
+        assert b.touched_wall, name
+        np.testing.assert_array_equal(_one_band_omega2(s, b.sites), band_omega2_flood(s, b.sites))
+        kinds["wall"] += 1
     assert min(kinds.values()) > 0, kinds     # open, closed and wall-touching bands all seen
 
 
@@ -275,6 +284,7 @@ def test_simulation_fields_equal_the_flood_fill_sum(paths):
     """A fixed-seed run: the accumulated integers equal the flood fill of every band it ran,
     so omega, the fits and m are those of the flood-fill accumulation."""
     from shearzone_graph import Simulation
+    from shearzone_graph.dynamics import TIE_WEIGHT
     from shearzone_graph.fits import fit_profile_blocks
 
     s = Scene(split_radius=24, fill_height=20, disorder=0.3, paths=paths, stencil=16)
@@ -282,7 +292,9 @@ def test_simulation_fields_equal_the_flood_fill_sum(paths):
     flood = []
     for _ in range(60):
         b = sim.step()
-        flood.append(band_omega2_flood(s, b.sites).astype(np.int64))
+        k = len(b.tied_ends)   # a tied band counts 1/k for each of its tied ends
+        flood.append(sum((TIE_WEIGHT // k) * band_omega2_flood(s, b.with_end(t)).astype(np.int64)
+                         for t in b.tied_ends))
     bl, lens, first = sim.acc.blocks("omega", 0)
     np.testing.assert_array_equal(np.sum(bl, axis=0), np.sum(flood, axis=0))
     # block by block, so the jackknife errors are those of the flood fill too
@@ -294,7 +306,7 @@ def test_simulation_fields_equal_the_flood_fill_sum(paths):
     ref_blocks = []
     edges = np.cumsum([res.burn_in] + fl)
     for a, z, L in zip(edges[:-1], edges[1:], fl):
-        ref_blocks.append(np.sum(flood[a:z], axis=0)[:, -1] / (2.0 * L))
+        ref_blocks.append(np.sum(flood[a:z], axis=0)[:, -1] / (2.0 * L * TIE_WEIGHT))
     ref = fit_profile_blocks(np.arange(s.shape[0], dtype=float), np.array(ref_blocks), fl,
                              kind="surface")
     assert (res.surface.position, res.surface.width) == (ref.position, ref.width)
