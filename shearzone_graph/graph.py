@@ -11,9 +11,22 @@ and the axis). Many scipy.sparse operations silently drop stored zeros, so the
 CSR is built from explicit ``(data, indices, indptr)`` arrays, its ``nnz`` is
 checked against the arc count, and weights are only ever changed by writing
 ``.data`` in place.
+
+Topology once, weights per field. The arcs depend only on the lattice (its
+shape, the stencil and the path variant), never on the strengths, so they are
+generated once, directly in CSR order (tails ascending, heads ascending within
+a tail: a node's arcs are its moves sorted by node offset), and cached
+(:func:`topology`, read-only arrays shared by every graph of that lattice). A
+:class:`RadialCutGraph` then only computes its weights. Refreshing a band
+rewrites the arcs touching the redrawn sites in one compiled pass (numba, the
+``fast`` extra; numpy otherwise), with the same floating-point operations as
+:func:`arc_weights`, so the weights are bit for bit the same either way.
 """
 
 from __future__ import annotations
+
+import functools
+import importlib.util
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,12 +35,140 @@ from .rules import cost_rule as _cost_rule
 from .scene import Scene
 from .strength import validate_strength
 
-__all__ = ["RadialCutGraph", "arc_weights"]
+__all__ = ["RadialCutGraph", "arc_weights", "topology", "Topology"]
 
 
 def arc_weights(cost_rule: str, u_tail, u_head, length) -> np.ndarray:
     """Arc weights under the cost rule named ``cost_rule`` (see :mod:`shearzone_graph.rules`)."""
     return _cost_rule(cost_rule).weights(u_tail, u_head, length)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+class Topology:
+    """The arcs of one lattice, in CSR order, without weights (shared, read-only).
+
+    Build it with :func:`topology`, which caches it per lattice.
+
+    Attributes
+    ----------
+    shape : tuple of int
+        ``(R_max + 1, H + 1)``.
+    n_sites, n_nodes, sink, n_arcs : int
+        Sites, nodes (sites plus the super-sink), the sink's number, arcs.
+    indptr : ndarray, shape ``(n_nodes + 1,)``
+        CSR row pointers (int32 while the arc count allows, else int64).
+    head, tail : ndarray, shape ``(n_arcs,)``
+        Head and tail node of each arc, in CSR order (same index dtype).
+    move : ndarray of int8, shape ``(n_arcs,)``
+        Index of each arc's move in :attr:`steps`; sink arcs have the last index.
+    steps : ndarray of float64
+        Step length of each move (``sqrt(dr^2 + dh^2)``), then 0 for sink arcs.
+    """
+
+    def __init__(self, shape, moves: np.ndarray):
+        n_r, n_h = (int(x) for x in shape)
+        self.shape = (n_r, n_h)
+        self.n_sites = n_r * n_h
+        self.sink = self.n_sites
+        self.n_nodes = self.n_sites + 1
+        moves = np.asarray(moves, dtype=np.int64).reshape(-1, 2)
+        offset = moves[:, 0] * n_h + moves[:, 1]
+        # Within a tail, heads ascend with the node offset of the move; two moves
+        # with one offset (possible only for H < 4) are never both on the lattice.
+        order = np.argsort(offset, kind="stable")
+        moves = moves[order]
+        self.moves = _readonly(moves)
+        k = len(moves)
+        self.steps = _readonly(np.append(np.sqrt((moves ** 2).sum(axis=1).astype(np.float64)),
+                                         0.0))
+        targets = np.zeros((n_r, n_h), dtype=bool)
+        targets[0, :] = True
+        targets[:, -1] = True
+        r = np.arange(n_r)[:, None]
+        h = np.arange(n_h)[None, :]
+        # ok[v, j]: arc from site v by move j (live tails only); column k: the sink arc
+        ok = np.zeros((n_r, n_h, k + 1), dtype=bool)
+        for j, (dr, dh) in enumerate(moves):
+            ok[..., j] = ((r + dr >= 0) & (r + dr < n_r) & (h + dh >= 0) & (h + dh < n_h)
+                          & ~targets)
+        ok[..., k] = targets
+        ok = ok.reshape(self.n_sites, k + 1)
+        counts = ok.sum(axis=1)
+        n_arcs = int(counts.sum())
+        self.n_arcs = n_arcs
+        idx = np.int32 if n_arcs < 2**31 - 1 and self.n_nodes < 2**31 - 1 else np.int64
+        self.idx = idx
+        indptr = np.zeros(self.n_nodes + 1, dtype=idx)
+        np.cumsum(counts, out=indptr[1 : self.n_sites + 1])
+        indptr[-1] = indptr[-2]
+        # C order of ok (node-major, move-minor) is CSR order: no sort of the arcs
+        flat = np.flatnonzero(ok.ravel())
+        del ok
+        tail = (flat // (k + 1)).astype(idx)
+        move = (flat % (k + 1)).astype(np.int8)
+        del flat
+        off_ext = np.append(offset[order], 0)
+        head = tail + off_ext[move].astype(idx)
+        sink_arc = move == k
+        head[sink_arc] = self.sink
+        self.indptr = _readonly(indptr)
+        self.tail = _readonly(tail)
+        self.head = _readonly(head)
+        self.move = _readonly(move)
+        self.is_sink_arc = _readonly(sink_arc)
+        # targets as a node mask (the sink is not one), for the band rule's final step
+        self.is_target = _readonly(np.append(targets.ravel(), False))
+        self._in = None
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the arrays built so far."""
+        n = sum(a.nbytes for a in (self.indptr, self.tail, self.head, self.move, self.is_sink_arc))
+        if self._in is not None:
+            n += sum(a.nbytes for a in self._in)
+        return n
+
+    def in_arcs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(in_pos, in_ptr)``: CSR positions of the arcs into each node, by node.
+
+        The arcs into node ``x`` are ``in_pos[in_ptr[x]:in_ptr[x + 1]]``, in
+        ascending CSR position (built on first use, then cached).
+        """
+        if self._in is None:
+            in_pos = np.argsort(self.head, kind="stable").astype(self.idx)
+            in_ptr = np.zeros(self.n_nodes + 1, dtype=self.idx)
+            np.cumsum(np.bincount(self.head, minlength=self.n_nodes), out=in_ptr[1:])
+            self._in = (_readonly(in_pos), _readonly(in_ptr))
+        return self._in
+
+
+@functools.lru_cache(maxsize=2)
+def _topology(shape, moves) -> Topology:
+    return Topology(shape, np.array(moves, dtype=np.int64))
+
+
+def topology(scene: Scene) -> Topology:
+    """The arcs of ``scene``'s lattice, built once and cached (the two latest lattices).
+
+    Scenes that differ only in disorder, cost rule or refresh rule share one
+    topology.
+
+    Examples
+    --------
+    >>> a = Scene(split_radius=5, fill_height=3, disorder=0.2)
+    >>> topology(a) is topology(a.replace(disorder=0.9, cost_rule="arrival"))
+    True
+    """
+    return _topology(tuple(scene.shape), tuple(map(tuple, scene.moves.tolist())))
+
+
+def numba_available() -> bool:
+    """Whether the compiled kernels can be used (numba importable)."""
+    return importlib.util.find_spec("numba") is not None
 
 
 class RadialCutGraph:
@@ -38,12 +179,17 @@ class RadialCutGraph:
     scene : Scene
     strength : array_like, shape ``scene.shape``
         Site strengths ``u[r, h]`` (validated: finite, >= 0).
+    compiled : bool or None
+        Use the numba kernels for weights and updates (None: when numba is
+        installed). The weights are the same either way.
 
     Attributes
     ----------
     tail, head, length : ndarray
-        Arc arrays in CSR order (sorted by tail). The last ``n_targets`` arcs
-        lead from each target to the super-sink and have length 0.
+        Arc arrays in CSR order (sorted by tail, then head). The last arc of
+        each target leads to the super-sink and has length 0. ``tail`` and
+        ``head`` are the shared read-only arrays of the scene's
+        :func:`topology`; ``length`` is computed on access.
     csr : scipy.sparse.csr_matrix
         ``(n_nodes, n_nodes)`` with ``n_nodes = scene.n_sites + 1``; its
         ``.data`` is the weight array, shared with :attr:`weight`.
@@ -59,87 +205,85 @@ class RadialCutGraph:
     True
     """
 
-    def __init__(self, scene: Scene, strength):
+    def __init__(self, scene: Scene, strength, compiled: bool | None = None):
         self.scene = scene
-        n_r, n_h = scene.shape
-        self.n_sites = n_r * n_h
-        self.sink = self.n_sites
-        self.n_nodes = self.n_sites + 1
+        topo = topology(scene)
+        self.topology = topo
+        self.n_sites, self.sink, self.n_nodes = topo.n_sites, topo.sink, topo.n_nodes
         self.source = int(scene.node(*scene.source))
-        targets = scene.target_mask().ravel()
-        r = np.repeat(np.arange(n_r), n_h)
-        h = np.tile(np.arange(n_h), n_r)
-        moves = scene.moves
-        steps = np.sqrt((moves ** 2).sum(axis=1).astype(np.float64))
-        tails, heads, lengths = [], [], []
-        live = ~targets
-        for (dr, dh), dl in zip(moves, steps):
-            r2, h2 = r + dr, h + dh
-            ok = live & (r2 >= 0) & (r2 < n_r) & (h2 >= 0) & (h2 < n_h)
-            t = np.flatnonzero(ok)
-            tails.append(t)
-            heads.append(r2[ok] * n_h + h2[ok])
-            lengths.append(np.full(t.size, dl))
-        t = np.flatnonzero(targets)
-        tails.append(t)
-        heads.append(np.full(t.size, self.sink))
-        lengths.append(np.zeros(t.size))
-        tail = np.concatenate(tails)
-        head = np.concatenate(heads)
-        length = np.concatenate(lengths)
-        order = np.lexsort((head, tail))
-        self.tail = tail[order]
-        self.head = head[order]
-        self.length = length[order]
-        self.n_arcs = self.tail.size
-        self.is_sink_arc = self.head == self.sink
-        indptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.tail, minlength=self.n_nodes), out=indptr[1:])
-        self.indptr = indptr
-        # Arc positions by head, to find in-arcs of changed sites quickly.
-        by_head = np.argsort(self.head, kind="stable")
-        in_ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.head, minlength=self.n_nodes), out=in_ptr[1:])
-        self.in_pos, self.in_ptr = by_head, in_ptr
-        # targets as a node mask (the sink is not one), for the band rule's final step
-        self.is_target = np.append(targets, False)
+        self.n_arcs = topo.n_arcs
+        self.indptr, self.tail, self.head = topo.indptr, topo.tail, topo.head
+        self.is_sink_arc, self.is_target = topo.is_sink_arc, topo.is_target
+        self._rule = _cost_rule(scene.cost_rule)
+        self._k = _kernels() if (numba_available() if compiled is None else compiled) else None
         self._nx = None
-        self.strength = validate_strength(scene, strength).copy()
+        self.strength = validate_strength(scene, strength)
+        if np.shares_memory(self.strength, np.asarray(strength)):
+            self.strength = self.strength.copy()
         self._u_ext = np.append(self.strength.ravel(), 0.0)  # the sink's strength is 0
-        self.weight = arc_weights(scene.cost_rule, self._u_ext[self.tail],
-                                  self._u_ext[self.head], self.length)
-        idx_dtype = np.int32 if self.n_nodes < 2**31 - 1 else np.int64
+        self.weight = np.empty(self.n_arcs)
+        self._all_weights()
         # csr_matrix((data, indices, indptr)) keeps explicit zeros and does not
         # copy ``data`` when dtypes match: self.weight *is* the matrix data.
-        self.csr = sp.csr_matrix(
-            (self.weight, self.head.astype(idx_dtype), indptr.astype(idx_dtype)),
-            shape=(self.n_nodes, self.n_nodes))
+        self.csr = sp.csr_matrix((self.weight, self.head, self.indptr),
+                                 shape=(self.n_nodes, self.n_nodes), copy=False)
         if self.csr.nnz != self.n_arcs or not np.shares_memory(self.csr.data, self.weight):
             raise RuntimeError(
                 f"CSR lost arcs: nnz={self.csr.nnz}, expected {self.n_arcs} (explicit zeros dropped?)")
 
+    @property
+    def in_pos(self) -> np.ndarray:
+        """CSR positions of the arcs into each node, node by node (see :attr:`in_ptr`)."""
+        return self.topology.in_arcs()[0]
+
+    @property
+    def in_ptr(self) -> np.ndarray:
+        """The arcs into node ``x`` are ``in_pos[in_ptr[x]:in_ptr[x + 1]]`` (ascending)."""
+        return self.topology.in_arcs()[1]
+
+    @property
+    def length(self) -> np.ndarray:
+        """Step length of every arc (0 for sink arcs), in CSR order."""
+        return self.topology.steps[self.topology.move]
+
+    def _all_weights(self) -> None:
+        t, r = self.topology, self._rule
+        if self._k is not None:
+            self._k.all_weights(t.indptr, t.head, t.move, t.steps, self._u_ext,
+                                r.tail_factor, r.head_factor, self.weight)
+        else:
+            u = self._u_ext
+            self.weight[:] = r.weights(u[t.tail], u[t.head], t.steps[t.move])
+
     # --- updates -----------------------------------------------------------
     def arcs_touching(self, nodes) -> np.ndarray:
-        """CSR positions of all arcs with tail or head in ``nodes`` (may repeat)."""
+        """CSR positions of all arcs with tail or head in ``nodes`` (may repeat).
+
+        The out-arcs of each node in turn, then the in-arcs of each node in turn.
+        """
         nodes = np.asarray(nodes, dtype=np.int64).ravel()
+        in_pos, in_ptr = self.topology.in_arcs()
         out = _ranges(self.indptr, nodes)
-        inn = self.in_pos[_ranges(self.in_ptr, nodes)]
+        inn = in_pos[_ranges(in_ptr, nodes)].astype(np.int64)
         return np.concatenate([out, inn])
 
     def update(self, sites_or_nodes, values) -> np.ndarray:
         """Set strengths at some sites and rewrite only the arcs touching them, in place.
 
+        ``O(number of sites)``: the arcs are found through the topology's CSR
+        and its in-arc index.
+
         Parameters
         ----------
         sites_or_nodes : array_like
-            Flat node numbers, or an ``(k, 2)`` array of ``(r, h)`` sites.
+            Flat node numbers (distinct), or an ``(k, 2)`` array of ``(r, h)`` sites.
         values : array_like
             New strengths (finite, >= 0), one per site.
 
         Returns
         -------
-        ndarray
-            The CSR positions that were rewritten.
+        ndarray of int64
+            The CSR positions that were rewritten (as :meth:`arcs_touching`).
         """
         nodes = np.asarray(sites_or_nodes)
         if nodes.ndim == 2:
@@ -151,12 +295,21 @@ class RadialCutGraph:
         if not np.all(np.isfinite(values)) or np.any(values < 0):
             bad = values[~(np.isfinite(values) & (values >= 0))][0]
             raise ValueError(f"strength must be finite and >= 0, got {bad!r}")
+        if nodes.size and (nodes.min() < 0 or nodes.max() >= self.n_sites):
+            raise ValueError(f"site numbers must be in [0, {self.n_sites}), got "
+                             f"{nodes.min() if nodes.min() < 0 else nodes.max()}")
         flat = self.strength.reshape(-1)
         flat[nodes] = values
         self._u_ext[nodes] = values
-        pos = self.arcs_touching(nodes)
-        self.weight[pos] = arc_weights(self.scene.cost_rule, self._u_ext[self.tail[pos]],
-                                       self._u_ext[self.head[pos]], self.length[pos])
+        t, r = self.topology, self._rule
+        in_pos, in_ptr = t.in_arcs()
+        if self._k is not None:
+            pos = self._k.update(nodes, t.indptr, t.head, t.tail, t.move, t.steps, in_pos,
+                                 in_ptr, self._u_ext, r.tail_factor, r.head_factor, self.weight)
+        else:
+            pos = self.arcs_touching(nodes)
+            u = self._u_ext
+            self.weight[pos] = r.weights(u[t.tail[pos]], u[t.head[pos]], t.steps[t.move[pos]])
         if self._nx is not None:
             G = self._nx
             for p in np.unique(pos):
@@ -169,8 +322,7 @@ class RadialCutGraph:
         u = validate_strength(self.scene, strength)
         self.strength[...] = u
         self._u_ext[:-1] = u.ravel()
-        self.weight[:] = arc_weights(self.scene.cost_rule, self._u_ext[self.tail],
-                                     self._u_ext[self.head], self.length)
+        self._all_weights()
         if self._nx is not None:
             self._nx = None  # rebuilt lazily: cheaper than a full edge loop now
 
@@ -205,10 +357,70 @@ class RadialCutGraph:
 
 def _ranges(ptr: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     """Concatenate ``arange(ptr[n], ptr[n+1])`` over ``nodes`` without a Python loop."""
-    starts = ptr[nodes]
-    counts = ptr[nodes + 1] - starts
+    starts = ptr[nodes].astype(np.int64)
+    counts = ptr[nodes + 1].astype(np.int64) - starts
     total = int(counts.sum())
     if total == 0:
         return np.zeros(0, dtype=np.int64)
     offs = np.repeat(starts - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
     return offs + np.arange(total)
+
+
+@functools.lru_cache(maxsize=None)
+def _kernels():
+    """Compile (once, cached on disk) the weight kernels.
+
+    Each weight is ``(tf * u_tail + hf * u_head) * dl`` (``u_head * dl`` when
+    ``tf == 0``), the expression of :meth:`shearzone_graph.rules.CostRule.weights`,
+    in the same order of operations, so numpy and numba agree to the bit.
+    """
+    from numba import njit
+
+    jit = njit(cache=True, nogil=True, boundscheck=False)
+
+    @jit
+    def weight(tf, hf, ut, uh, dl):
+        if tf == 0.0:
+            return uh * dl
+        return (tf * ut + hf * uh) * dl
+
+    @jit
+    def all_weights(indptr, head, move, steps, u, tf, hf, w):
+        n = indptr.size - 1
+        for v in range(n):
+            uv = u[v]
+            for q in range(indptr[v], indptr[v + 1]):
+                w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
+
+    @jit
+    def update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w):
+        total = 0
+        for i in range(nodes.size):
+            v = nodes[i]
+            total += (indptr[v + 1] - indptr[v]) + (in_ptr[v + 1] - in_ptr[v])
+        pos = np.empty(total, dtype=np.int64)
+        m = 0
+        for i in range(nodes.size):          # out-arcs, node by node
+            v = nodes[i]
+            uv = u[v]
+            for q in range(indptr[v], indptr[v + 1]):
+                w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
+                pos[m] = q
+                m += 1
+        for i in range(nodes.size):          # then in-arcs, node by node
+            v = nodes[i]
+            uv = u[v]
+            for k in range(in_ptr[v], in_ptr[v + 1]):
+                q = in_pos[k]
+                w[q] = weight(tf, hf, u[tail[q]], uv, steps[move[q]])
+                pos[m] = q
+                m += 1
+        return pos
+
+    class K:
+        pass
+
+    k = K()
+    k.all_weights = all_weights
+    k.update = update
+    return k

@@ -94,3 +94,71 @@ def test_strength_validation(bad, match):
     s = Scene(split_radius=4, fill_height=3)
     with pytest.raises(ValueError, match=match):
         validate_strength(s, bad(s))
+
+
+# --- topology built once, in CSR order; compiled and numpy weights agree to the bit ----------
+def _lexsorted_arcs(scene):
+    """The arcs by brute force, sorted by (tail, head): the order the CSR must have."""
+    n_r, n_h = scene.shape
+    t = scene.target_mask()
+    arcs = []
+    for r in range(n_r):
+        for h in range(n_h):
+            v = r * n_h + h
+            if t[r, h]:
+                arcs.append((v, n_r * n_h, 0.0))
+                continue
+            for dr, dh in scene.moves:
+                if 0 <= r + dr < n_r and 0 <= h + dh < n_h:
+                    arcs.append((v, (r + dr) * n_h + h + dh, float(np.hypot(dr, dh))))
+    arcs.sort()
+    return np.array(arcs).T
+
+
+@pytest.mark.parametrize("paths", ["free", "directed"])
+@pytest.mark.parametrize("stencil", [8, 16])
+@pytest.mark.parametrize("height", [1, 2, 3, 5])
+def test_arcs_are_generated_in_csr_order(paths, stencil, height):
+    s = Scene(split_radius=5, fill_height=height, paths=paths, stencil=stencil)
+    g = RadialCutGraph(s, strength_field(s, rng=0))
+    tail, head, length = _lexsorted_arcs(s)
+    np.testing.assert_array_equal(g.tail, tail)
+    np.testing.assert_array_equal(g.head, head)
+    np.testing.assert_array_equal(g.length, length)
+    np.testing.assert_array_equal(np.diff(g.indptr), np.bincount(g.tail, minlength=g.n_nodes))
+
+
+def test_topology_is_cached_shared_and_read_only():
+    from shearzone_graph.graph import topology
+
+    s = Scene(split_radius=7, fill_height=5)
+    a = RadialCutGraph(s, strength_field(s, rng=0))
+    b = RadialCutGraph(s.replace(disorder=0.9, cost_rule="arrival"), strength_field(s, rng=1))
+    assert a.topology is b.topology is topology(s)
+    assert a.head is b.head and np.shares_memory(a.csr.indices, b.csr.indices)
+    with pytest.raises(ValueError, match="read-only"):
+        a.head[0] = 1
+    assert topology(s.replace(stencil=16)) is not topology(s)
+
+
+@pytest.mark.parametrize("rule", ["midpoint", "arrival"])
+@pytest.mark.parametrize("paths", ["free", "directed"])
+def test_compiled_and_numpy_weights_are_identical(rule, paths, rng):
+    pytest.importorskip("numba")
+    s = Scene(split_radius=12, fill_height=9, cost_rule=rule, paths=paths, stencil=16)
+    u = strength_field(s, rng) * rng.choice([1e-300, 1.0, 1e300])
+    fast, slow = RadialCutGraph(s, u, compiled=True), RadialCutGraph(s, u, compiled=False)
+    np.testing.assert_array_equal(fast.weight, slow.weight)
+    for _ in range(4):
+        nodes = np.unique(rng.choice(s.n_sites, size=20, replace=False))
+        vals = rng.random(nodes.size) * rng.choice([1e-5, 1.0, 1e200])
+        np.testing.assert_array_equal(fast.update(nodes, vals), slow.update(nodes, vals))
+        np.testing.assert_array_equal(fast.weight, slow.weight)
+    np.testing.assert_array_equal(fast.weight, RadialCutGraph(s, fast.strength).weight)
+
+
+def test_update_refuses_sites_off_the_lattice():
+    s = Scene(split_radius=4, fill_height=3)
+    g = RadialCutGraph(s, strength_field(s, rng=0))
+    with pytest.raises(ValueError, match="site numbers must be in"):
+        g.update([s.n_sites], [1.0])
