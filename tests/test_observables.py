@@ -139,8 +139,11 @@ def test_accumulation_equals_flood_fill_on_engine_bands_brute_force():
                   cost_rule=str(rng.choice(["midpoint", "arrival"])),
                   margin=int(rng.integers(1, 5)))
         u = strength_field(s, rng)
-        if rng.random() < 0.3:          # exact ties and zeros
+        x = rng.random()
+        if x < 0.3:                     # exact ties and zeros
             u = np.round(3 * u / max(u.max(), 1.0))
+        elif x < 0.6:                   # no u_max: bands wander, out to the wall
+            u = rng.random(s.shape)
         for name, b in _bands_of_every_engine(s, u):
             np.testing.assert_array_equal(_one_band_omega2(s, b.sites),
                                           band_omega2_flood(s, b.sites), err_msg=f"{name} {s}")
