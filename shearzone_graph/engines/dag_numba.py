@@ -25,15 +25,17 @@ class NumbaDagEngine(Engine):
 
     def _prepare(self, graph) -> None:
         scene = graph.scene
-        nh = scene.fill_height + 1
-        live = ~graph.is_sink_arc
-        rank_t = (scene.split_radius - graph.tail[live] // nh) * nh + graph.tail[live] % nh
-        rank_h = (scene.split_radius - graph.head[live] // nh) * nh + graph.head[live] % nh
-        if not np.all(rank_h > rank_t):  # pragma: no cover
+        # Every arc (r, h) -> (r + dr, h + dh) raises the sweep rank (R_s - r) n_h + h by
+        # -dr n_h + dh, which is > 0 for every directed move (dr <= 0, dh >= 0, not both 0,
+        # |dh| < n_h): checking the moves checks every arc, in O(1) per call.
+        m = scene.moves
+        if not np.all((-m[:, 0] * (scene.fill_height + 1) + m[:, 1] > 0)
+                      & (m[:, 0] <= 0) & (m[:, 1] >= 0)):  # pragma: no cover
             raise RuntimeError("directed lattice arcs do not follow the sweep order")
         idx = np.int32 if graph.n_arcs < 2**31 - 1 else np.int64
-        self._ptr = graph.indptr.astype(idx)
-        self._head = graph.head.astype(idx)
+        # the graph's own (shared, read-only) topology arrays: no copy when the dtype fits
+        self._ptr = graph.indptr.astype(idx, copy=False)
+        self._head = graph.head.astype(idx, copy=False)
         self._D = np.empty(graph.n_nodes)
         self._scene = scene
         self._n_arcs = graph.n_arcs
