@@ -226,8 +226,8 @@ def cmd_run(args) -> int:
         sim = Simulation(cfg.scene, engine=cfg.engine, seed=cfg.seed)
     log.info("running %s bands on %s", cfg.bands, cfg.engine)
     t0 = time.perf_counter()
-    sim.run(max(cfg.bands - sim.n, 0), progress=_show_progress(args),
-            checkpoint=str(ckpt) if ckpt else None)
+    sim.run_to(cfg.bands, progress=_show_progress(args),
+               checkpoint=str(ckpt) if ckpt else None)
     res = sim.result()
     wall = time.perf_counter() - t0
     written = _write_run_outputs(out, res, cfg, wall, figure=not args.no_figure)

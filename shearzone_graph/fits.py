@@ -20,6 +20,13 @@ so in its ``status`` and carries NaN, never a silent number:
     numbers are fitted but biased; read them with care.
 ``fit_failed``
     the optimiser did not converge.
+
+Impossible numbers are never reported: a fitted centre outside the lattice
+(``R_c`` beyond ``[0, R_max]``, ``h_top`` beyond ``[0, H]``, extrapolated by
+the erf from a profile that never crosses 1/2) makes the position and the
+width NaN; a width wider than the whole lattice makes the width NaN. The fit
+keeps its status (typically ``at_boundary``) and says why in ``reason``, and
+NaN is written as ``null`` in JSON, an empty CSV cell and SQL ``NULL``.
 """
 
 from __future__ import annotations
@@ -40,17 +47,37 @@ __all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
 _EDGE_TOL = 0.005
 
 
+# The names the CLI prints for a fit's position and width.
+_NAMES = {"surface": ("R_c", "W", "r"), "axis": ("h_top", "W_c", "h")}
+
+
 @dataclass(frozen=True)
 class ZoneFit:
-    """Position and width of a zone from an erf fit, with errors and a status."""
+    """Position and width of a zone from an erf fit, with errors and a status.
+
+    Attributes
+    ----------
+    position, width : float
+        The fitted centre and width (NaN where they do not apply or would
+        lie outside the lattice).
+    position_err, width_err : float
+        Their errors (jackknife over blocks, or the fit's own).
+    status : str
+        See the module's list (``ok``, ``at_boundary`` ...).
+    reason : str
+        Why a fitted number was withheld (empty when none was).
+    """
 
     position: float
     width: float
     position_err: float
     width_err: float
     status: str
+    reason: str = ""
 
     def to_dict(self) -> dict:
+        """The fields as a dict (NaN kept; :func:`~shearzone_graph.persist.json_value` maps
+        them to ``None``)."""
         return asdict(self)
 
     @property
@@ -126,8 +153,25 @@ def fit_profile(x, y, kind: str = "surface") -> ZoneFit:
     if abs(p[1]) < 1.0:
         # also under at_boundary: a fitted width below one site (0.22 for a
         # profile 1, 1, 0.5 at H = 1) is not a measurement
-        return ZoneFit(float(p[0]), np.nan, float(err[0]), np.nan, "narrower_than_lattice")
-    return ZoneFit(float(p[0]), float(abs(p[1])), float(err[0]), float(err[1]), status)
+        return _possible(ZoneFit(float(p[0]), np.nan, float(err[0]), np.nan,
+                                 "narrower_than_lattice"), x, kind)
+    return _possible(ZoneFit(float(p[0]), float(abs(p[1])), float(err[0]), float(err[1]),
+                             status), x, kind)
+
+
+def _possible(f: ZoneFit, x, kind: str) -> ZoneFit:
+    """``f`` with the numbers the lattice cannot hold withheld (NaN), and the reason."""
+    lo, hi = float(np.min(x)), float(np.max(x))
+    pos_name, width_name, coord = _NAMES.get(kind, ("position", "width", "x"))
+    if np.isfinite(f.position) and not lo <= f.position <= hi:
+        return ZoneFit(np.nan, np.nan, np.nan, np.nan, f.status,
+                       f"fitted {pos_name} = {f.position:.2f} lies outside the lattice "
+                       f"({lo:g} <= {coord} <= {hi:g}); no fit")
+    if np.isfinite(f.width) and f.width > hi - lo:
+        return ZoneFit(f.position, np.nan, f.position_err, np.nan, f.status,
+                       f"fitted {width_name} = {f.width:.2f} is wider than the lattice "
+                       f"({hi - lo:g}); no width")
+    return f
 
 
 def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface") -> ZoneFit:
@@ -150,7 +194,7 @@ def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface
         return fit_profile(x, prof, kind)
 
     full = pooled_fit(P, w)
-    if full.status not in ("ok", "at_boundary") or nb < 2:
+    if full.status not in ("ok", "at_boundary") or nb < 2 or full.reason:
         return full
     def position_width(blocks, wts):
         f = pooled_fit(blocks, wts)

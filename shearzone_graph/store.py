@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from .analysis import SUMMARY_FIELDS
 from .persist import canonical_json, json_value
 from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
 
@@ -54,14 +55,9 @@ def _scene_columns() -> tuple:
 SCENE_COLUMNS = _scene_columns()
 INPUT_COLUMNS = (("bands_requested", "INTEGER"), ("engine", "TEXT"), ("seed", "INTEGER"),
                  ("spawn_key", "TEXT"), ("replica", "INTEGER"), ("version", "TEXT"))
-RESULT_COLUMNS = (("R_c", "REAL"), ("R_c_err", "REAL"), ("W", "REAL"), ("W_err", "REAL"),
-                  ("surface_status", "TEXT"), ("h_top", "REAL"), ("h_top_err", "REAL"),
-                  ("W_c", "REAL"), ("W_c_err", "REAL"), ("axis_status", "TEXT"),
-                  ("m", "REAL"), ("m_err", "REAL"), ("bands", "INTEGER"),
-                  ("burn_in", "INTEGER"), ("stationary", "INTEGER"),
-                  ("tau_int_cost", "REAL"), ("tau_int_open", "REAL"),
-                  ("n_blocks", "INTEGER"), ("bands_per_second", "REAL"),
-                  ("wall_seconds", "REAL"), ("created", "TEXT"))
+# The result's summary fields (declared once, in analysis.RESULT_FIELDS), then the run's own.
+RESULT_COLUMNS = tuple((n, c) for n, c in SUMMARY_FIELDS if c is not None) + (
+    ("wall_seconds", "REAL"), ("created", "TEXT"))
 SCALAR_COLUMNS = tuple(c for c, _ in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS)
 # Columns that measure the machine, not the physics (they differ between reruns).
 TIMING_COLUMNS = ("bands_per_second", "wall_seconds", "created")
@@ -307,13 +303,7 @@ class ResultStore:
                     "seed": _seed_column(result.seed["entropy"]),
                     "spawn_key": canonical_json(list(result.seed["spawn_key"])),
                     "replica": config.get("replica"), "version": result.version})
-        row.update({k: summ[k] for k in ("R_c", "R_c_err", "W", "W_err", "surface_status",
-                                         "h_top", "h_top_err", "W_c", "W_c_err", "axis_status",
-                                         "m", "m_err", "bands", "burn_in", "stationary",
-                                         "bands_per_second")})
-        row["tau_int_cost"] = result.tau_int.get("cost")
-        row["tau_int_open"] = result.tau_int.get("open")
-        row["n_blocks"] = result.n_blocks
+        row.update({k: summ[k] for k, c in SUMMARY_FIELDS if c is not None})
         row["wall_seconds"] = wall_seconds
         row["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         record = {k: v for k, v in result.to_dict().items() if k not in ARRAY_FIELDS}

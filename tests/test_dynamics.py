@@ -104,7 +104,6 @@ def test_forced_band_ensemble_is_that_band():
     sim = Simulation(s, seed=0)
     sim.xi[:] = 1.0
     sim.xi[6, :] = 1e-9
-    sim._u_max = s.u_max() * 1.0
     u = s.u_max() * 1e6
     u[6, :] = s.u_max()[6, :] * 1e-9
     u[s.target_mask()] = 0.0
@@ -185,3 +184,129 @@ def test_nn_stationary_path_not(full):
     assert nn.burn_in < n // 2
     assert not path.stationary, path.stationarity
     assert any("not stationary" in x for x in path.notes)
+
+
+# --- checkpoints do what a user means -----------------------------------------------------
+def test_bands_is_the_total_and_a_fuller_checkpoint_says_so(tmp_path):
+    s = Scene(split_radius=10, fill_height=5)
+    ck = str(tmp_path / "c.ckpt")
+    simulate(s, bands=80, rng=2, checkpoint=ck)
+    sim = Simulation.load(ck)
+    assert sim.run_to(100) == 20 and sim.n == 100 and not sim.notes
+    sim.save(ck)
+    sim = Simulation.load(ck)
+    assert sim.run_to(30) == 0 and sim.n == 100
+    (note,) = sim.notes
+    assert "already holds 100 bands, more than the 30 asked for" in note
+    assert note in sim.result().notes
+    # a fresh run never carries such a note
+    assert not any("checkpoint" in n for n in simulate(s, bands=30, rng=2).notes)
+
+
+def test_engine_recorded_is_the_engine_used(tmp_path):
+    s = Scene(split_radius=10, fill_height=5, paths="directed")
+    ck = str(tmp_path / "c.ckpt")
+    simulate(s, bands=60, rng=4, engine="scipy", checkpoint=ck)
+    # nothing more to run on dag: every band is still scipy's
+    r = simulate(s, bands=60, rng=4, engine="dag", checkpoint=ck, resume=True)
+    assert r.engine == "scipy" and r.engines == {"scipy": 60}
+    r = simulate(s, bands=90, rng=4, engine="dag", checkpoint=ck, resume=True)
+    assert r.engine == "scipy+dag" and r.engines == {"scipy": 60, "dag": 30}
+    # the bands are the same whichever stateless engine computed them
+    np.testing.assert_array_equal(r.costs, simulate(s, bands=90, rng=4).costs)
+    assert simulate(s, bands=30, rng=4, engine="dag").engine == "dag"
+
+
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
+def test_interrupt_writes_the_checkpoint_first(tmp_path, signum):
+    import os
+    import signal
+
+    sig = getattr(signal, signum)
+    s = Scene(split_radius=10, fill_height=5)
+    ck = str(tmp_path / "c.ckpt")
+    sim = Simulation(s, seed=6)
+    solve = sim.engine.solve
+    calls = []
+
+    def solve_then_signal(graph):
+        calls.append(1)
+        if len(calls) == 37:  # the signal arrives in the middle of band 37
+            os.kill(os.getpid(), sig)
+        return solve(graph)
+
+    sim.state.engine.solve = solve_then_signal
+    old = signal.signal(signal.SIGTERM, lambda n, f: (_ for _ in ()).throw(KeyboardInterrupt))
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.run(500, checkpoint=ck, checkpoint_every=1e9)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert sim.n == 37 and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    resumed = Simulation.load(ck)
+    assert resumed.n == 37
+    resumed.run_to(120)
+    whole = simulate(s, bands=120, rng=6)
+    np.testing.assert_array_equal(resumed.result().costs, whole.costs)
+    np.testing.assert_array_equal(resumed.result().omega, whole.omega)
+
+
+def test_interrupt_without_checkpoint_is_immediate():
+    import os
+    import signal
+
+    sim = Simulation(Scene(split_radius=10, fill_height=5), seed=6)
+    solve = sim.engine.solve
+
+    def solve_then_signal(graph):
+        os.kill(os.getpid(), signal.SIGINT)
+        return solve(graph)
+
+    sim.state.engine.solve = solve_then_signal
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(50)
+    assert sim.n == 0
+
+
+# --- impossible fits are not numbers --------------------------------------------------------
+@pytest.mark.parametrize("kind,x,centre,width,name", [
+    ("axis", np.arange(61.0), 147.92, 60.0, "h_top = 147.92"),   # H = 60: a top above the surface
+    ("surface", np.arange(41.0), -15.18, 10.0, "R_c = -15.18"),  # a zone inside the axis
+])
+def test_fit_centre_off_the_lattice_is_withheld(kind, x, centre, width, name):
+    from shearzone_graph.fits import erf_profile, fit_profile, fit_profile_blocks
+
+    y = erf_profile(x, centre, width)
+    f = fit_profile(x, y, kind)
+    assert f.status == "at_boundary"
+    assert np.isnan([f.position, f.width, f.position_err, f.width_err]).all()
+    assert name[:-1] in f.reason and "outside the lattice" in f.reason
+    fb = fit_profile_blocks(x, [y, y, y], kind=kind)
+    assert np.isnan(fb.position) and fb.reason == f.reason
+    # a zone inside the lattice keeps its numbers and has no reason
+    g = fit_profile(x, erf_profile(x, x[len(x) // 2], 4.0), kind)
+    assert g.status == "ok" and np.isfinite(g.position) and g.reason == ""
+
+
+def test_impossible_fit_is_null_in_json_csv_and_store(tmp_path):
+    import csv
+    import json
+
+    from shearzone_graph.persist import json_value
+    from shearzone_graph.store import ResultStore
+
+    # alpha = 0, H/R_s = 2/3: most bands are open (m near 0.9), so the axis
+    # profile never falls to 1/2 inside 0 <= h <= H; the erf puts h_top above H
+    s = Scene(split_radius=12, fill_height=8, disorder=0.0)
+    r = simulate(s, bands=300, rng=1)
+    assert r.axis.reason and np.isnan(r.axis.position)
+    assert r.summary()["h_top"] != r.summary()["h_top"]
+    assert any(n.startswith("axis fit [") for n in r.notes)
+    assert json.loads(json.dumps(json_value(r.summary())))["h_top"] is None
+    with ResultStore(tmp_path / "s.sqlite") as st:
+        st.put("k", r, {"bands": 300})
+        assert st.get("k")["h_top"] is None
+        df = st.table()
+    df.to_csv(tmp_path / "t.csv", index=False)
+    row = next(csv.DictReader(open(tmp_path / "t.csv")))
+    assert row["h_top"] == "" and row["axis_status"] == r.axis.status

@@ -50,7 +50,9 @@ def check_result(res):
     assert 0.0 <= res.m <= 1.0
     for fit in (res.surface, res.axis):
         assert fit.status in FIT_STATUSES
-        if fit.status in ("ok", "at_boundary"):
+        if fit.reason:  # an impossible number withheld (a centre or width off the lattice)
+            assert np.isnan(fit.width)
+        elif fit.status in ("ok", "at_boundary"):
             assert np.isfinite(fit.position) and np.isfinite(fit.width) and fit.width >= 1.0
         elif fit.status in ("no_open_bands", "no_closed_bands", "fit_failed"):
             assert np.isnan(fit.position) and np.isnan(fit.width)

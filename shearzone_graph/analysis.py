@@ -1,0 +1,382 @@
+"""Analysis of a run: burn-in, the ensemble fields, the zone fits, their errors, the result.
+
+:func:`analyse` turns the state of a run (:class:`~shearzone_graph.state.BandState`)
+into a :class:`SimulationResult`. Errors come from blocks of bands longer
+than the autocorrelation time, through the package's one jackknife
+(:func:`~shearzone_graph.stats.block_jackknife`).
+
+The result's scalar fields are declared once, in :data:`RESULT_FIELDS`: the
+summary, the result store's columns, the CLI's ``--json`` numbers and the
+combination of replicas are generated from it.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ._version import __version__
+from .fits import ZoneFit, fit_profile_blocks
+from .scene import Scene
+from .stats import (Stationarity, block_jackknife, integrated_time, replica_estimate,
+                    stationarity)
+
+__all__ = ["SimulationResult", "analyse", "combine_replicas", "ResultField", "RESULT_FIELDS",
+           "SUMMARY_FIELDS", "NUMBER_KEYS", "HEADLINE", "seed_record"]
+
+
+@dataclass(frozen=True)
+class ResultField:
+    """One scalar of a result's summary, declared once.
+
+    Attributes
+    ----------
+    name : str
+        The summary key, store column and ``--json`` key.
+    column : str or None
+        SQL type of the store column (None: not stored).
+    help : str
+    value : callable
+        ``value(result)``.
+    error : callable or None
+        ``error(result)`` for a headline number: it then has an ``<name>_err``
+        partner (same column type) and is combined over replicas.
+    """
+
+    name: str
+    column: str | None
+    help: str
+    value: Callable = field(repr=False, compare=False)
+    error: Callable | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def headline(self) -> bool:
+        return self.error is not None
+
+
+def _per_second(r) -> float:
+    tot = sum(r.timings.get(k, 0.0) for k in ("solve", "refresh", "observe"))
+    return (r.bands / tot) if tot > 0 else float("nan")
+
+
+RESULT_FIELDS: tuple[ResultField, ...] = (
+    ResultField("R_c", "REAL", "surface zone position", lambda r: r.surface.position,
+                lambda r: r.surface.position_err),
+    ResultField("W", "REAL", "surface zone width", lambda r: r.surface.width,
+                lambda r: r.surface.width_err),
+    ResultField("surface_status", "TEXT", "surface fit status", lambda r: r.surface.status),
+    ResultField("h_top", "REAL", "top of a closed zone on the axis", lambda r: r.axis.position,
+                lambda r: r.axis.position_err),
+    ResultField("W_c", "REAL", "width of a closed zone on the axis", lambda r: r.axis.width,
+                lambda r: r.axis.width_err),
+    ResultField("axis_status", "TEXT", "axis fit status", lambda r: r.axis.status),
+    ResultField("m", "REAL", "order parameter omega(0, H), the fraction of open bands",
+                lambda r: r.m, lambda r: r.m_err),
+    ResultField("bands", "INTEGER", "bands run in all", lambda r: r.bands),
+    ResultField("burn_in", "INTEGER", "bands discarded as transient", lambda r: r.burn_in),
+    ResultField("stationary", "INTEGER", "whether the retained series are stationary",
+                lambda r: r.stationary),
+    ResultField("tau_int_cost", "REAL", "integrated autocorrelation time of the band cost",
+                lambda r: r.tau_int.get("cost")),
+    ResultField("tau_int_open", "REAL", "integrated autocorrelation time of open/closed",
+                lambda r: r.tau_int.get("open")),
+    ResultField("n_blocks", "INTEGER", "blocks behind the error bars", lambda r: r.n_blocks),
+    ResultField("wall_fraction", None, "fraction of retained bands touching the outer wall",
+                lambda r: r.wall_fraction),
+    ResultField("bands_per_second", "REAL", "bands per second of band steps", _per_second),
+)
+#: ``(name, column type)`` of every summary value, errors beside their numbers.
+SUMMARY_FIELDS: tuple[tuple[str, str | None], ...] = tuple(
+    item for f in RESULT_FIELDS
+    for item in ((f.name, f.column),) + (((f"{f.name}_err", f.column),) if f.headline else ()))
+#: The headline numbers (combined over replicas).
+HEADLINE: tuple[str, ...] = tuple(f.name for f in RESULT_FIELDS if f.headline)
+#: The headline numbers with their errors, as ``--json`` writes them.
+NUMBER_KEYS: tuple[str, ...] = tuple(k for h in HEADLINE for k in (h, f"{h}_err"))
+
+
+def seed_record(ss: np.random.SeedSequence) -> dict:
+    """``{"entropy", "spawn_key"}`` of a SeedSequence, as plain JSON values."""
+    return {"entropy": int(ss.entropy) if not isinstance(ss.entropy, (list, tuple))
+            else [int(e) for e in ss.entropy], "spawn_key": [int(k) for k in ss.spawn_key]}
+
+
+def _versions() -> dict:
+    import scipy
+
+    return {"shearzone_graph": __version__, "numpy": np.__version__,
+            "scipy": scipy.__version__, "python": sys.version.split()[0]}
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What a run measured, with the record needed to reproduce it.
+
+    Attributes
+    ----------
+    scene, engine, seed, version
+        The inputs: the scene, engine name, ``{"entropy", "spawn_key"}`` of the
+        SeedSequence, and the package version.
+    bands, burn_in : int
+        Bands run in all, and bands discarded as transient (whole blocks).
+    omega : ndarray ``[r, h]`` or None
+        Angular velocity / Omega averaged over the bands after the burn-in.
+    occurrence : ndarray ``[r, h]`` or None
+        Fraction of retained bands through each site (the paper's P(r, h)).
+    surface, axis : ZoneFit
+        erf fits of ``omega(r, H)`` (position R_c, width W) and
+        ``omega(0, h)`` (position h_top, width W_c).
+    m, m_err : float
+        Order parameter ``omega(0, H)`` (fraction of open bands) and its error.
+    costs, ends_r, ends_h, kinds_open, mean_xi : ndarray or None
+        Per-band series (all bands, burn-in included).
+    stationarity : dict
+        Burn-in verdicts per series (``mean_xi``, ``cost``).
+    tau_int, n_eff : dict
+        Integrated autocorrelation times and effective sample sizes of the
+        per-band series after the burn-in.
+    timings : dict
+        Seconds spent solving, refreshing, and measuring.
+    wall_fraction : float
+        Fraction of retained bands that touched the lattice's outer radius.
+    bands_used : int
+        Bands that enter omega, P, m and the fits (after the burn-in).
+    versions : dict
+        Versions of this package, numpy (whose generator streams the run
+        depends on), scipy and Python.
+    engines : dict
+        Bands computed by each engine (more than one when a checkpoint was
+        resumed on another engine); ``engine`` names them all.
+    """
+
+    scene: Scene
+    engine: str
+    seed: dict
+    version: str
+    bands: int
+    burn_in: int
+    omega: np.ndarray | None
+    occurrence: np.ndarray | None
+    surface: ZoneFit
+    axis: ZoneFit
+    m: float
+    m_err: float
+    costs: np.ndarray | None
+    ends_r: np.ndarray | None
+    ends_h: np.ndarray | None
+    kinds_open: np.ndarray | None
+    mean_xi: np.ndarray | None
+    stationary: bool
+    stationarity: dict
+    tau_int: dict
+    n_eff: dict
+    n_blocks: int
+    block_len: int
+    timings: dict
+    deterministic: bool = False
+    wall_fraction: float = float("nan")
+    notes: list = field(default_factory=list)
+    bands_used: int = 0
+    versions: dict = field(default_factory=dict)
+    engines: dict = field(default_factory=dict)
+
+    @property
+    def retained(self) -> int:
+        """Bands after the burn-in (all of them enter the averages: ``bands_used``)."""
+        return self.bands - self.burn_in
+
+    def surface_profile(self):
+        """``(r, omega(r, H))``."""
+        return np.arange(self.scene.shape[0]), self.omega[:, -1]
+
+    def axis_profile(self):
+        """``(h, omega(0, h))``."""
+        return np.arange(self.scene.shape[1]), self.omega[0, :]
+
+    def summary(self) -> dict:
+        """Scalars in lattice units, under the CLI's names (:data:`SUMMARY_FIELDS`, in order)."""
+        out = {}
+        for f in RESULT_FIELDS:
+            out[f.name] = f.value(self)
+            if f.error is not None:
+                out[f"{f.name}_err"] = f.error(self)
+        return out
+
+    def to_dict(self) -> dict:
+        """Everything, JSON-ready (arrays as lists)."""
+        def conv(v):
+            if isinstance(v, np.ndarray):
+                return v.tolist()
+            if isinstance(v, (np.floating, np.integer)):
+                return v.item()
+            if isinstance(v, ZoneFit):
+                return v.to_dict()
+            if isinstance(v, Scene):
+                return v.to_dict()
+            if isinstance(v, dict):
+                return {k: conv(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [conv(x) for x in v]
+            return v
+        d = {k: conv(getattr(self, k)) for k in self.__dataclass_fields__}
+        d["summary"] = conv(self.summary())
+        return d
+
+
+
+def analyse(state, notes=()) -> SimulationResult:
+    """Analyse what has run: burn-in, ensemble fields, fits, errors.
+
+    Parameters
+    ----------
+    state : BandState
+        The run.
+    notes : sequence of str
+        Messages to add to the result's notes (e.g. about a resumed checkpoint).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        No band has run yet.
+    """
+    sc = state.scene
+    if state.n == 0:
+        raise ValueError("no bands have run yet")
+    costs = np.array(state.series["cost"])
+    mean_xi = np.array(state.series["mean_xi"])
+    end_r = np.array(state.series["end_r"], dtype=np.int64)
+    end_h = np.array(state.series["end_h"], dtype=np.int64)
+    # tied ends share the band: its open share, not only its canonical end's kind
+    is_open = np.array(state.series.get("open_share") or (end_r > 0), dtype=float)
+    notes = list(notes)
+    if state.deterministic:
+        verdicts = {"mean_xi": Stationarity(0, True, 0.0, 1.0, "deterministic (alpha = 1)"),
+                    "cost": Stationarity(0, True, 0.0, 1.0, "deterministic (alpha = 1)")}
+        notes.append("alpha = 1 is deterministic: a single band is the whole answer")
+    else:
+        verdicts = {"mean_xi": stationarity(mean_xi, upward_only=True),
+                    "cost": stationarity(costs)}
+    stationary = all(v.stationary for v in verdicts.values())
+    want = max(v.burn_in for v in verdicts.values())
+    if not stationary:
+        notes.append("not stationary: " + "; ".join(
+            f"{k}: {v.reason}" for k, v in verdicts.items() if not v.stationary))
+    omega = occurrence = None
+    surface = axis = ZoneFit(np.nan, np.nan, np.nan, np.nan, "not_measured")
+    m = m_err = np.nan
+    n_blocks = 0
+    burn_in = want
+    bands_used = state.n - want
+    if "omega" in state.acc.fields:
+        ob, lens, burn_in = _blocks(state, "omega", want)
+        n_blocks = len(ob)
+        nb = float(sum(lens))
+        total = np.sum(ob, axis=0, dtype=np.int64)
+        bw = float(state.acc.band_weight)
+        omega = total / (2.0 * nb * bw)
+        surf_blocks = np.array([b[:, -1] / (2.0 * L * bw) for b, L in zip(ob, lens)])
+        axis_blocks = np.array([b[0, :] / (2.0 * L * bw) for b, L in zip(ob, lens)])
+        r = np.arange(sc.shape[0], dtype=float)
+        h = np.arange(sc.shape[1], dtype=float)
+        surface = fit_profile_blocks(r, surf_blocks, lens, kind="surface")
+        axis = fit_profile_blocks(h, axis_blocks, lens, kind="axis")
+        m = float(omega[0, -1])
+        w = np.asarray(lens, dtype=float)
+        # the length-weighted mean of omega(0, H) over blocks
+        _, m_err = block_jackknife(surf_blocks[:, 0], lambda mb, wts: np.dot(wts, mb) / wts.sum(),
+                                   weights=w)
+        m_err = float(m_err)
+        bands_used = int(w.sum())
+        if state.deterministic:
+            m_err = 0.0
+            surface = _exact_errors(surface)
+            axis = _exact_errors(axis)
+        for where, f in (("surface", surface), ("axis", axis)):
+            if f.reason:
+                notes.append(f"{where} fit [{f.status}]: {f.reason}")
+    if "occurrence" in state.acc.fields:
+        obk, lens, burn_in = _blocks(state, "occurrence", want)
+        n_blocks = len(obk)
+        bands_used = int(sum(lens))
+        occurrence = (np.sum(obk, axis=0, dtype=np.int64)
+                      / (float(sum(lens)) * state.acc.band_weight))
+    tau, neff = {}, {}
+    keep = slice(burn_in, None)
+    for k, series in (("cost", costs), ("open", is_open), ("end_r", end_r.astype(float)),
+                      ("mean_xi", mean_xi)):
+        t = integrated_time(series[keep]) if not state.deterministic else 1.0
+        tau[k] = t
+        neff[k] = (len(series[keep]) / t) if np.isfinite(t) else float("nan")
+    if n_blocks and not state.deterministic:
+        bl = state.acc.block_len
+        worst = np.nanmax([tau[k] for k in ("cost", "open", "end_r")] + [0.0])
+        if np.isfinite(worst) and bl < 2 * worst:
+            notes.append(f"blocks of {bl} bands are shorter than 2 tau_int = {2 * worst:.0f}: "
+                         "error bars may be too small; run more bands")
+    keep_series = "costs" in state.observe or "ends" in state.observe
+    wall = np.asarray(state.series.get("wall", []), dtype=float)[burn_in:]
+    wall_fraction = float(wall.mean()) if wall.size else float("nan")
+    if wall_fraction > 0.01:
+        notes.append(f"{100 * wall_fraction:.1f}% of bands touched the outer wall "
+                     f"r = {sc.r_max}: widen the margin")
+    return SimulationResult(
+        scene=sc, engine=state.engine_label, seed=seed_record(state.seedseq),
+        version=__version__, bands=state.n, burn_in=int(burn_in), omega=omega,
+        occurrence=occurrence, surface=surface, axis=axis, m=m, m_err=m_err,
+        costs=costs if "costs" in state.observe else None,
+        ends_r=end_r if "ends" in state.observe else None,
+        ends_h=end_h if "ends" in state.observe else None,
+        kinds_open=(end_r > 0) if keep_series else None,
+        mean_xi=mean_xi, stationary=stationary,
+        stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
+        n_blocks=n_blocks, block_len=state.acc.block_len, timings=dict(state.timings),
+        deterministic=state.deterministic, wall_fraction=wall_fraction,
+        notes=notes,
+        bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands))
+
+
+
+def _blocks(state, name, want):
+    """Blocks after the burn-in; with too few bands for blocks, everything run so far."""
+    tiny = state.deterministic or state.n < 2 * state.acc.block_len
+    return state.acc.blocks(name, 0 if tiny else want)
+
+
+
+def _exact_errors(f: ZoneFit) -> ZoneFit:
+    return ZoneFit(f.position, f.width, 0.0 if np.isfinite(f.position) else np.nan,
+                   0.0 if np.isfinite(f.width) else np.nan, f.status, f.reason)
+
+
+
+def combine_replicas(results) -> dict:
+    """Mean and standard error over replicas of each headline number (NaNs skipped).
+
+    Parameters
+    ----------
+    results : sequence of SimulationResult
+
+    Returns
+    -------
+    dict
+        ``replicas``, and for each headline number ``X`` (:data:`HEADLINE`):
+        ``X`` (mean), ``X_err`` (standard error of the mean) and ``X_n``
+        (replicas with a finite value).
+
+    Notes
+    -----
+    The error is the replicas' spread (:func:`stats.replica_estimate`), the
+    calibrated error bar of the package (docs/accuracy.md).
+    """
+    out = {"replicas": len(results)}
+    for k in HEADLINE:
+        out[k], out[f"{k}_err"], out[f"{k}_n"] = replica_estimate(
+            [r.summary()[k] for r in results])
+    return out

@@ -1,0 +1,227 @@
+"""The state of a run of the band dynamics, and its checkpoint form.
+
+A :class:`BandState` is everything a run is at one moment: the scene, the
+engine, the generator and its seed, the uniform variates ``xi`` behind the
+strengths, the graph built from them, the block accumulator of the
+observables, the per-band series and the timings. It is set up in one place,
+:meth:`BandState.__init__`, whether the run is new (:meth:`BandState.new`) or
+continues a checkpoint (:meth:`BandState.from_checkpoint`); how it is saved
+is :mod:`shearzone_graph.persist`'s business.
+
+The step that advances it is :func:`shearzone_graph.step.step`; what it
+measured is :func:`shearzone_graph.analysis.analyse`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .analysis import seed_record
+from .engines import get_engine
+from .graph import RadialCutGraph
+from .observables import OBSERVABLES, BlockAccumulator
+from .scene import Scene
+from .strength import strength_from_xi
+
+__all__ = ["BandState", "seed_sequence", "SERIES", "TIE_WEIGHT", "TIE_CONVENTIONS"]
+
+#: The per-band series every run records (the observables add to these).
+SERIES = ("mean_xi", "cost", "end_r", "end_h", "open_share", "wall")
+#: Integer weight of one band in the accumulated fields: divisible by every number of tied
+#: ends that can occur (at most 10 targets are one step of the 16-stencil from a site).
+TIE_WEIGHT = 2520
+#: ``share``: a band with k tied final steps counts 1/k for each (the default, tie-symmetric);
+#: ``canonical``: only the band the rule picks (its end: smallest r, then smallest h).
+TIE_CONVENTIONS = ("share", "canonical")
+_TIMINGS = ("solve", "refresh", "observe")
+
+
+def seed_sequence(rng) -> np.random.SeedSequence:
+    """The run's ``SeedSequence`` from an int seed, a SeedSequence or None (fresh entropy).
+
+    Raises
+    ------
+    ValueError
+        ``rng`` is a Generator (a run must record a seed to be reproduced), or
+        not an integer >= 0.
+    """
+    if isinstance(rng, np.random.SeedSequence):
+        return rng
+    if isinstance(rng, np.random.Generator):
+        raise ValueError("simulate needs a seed (int or SeedSequence), not a Generator, so that "
+                         "the run can be recorded and reproduced")
+    if rng is not None and (isinstance(rng, bool) or not isinstance(rng, (int, np.integer))):
+        raise ValueError(f"seed must be an integer >= 0 or None, got {rng!r}")
+    if rng is not None and rng < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {rng!r}")
+    return np.random.SeedSequence(rng)
+
+
+class BandState:
+    """Everything a run of the band dynamics is at one moment.
+
+    Build one with :meth:`new` or :meth:`from_checkpoint`; both go through
+    ``__init__``, the one set-up of the derived parts (graph, masks, engine).
+
+    Parameters
+    ----------
+    scene : Scene
+    engine : str or Engine
+    seedseq : numpy.random.SeedSequence
+        The run's seed (recorded in results).
+    rng : numpy.random.Generator
+        The generator, at its current position.
+    xi : ndarray, shape ``scene.shape``
+        Uniform variates behind the strengths.
+    acc : BlockAccumulator
+    observe : tuple of str
+    ties : {"share", "canonical"}
+        How a band whose final step ties between targets enters the fields.
+    n : int
+        Bands run so far.
+    series, timings : dict, optional
+    xi_sum : float, optional
+        Running sum of ``xi`` over the non-target sites (recomputed if None).
+    engine_bands : dict, optional
+        Bands computed so far by each engine.
+
+    Attributes
+    ----------
+    graph : RadialCutGraph
+        The graph of the current strengths (updated in place by each step).
+    u_max : ndarray
+        ``u_max[r, h]`` of the scene.
+    live : ndarray of bool
+        Sites that are not targets (their ``xi`` enters ``mean_xi``).
+    deterministic : bool
+        ``disorder == 1``: one band is the whole answer.
+    """
+
+    def __init__(self, scene: Scene, engine, seedseq: np.random.SeedSequence,
+                 rng: np.random.Generator, xi: np.ndarray, acc: BlockAccumulator,
+                 observe: tuple, ties: str = "share", n: int = 0, series: dict | None = None,
+                 timings: dict | None = None, xi_sum: float | None = None,
+                 engine_bands: dict | None = None):
+        self.scene = scene
+        self.engine = get_engine(engine, scene)
+        self.engine.check(scene)
+        if ties not in TIE_CONVENTIONS:
+            raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
+                             f"got {ties!r}")
+        self.observe = tuple(observe)
+        self.ties = ties
+        self.seedseq = seedseq
+        self.rng = rng
+        self.xi = xi
+        self.u_max = scene.u_max()
+        self.graph = RadialCutGraph(scene, strength_from_xi(scene, xi))
+        self.acc = acc
+        self.n = int(n)
+        self.series = {k: list((series or {}).get(k, ())) for k in SERIES}
+        self.timings = {k: float((timings or {}).get(k, 0.0)) for k in _TIMINGS}
+        self.live = ~scene.target_mask()
+        self.n_live = int(self.live.sum())
+        self.xi_sum = float(np.sum(xi[self.live])) if xi_sum is None else float(xi_sum)
+        self.deterministic = scene.disorder == 1.0
+        self.engine_bands = dict(engine_bands or {})
+
+    # --- construction ---------------------------------------------------------------
+    @classmethod
+    def new(cls, scene: Scene, engine="scipy", seed=None,
+            observe=("omega", "occurrence", "ends", "costs"), max_blocks: int = 16,
+            ties: str = "share"):
+        """A run at its start: fresh variates drawn from the seed's generator.
+
+        Parameters
+        ----------
+        scene : Scene
+        engine : str or Engine
+        seed : int, SeedSequence or None
+        observe : iterable of {"omega", "occurrence", "ends", "costs"}
+        max_blocks : int
+        ties : {"share", "canonical"}
+
+        Returns
+        -------
+        BandState
+        """
+        if ties not in TIE_CONVENTIONS:
+            raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
+                             f"got {ties!r}")
+        bad = [o for o in observe if o not in OBSERVABLES]
+        if bad:
+            raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")
+        observe = tuple(o for o in OBSERVABLES if o in observe)
+        ss = seed_sequence(seed)
+        rng = np.random.default_rng(ss)
+        xi = rng.random(scene.shape)
+        fields = tuple(f for f in ("omega", "occurrence") if f in observe)
+        acc = BlockAccumulator(scene, fields, max_blocks=max_blocks, band_weight=TIE_WEIGHT)
+        return cls(scene, engine, ss, rng, xi, acc, observe, ties=ties)
+
+    @classmethod
+    def from_checkpoint(cls, meta: dict, arrays: dict, engine=None, where: str = "checkpoint"):
+        """The state a checkpoint holds (see :meth:`checkpoint`), on ``engine`` or its own.
+
+        Parameters
+        ----------
+        meta : dict
+            The checkpoint's JSON document.
+        arrays : dict of str to ndarray
+        engine : str or Engine, optional
+            Continue on this engine instead of the recorded one.
+        where : str
+            Names the file in error messages.
+
+        Raises
+        ------
+        ValueError
+            The document or the arrays do not describe a run (a one-line message).
+        """
+        try:
+            scene = Scene.from_dict(meta["scene"])
+            ss = np.random.SeedSequence(meta["seed"]["entropy"],
+                                        spawn_key=tuple(meta["seed"]["spawn_key"]))
+            rng = np.random.default_rng(ss)
+            rng.bit_generator.state = meta["rng_state"]
+            arrays = dict(arrays)
+            xi = np.array(arrays.pop("xi"), dtype=np.float64)
+            if xi.shape != scene.shape:
+                raise ValueError(f"xi has shape {xi.shape}, the scene {scene.shape}")
+            acc = BlockAccumulator.from_state(meta["acc"], arrays, scene=scene)
+            observe = tuple(meta["observe"])
+            n = int(meta["n"])
+            # checkpoints before the engine record: every band by the recorded engine
+            engine_bands = meta.get("engine_bands") or ({meta["engine"]: n} if n else {})
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ValueError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
+        return cls(scene, engine or meta["engine"], ss, rng, xi, acc, observe,
+                   ties=meta.get("ties", "share"), n=n,
+                   series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
+                   engine_bands=engine_bands)
+
+    def checkpoint(self) -> tuple[dict, dict]:
+        """The complete state as ``(meta, arrays)``: a JSON document and numeric arrays."""
+        from ._version import __version__
+
+        meta = {"version": __version__, "scene": self.scene.to_dict(),
+                "engine": self.engine.name, "observe": list(self.observe), "ties": self.ties,
+                "n": self.n,
+                "seed": seed_record(self.seedseq), "rng_state": self.rng.bit_generator.state,
+                "timings": self.timings, "series": self.series, "xi_sum": self.xi_sum,
+                "engine_bands": self.engine_bands}
+        acc_meta, arrays = self.acc.state()
+        meta["acc"] = acc_meta
+        return meta, dict(arrays, xi=self.xi)
+
+    # --- what it is ---------------------------------------------------------------
+    @property
+    def engine_name(self) -> str:
+        """The engine the next band is computed with."""
+        return self.engine.name
+
+    @property
+    def engine_label(self) -> str:
+        """The engine(s) that computed the bands so far, e.g. ``scipy`` or ``scipy+incremental``."""
+        used = [name for name, k in self.engine_bands.items() if k > 0]
+        return "+".join(used) if used else self.engine.name
