@@ -22,6 +22,7 @@ from numbers import Integral, Real
 import numpy as np
 
 from . import rules as _rules
+from . import sizing as _sizing
 
 __all__ = ["Scene", "SceneField", "SCENE_FIELDS", "SCENE_FIELD_NAMES", "SCENE_ALIASES",
            "add_scene_arguments", "scene_arguments", "STENCILS", "PATHS", "COST_RULES",
@@ -169,11 +170,6 @@ def _field(kind: str, help: str, default=REQUIRED, **spec):
     return field(default=default, metadata=meta)
 
 
-# Sizes beyond which a lattice would not fit the memory of a workstation; a
-# refused scene names this limit instead of failing deep inside scipy.
-MAX_SITES = 50_000_000
-
-
 @dataclass(frozen=True)
 class Scene:
     """One configuration of the split-bottom lattice model.
@@ -251,12 +247,9 @@ class Scene:
             if self.margin is not None:
                 raise ValueError("give margin or outer_radius, not both "
                                  f"(margin={self.margin!r}, outer_radius={o!r})")
-        n = self.shape[0] * self.shape[1]
-        if n > MAX_SITES:
-            raise ValueError(f"lattice of {n} sites exceeds the limit of {MAX_SITES} "
-                             f"(split_radius={self.split_radius}, fill_height={self.fill_height}, "
-                             f"margin={self.margin}, outer_radius={self.outer_radius})")
         set_("_moves", _moves(self.stencil, self.paths))
+        # before anything is allocated: a lattice this machine cannot hold is refused here
+        _sizing.refuse_if_too_large(self)
 
     # --- derived lattice -------------------------------------------------
     @property

@@ -73,7 +73,7 @@ def test_dict_round_trip_and_unknown_keys():
 
 
 def test_too_large_lattice_refused():
-    with pytest.raises(ValueError, match="exceeds the limit"):
+    with pytest.raises(ValueError, match="more than this machine.s"):
         Scene(split_radius=100_000, fill_height=100_000)
 
 

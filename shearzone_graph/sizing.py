@@ -1,0 +1,191 @@
+"""Memory needed by a scene, per engine, and refusal of scenes this machine cannot hold.
+
+The estimate counts the arrays the package allocates, from the lattice's site
+and arc counts (both exact, computed without building anything):
+
+* the graph: the shared :func:`~shearzone_graph.graph.topology` (row pointers,
+  heads, tails, move indices, the in-arc index) and per graph the strengths
+  and one float64 weight per arc; building the topology briefly needs one
+  int64 per arc more;
+* the engine's own arrays (``scipy``: distances, predecessors and csgraph's
+  heap nodes; ``incremental``: the reversed graph, costs-to-go and its heap;
+  ``dag-numba``: one cost array; ``dag``: the skewed sweep arrays;
+  ``networkx``: Python objects, about 1 KiB per arc);
+* a run of the dynamics (:class:`~shearzone_graph.Simulation`): the variates,
+  ``u_max`` and the block accumulators, ``2 max_blocks + 1`` int64 fields of
+  each observed kind at worst.
+
+``docs/speed.md`` compares the estimate with the peak memory measured at
+R_s = 600 and 2400 (``python -m benchmarks scale``).
+
+:func:`refuse_if_too_large` is called by :class:`~shearzone_graph.Scene`
+before anything is allocated: a scene whose cheapest use (one scipy band)
+cannot fit in this machine's memory is refused with a one-line message.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+__all__ = ["MemoryEstimate", "estimate", "machine_memory", "available_memory",
+           "refuse_if_too_large", "lattice_counts", "ENGINE_BYTES"]
+
+GiB = 2.0 ** 30
+
+#: Engine arrays as ``(bytes per node, bytes per arc)``; ``idx`` (4 or 8) is the
+#: index size. csgraph's Dijkstra holds a heap node (about 64 bytes) per node.
+ENGINE_BYTES = {
+    "scipy": lambda idx: (8 + 4 + 64 + 8, 0),
+    "networkx": lambda idx: (600, 1000),
+    "dag": None,              # depends on the skewed layout, see _dag_bytes
+    "dag-numba": lambda idx: (8 + 8, 0),
+    "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + 8 + idx,
+                                8 + idx + idx + 8 + 8 + idx),
+}
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Bytes a scene needs, by part.
+
+    Attributes
+    ----------
+    parts : dict
+        ``{"topology", "graph", "engine", "dynamics", "build"}`` in bytes
+        (``build``: the transient peak while the topology is generated).
+    n_sites, n_arcs : int
+    """
+
+    n_sites: int
+    n_arcs: int
+    parts: dict = field(default_factory=dict)
+
+    @property
+    def total(self) -> int:
+        """Steady bytes plus the transient build peak."""
+        return int(sum(self.parts.values()))
+
+    @property
+    def gib(self) -> float:
+        return self.total / GiB
+
+
+def lattice_counts(scene) -> tuple[int, int]:
+    """``(n_sites, n_arcs)`` of a scene's graph, counted without building it."""
+    n_r, n_h = scene.shape
+    n_arcs = n_r + n_h - 1                                # one sink arc per target
+    for dr, dh in scene.moves:
+        dr, dh = int(dr), int(dh)
+        # live tails: r in [1, n_r - 1], h in [0, n_h - 2]; the head must be on the lattice
+        rs = max(0, min(n_r - 1, n_r - 1 - dr) - max(1, -dr) + 1)
+        hs = max(0, min(n_h - 2, n_h - 1 - dh) - max(0, -dh) + 1)
+        n_arcs += rs * hs
+    return n_r * n_h, n_arcs
+
+
+def _dag_bytes(scene) -> int:
+    n_d = scene.split_radius + scene.fill_height + 1
+    n_h = scene.fill_height + 1
+    k = len(scene.moves)
+    return 8 * n_d * (n_h + 2) * (k + 5)
+
+
+def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
+             max_blocks: int = 16, dynamics: bool = True) -> MemoryEstimate:
+    """Bytes that ``scene`` needs with ``engine``.
+
+    Parameters
+    ----------
+    scene : Scene
+    engine : str
+        A registered engine name (``auto`` counts as ``incremental`` for free
+        paths and ``dag-numba`` for directed ones).
+    observe : iterable of str
+        Observed fields (``omega``, ``occurrence``) of a run of the dynamics.
+    max_blocks : int
+    dynamics : bool
+        Count a run of the dynamics (False: one band of ``minimal_band``).
+
+    Returns
+    -------
+    MemoryEstimate
+
+    Examples
+    --------
+    >>> from shearzone_graph import Scene
+    >>> e = estimate(Scene(split_radius=600, fill_height=450), "scipy", dynamics=False)
+    >>> round(e.gib, 2) < 1.0
+    True
+    """
+    n_sites, n_arcs = lattice_counts(scene)
+    n = n_sites + 1
+    idx = 4 if n_arcs < 2**31 - 1 else 8
+    if engine == "auto":
+        engine = "dag-numba" if scene.paths == "directed" else "incremental"
+    topo = idx * (n + 1) + 2 * idx * n_arcs + 2 * n_arcs + n    # ptr, head, tail, move, sink, target
+    topo += idx * n_arcs + idx * (n + 1)                        # in-arc index
+    graph = 8 * n_sites * 2 + 8 * n_arcs                        # strength, u_ext, weight
+    build = 8 * n_arcs + (len(scene.moves) + 1) * n_sites        # flat positions, move mask
+    if engine == "dag":
+        eng = _dag_bytes(scene) + 8 * n
+    elif engine in ENGINE_BYTES and ENGINE_BYTES[engine] is not None:
+        per_node, per_arc = ENGINE_BYTES[engine](idx)
+        eng = per_node * n + per_arc * n_arcs
+    else:
+        raise ValueError(f"engine must be one of {', '.join(map(repr, ENGINE_BYTES))}; "
+                         f"got {engine!r}")
+    eng += 8 * n                                                # the band rule's path buffer
+    parts = {"topology": topo, "graph": graph, "engine": eng, "build": build}
+    if dynamics:
+        fields = [f for f in observe if f in ("omega", "occurrence")]
+        acc = len(fields) * (2 * int(max_blocks) + 1) * 8 * (n_sites + scene.shape[1])
+        parts["dynamics"] = 8 * n_sites * 4 + acc               # xi, u_max, masks, stamp
+    return MemoryEstimate(n_sites=n_sites, n_arcs=n_arcs, parts=parts)
+
+
+def machine_memory() -> int:
+    """Physical memory of this machine in bytes (or of its cgroup, if smaller)."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(path) as fh:
+                v = fh.read().strip()
+            if v.isdigit():
+                total = min(total, int(v))
+        except OSError:
+            pass
+    return int(total)
+
+
+def available_memory() -> int:
+    """Memory available to a new allocation now (``MemAvailable``), in bytes."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return min(int(line.split()[1]) * 1024, machine_memory())
+    except OSError:
+        pass
+    return machine_memory()
+
+
+def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None) -> None:
+    """Raise ``ValueError`` (one line) if one band of ``scene`` cannot fit in memory.
+
+    Parameters
+    ----------
+    scene : Scene
+    engine : str
+        The engine to count (the cheapest general one, ``scipy``, by default).
+    limit : int, optional
+        Bytes allowed; default: this machine's physical memory.
+    """
+    limit = machine_memory() if limit is None else int(limit)
+    e = estimate(scene, engine, dynamics=False)
+    if e.total > limit:
+        raise ValueError(
+            f"lattice of {e.n_sites} sites ({e.n_arcs} arcs) needs about {e.gib:.1f} GiB for one "
+            f"{engine} band, more than this machine's {limit / GiB:.1f} GiB "
+            f"(split_radius={scene.split_radius}, fill_height={scene.fill_height}, "
+            f"margin={scene.margin}, outer_radius={scene.outer_radius})")
