@@ -32,7 +32,8 @@ SERIES = ("mean_xi", "cost", "end_r", "end_h", "open_share", "wall")
 TIE_WEIGHT = 2520
 #: ``share``: a band with k tied final steps counts 1/k for each (the default, tie-symmetric);
 #: ``canonical``: only the band the rule picks (its end: smallest r, then smallest h).
-TIE_CONVENTIONS = ("share", "canonical")
+#: ``outer``: only the last tied end (the mirror of ``canonical``; for measuring the side's effect).
+TIE_CONVENTIONS = ("share", "canonical", "outer")
 _TIMINGS = ("solve", "refresh", "observe")
 
 
@@ -75,7 +76,7 @@ class BandState:
         Uniform variates behind the strengths.
     acc : BlockAccumulator
     observe : tuple of str
-    ties : {"share", "canonical"}
+    ties : {"share", "canonical", "outer"}
         How a band whose final step ties between targets enters the fields.
     n : int
         Bands run so far.
@@ -139,7 +140,7 @@ class BandState:
         seed : int, SeedSequence or None
         observe : iterable of {"omega", "occurrence", "ends", "costs"}
         max_blocks : int
-        ties : {"share", "canonical"}
+        ties : {"share", "canonical", "outer"}
 
         Returns
         -------

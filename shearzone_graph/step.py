@@ -63,8 +63,10 @@ def observe(state: BandState, band: Band) -> None:
     if state.acc.fields:
         if state.ties == "share":
             share_tied_ends(state.acc, band)
-        else:   # the canonical band alone, one-sided on symmetric ties
+        elif state.ties == "canonical":   # the canonical band alone: one-sided on ties
             state.acc.add_band(band.sites, TIE_WEIGHT)
+        else:                             # the last tied end alone: the mirror image
+            state.acc.add_band(band.with_end(band.tied_ends[-1]), TIE_WEIGHT)
     state.acc.close_band()
     state.series["cost"].append(band.cost)
     state.series["end_r"].append(band.end[0])

@@ -1,0 +1,240 @@
+"""A conformance corpus for engines written outside Python, and its runner.
+
+``shearzone conformance export DIR`` writes cases: each is a folder holding
+
+* ``scene.json``: the scene (``Scene.to_dict()``), with ``format`` and ``version``;
+* ``strength.npy`` and ``strength.txt``: the field ``u[r, h]``; the text form
+  is a first line ``n_r n_h`` and then one line per ``r`` with ``n_h`` values
+  written with 17 significant digits (exact round trip);
+* ``expected.json``: the oracle's answer: ``cost`` (decimal, 17 digits) and
+  ``cost_hex`` (``float.hex``), ``sites`` (the canonical band, source first),
+  ``tied_ends``, ``kind`` and ``end``.
+
+``corpus.json`` lists the cases with the format number and the package version.
+
+``shearzone conformance check DIR --command "CMD"`` runs ``CMD CASE_DIR`` for each
+case (the case folder is appended as the last argument) and reads the band
+from the program's standard output: a line ``cost VALUE`` and then one line
+``r h`` per site, source first. A case passes when the sites are the expected
+sites exactly and the cost agrees within a relative ``1e-12`` (bit equality is
+reported too). docs/conformance.md describes the protocol and the rule the
+bands follow.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._version import __version__
+from .engines import minimal_band
+from .scene import Scene
+from .strength import strength_field
+
+__all__ = ["FORMAT", "export_corpus", "check_corpus", "corpus_cases", "CaseResult",
+           "read_band_output"]
+
+#: Version of the corpus files' layout.
+FORMAT = 1
+_VARIANTS = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
+             for c in ("midpoint", "arrival") for s in (8, 16)]
+
+
+def _vname(v: dict) -> str:
+    return f"{v['paths']}-{v['cost_rule']}-{v['stencil']}"
+
+
+def corpus_cases(quick: bool = False, rng=2007):
+    """``(name, scene, strength)`` of every case of the corpus.
+
+    Every variant, with: random fields at alpha 0, 0.5 and 1 from tiny sizes up
+    (R_s = 600 in the full corpus), H = 1, an all-zero field, equal strengths,
+    a zero row, fields scaled by 2**900 and 2**-900, and subnormal strengths.
+    """
+    rng = np.random.default_rng(rng)
+    sizes = [(3, 2), (12, 8), (30, 15)] + ([] if quick else [(90, 45), (300, 150)])
+    for v in _VARIANTS:
+        vn = _vname(v)
+        for R_s, H in sizes:
+            for alpha in (0.0, 0.5, 1.0):
+                s = Scene(split_radius=R_s, fill_height=H, disorder=alpha, **v)
+                yield f"{vn}-R{R_s}-H{H}-a{alpha:g}", s, strength_field(s, rng)
+        s = Scene(split_radius=8, fill_height=1, disorder=0.5, **v)
+        yield f"{vn}-H1", s, strength_field(s, rng)
+        s = Scene(split_radius=6, fill_height=4, disorder=0.5, **v)
+        u = strength_field(s, rng)
+        yield f"{vn}-zeros", s, np.zeros(s.shape)
+        yield f"{vn}-equal", s, np.where(s.target_mask(), 0.0, 1.0)
+        z = u.copy()
+        z[:, 1] = 0.0
+        yield f"{vn}-zero-row", s, z
+        yield f"{vn}-scale-up", s, u * 2.0 ** 900
+        yield f"{vn}-scale-down", s, u * 2.0 ** -900
+        yield f"{vn}-subnormal", s, u * 2.0 ** -1070
+        ints = np.round(2 * u / max(u.max(), 1.0))
+        yield f"{vn}-integer-ties", s, ints
+    if not quick:
+        for paths in ("free", "directed"):
+            s = Scene(split_radius=600, fill_height=300, disorder=0.5, paths=paths)
+            yield f"{paths}-midpoint-8-R600-H300-a0.5", s, strength_field(s, rng)
+
+
+def _text(u: np.ndarray) -> str:
+    lines = [f"{u.shape[0]} {u.shape[1]}"]
+    lines += [" ".join(f"{x:.17g}" for x in row) for row in u]
+    return "\n".join(lines) + "\n"
+
+
+def export_corpus(folder, quick: bool = False, progress=None) -> int:
+    """Write the corpus into ``folder`` (created); returns the number of cases."""
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    index = []
+    cases = list(corpus_cases(quick=quick))
+    bar = None
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(cases), desc="cases", unit="case", leave=False)
+    for name, scene, u in cases:
+        band = minimal_band(scene, u, "scipy")
+        d = root / name
+        d.mkdir(exist_ok=True)
+        meta = {"format": FORMAT, "version": __version__}
+        (d / "scene.json").write_text(json.dumps({**meta, "scene": scene.to_dict()}, indent=1))
+        np.save(d / "strength.npy", u)
+        (d / "strength.txt").write_text(_text(u))
+        expected = {**meta, "cost": f"{band.cost:.17g}", "cost_hex": float(band.cost).hex(),
+                    "sites": band.sites.tolist(), "tied_ends": [list(t) for t in band.tied_ends],
+                    "kind": band.kind, "end": list(band.end)}
+        (d / "expected.json").write_text(json.dumps(expected))
+        index.append(name)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    (root / "corpus.json").write_text(json.dumps(
+        {"format": FORMAT, "version": __version__, "cases": index}, indent=1))
+    return len(index)
+
+
+@dataclass
+class CaseResult:
+    """One case of :func:`check_corpus`: ``ok``, and ``message`` saying what differed."""
+
+    name: str
+    ok: bool
+    message: str = ""
+    exact_cost: bool = False
+
+
+def read_band_output(text: str) -> tuple[float, list]:
+    """``(cost, sites)`` from an engine's output (``cost VALUE``, then ``r h`` lines)."""
+    cost, sites = None, []
+    for line in text.splitlines():
+        parts = line.split()
+        if not parts:
+            continue
+        if parts[0] == "cost":
+            if len(parts) != 2:
+                raise ValueError(f"bad cost line {line!r}")
+            cost = float.fromhex(parts[1]) if parts[1].startswith(("0x", "-0x")) else float(parts[1])
+        elif len(parts) == 2:
+            sites.append([int(parts[0]), int(parts[1])])
+        else:
+            raise ValueError(f"bad line {line!r} (want 'cost VALUE' or 'r h')")
+    if cost is None:
+        raise ValueError("no 'cost VALUE' line")
+    return cost, sites
+
+
+def _first_difference(want: list, got: list) -> str:
+    for i, (a, b) in enumerate(zip(want, got)):
+        if a != b:
+            return f"site {i}: expected {tuple(a)}, got {tuple(b)}"
+    return f"expected {len(want)} sites, got {len(got)}"
+
+
+def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12) -> list:
+    """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult."""
+    root = Path(folder)
+    try:
+        index = json.loads((root / "corpus.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(root)!r} holds no readable corpus.json: {exc}") from None
+    if index.get("format") != FORMAT:
+        raise ValueError(f"corpus format {index.get('format')!r}; this version reads {FORMAT}")
+    argv = shlex.split(command)
+    if not argv:
+        raise ValueError("command is empty")
+    out = []
+    for name in index["cases"]:
+        exp = json.loads((root / name / "expected.json").read_text())
+        try:
+            proc = subprocess.run(argv + [str(root / name)], capture_output=True, text=True,
+                                  timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            out.append(CaseResult(name, False, f"could not run the engine: {exc}"))
+            continue
+        if proc.returncode != 0:
+            err = (proc.stderr.strip().splitlines() or [""])[-1]
+            out.append(CaseResult(name, False, f"engine exited {proc.returncode}: {err}"))
+            continue
+        try:
+            cost, sites = read_band_output(proc.stdout)
+        except ValueError as exc:
+            out.append(CaseResult(name, False, f"unreadable output: {exc}"))
+            continue
+        want_cost = float.fromhex(exp["cost_hex"])
+        if sites != exp["sites"]:
+            tie = (" (tied ends " + ", ".join(map(str, map(tuple, exp["tied_ends"]))) + ")"
+                   if len(exp["tied_ends"]) > 1 else "")
+            out.append(CaseResult(name, False, _first_difference(exp["sites"], sites) + tie))
+            continue
+        scale = max(abs(want_cost), np.finfo(float).tiny)
+        if not math.isfinite(cost) or abs(cost - want_cost) > rtol * scale:
+            out.append(CaseResult(name, False, f"cost {cost!r}, expected {want_cost!r}"))
+            continue
+        out.append(CaseResult(name, True, "", exact_cost=cost == want_cost))
+    return out
+
+
+# --- the command line (``shearzone conformance``) -----------------------------------------
+def add_arguments(parser) -> None:
+    """Add the ``export`` and ``check`` subcommands to ``parser`` (an argparse parser)."""
+    sub = parser.add_subparsers(dest="conformance_command", metavar="ACTION", required=True)
+    e = sub.add_parser("export", help="write the corpus of cases")
+    e.add_argument("folder", help="folder to write (created)")
+    e.add_argument("--quick", action="store_true",
+                   help="small sizes only (no R_s = 90, 300, 600 cases)")
+    c = sub.add_parser("check", help="run an external engine on every case")
+    c.add_argument("folder", help="a folder written by 'conformance export'")
+    c.add_argument("--command", required=True,
+                   help="the engine's command; the case folder is appended as its last argument")
+    c.add_argument("--timeout", type=float, default=600.0, help="seconds per case (default 600)")
+
+
+def run(args) -> int:
+    """Run the subcommand parsed by :func:`add_arguments`; the exit status."""
+    if args.conformance_command == "export":
+        n = export_corpus(args.folder, quick=args.quick)
+        print(f"wrote {n} cases to {args.folder}")
+        return 0
+    if not (args.timeout > 0):
+        raise ValueError(f"--timeout must be > 0, got {args.timeout!r}")
+    results = check_corpus(args.folder, args.command, timeout=args.timeout)
+    bad = [r for r in results if not r.ok]
+    for r in results:
+        print(f"{'pass' if r.ok else 'FAIL'}  {r.name}" + (f"  {r.message}" if r.message else ""))
+    exact = sum(r.exact_cost for r in results)
+    print(f"{len(results) - len(bad)} of {len(results)} cases pass "
+          f"({exact} with the cost bit for bit)")
+    return 1 if bad else 0
