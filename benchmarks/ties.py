@@ -47,13 +47,43 @@ def run_one(scene, engine, ties, bands, seed):
             "m": sm["m"], "tied_fraction": tied / bands, "seconds": time.perf_counter() - t0}
 
 
+def markdown(csv_path) -> str:
+    """The table of docs/model.md ("The measured effect"), from the CSV this module writes."""
+    import pandas as pd
+
+    d = pd.read_csv(csv_path)
+    lines = ["| R_s | variant | engines | R_c (every engine) | W | bands with tied ends | "
+             "R_c canonical / outer | one-sided shift | W canonical / outer |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    keys = ["R_s", "paths", "cost_rule", "stencil"]
+    for (R_s, paths, rule, st), g in d.groupby(keys, sort=False):
+        sh = g[g.ties == "share"]
+        one = {t: g[g.ties == t].iloc[0] for t in ("canonical", "outer")}
+        rc, w = sh.R_c.unique(), sh.W.unique()
+        same = len(rc) == 1 and len(w) == 1
+        rc_txt = (f"{rc[0]:.3f} +- {sh.R_c_err.iloc[0]:.3f}" if same
+                  else "differ: " + ", ".join(f"{x:.3f}" for x in rc))
+        shift = (one["outer"].R_c - one["canonical"].R_c) / 2
+        lines.append(
+            f"| {R_s} | {paths}/{rule}/{st} | {len(sh)} | {rc_txt} | {w[0]:.3f} | "
+            f"{sh.tied_fraction.iloc[0]:.3f} | {one['canonical'].R_c:.3f} / {one['outer'].R_c:.3f} | "
+            f"{shift:+.3f} ({abs(shift) / sh.R_c_err.iloc[0]:.1f} err) | "
+            f"{one['canonical'].W:.3f} / {one['outer'].W:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.ties", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="R_s = 30 only, 500 bands")
     p.add_argument("--out", default="docs/figures/ties/ties.csv")
     p.add_argument("--bands", type=int, default=2000)
     p.add_argument("--seed", type=int, default=2007)
+    p.add_argument("--markdown", action="store_true",
+                   help="print the Markdown table of an existing --out CSV and stop")
     a = p.parse_args(argv)
+    if a.markdown:
+        print(markdown(a.out), end="")
+        return 0
     bands = 500 if a.quick else a.bands
     sizes = [(30, 15)] if a.quick else [(30, 15), (90, 45), (300, 150)]
     rows = []
