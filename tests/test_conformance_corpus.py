@@ -114,3 +114,21 @@ def test_read_band_output():
 def test_full_corpus_reaches_large_lattices():
     names = [n for n, _, _ in corpus_cases(quick=False)]
     assert any("R600" in n for n in names) and any("R300" in n for n in names)
+    page = (ROOT / "docs" / "conformance.md").read_text()
+    quick = sum(1 for _ in corpus_cases(quick=True))
+    assert f"The quick corpus has {quick} cases" in page and f"the full one {len(names)}." in page
+
+
+@pytest.mark.slow
+def test_whole_quick_corpus_through_the_protocol(corpus, full):
+    """docs/conformance.md's counts: the reference engine passes every quick case and the
+    wrong-side engine fails the number of cases the page says (the whole corpus: --full)."""
+    if not full:
+        pytest.skip("runs both external engines on all 136 cases (about 40 s): --full")
+    folder, names = corpus
+    good = check_corpus(folder, f"{sys.executable} {ENGINE}")
+    bad = check_corpus(folder, f"{sys.executable} {ENGINE} --other-side")
+    n_bad = sum(not r.ok for r in bad)
+    assert all(r.ok and r.exact_cost for r in good)
+    page = (ROOT / "docs" / "conformance.md").read_text()
+    assert f"rejects it on {n_bad} of the {len(names)} quick cases" in page
