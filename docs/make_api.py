@@ -84,8 +84,9 @@ def _signature(name, obj) -> str:
 
 
 def _module_of(obj) -> str:
+    """The defining module's path in the package: ``continuum.rays`` for a subpackage's."""
     mod = getattr(obj, "__module__", "") or ""
-    return mod.rsplit(".", 1)[-1]
+    return mod.split(".", 1)[-1]
 
 
 def entries():
@@ -98,10 +99,10 @@ def entries():
             if name == "__version__":
                 continue
             obj = getattr(pkg, name)
-            mod = "testing" if pkg is shearzone_graph.testing else _module_of(obj)
             src_mod = _module_of(obj)
+            mod = "testing" if pkg is shearzone_graph.testing else src_mod.split(".")[0]
             # no line anchors: they would make the page stale at every edit of a module
-            link = f"{REPO_URL}/{src_mod}.py"
+            link = f"{REPO_URL}/{src_mod.replace('.', '/')}.py"
             kind = "class" if inspect.isclass(obj) else "function"
             rows.append((mod, name, f"{prefix}.{name}", kind, _signature(name, obj),
                          _summary(obj), link))

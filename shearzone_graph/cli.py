@@ -1,15 +1,29 @@
-"""The ``shearzone`` command.
+"""The ``shearzone`` command: one parser, one subcommand per tool.
 
 Subcommands: ``run`` (one scene: summary, JSON, CSV profiles, figure),
 ``sweep`` (a TOML grid into the result store, on a process pool or a Dask
 cluster), ``export`` (the store as CSV or Parquet), ``continuum`` (the
-alpha = 1 Unger curves), ``validate`` (the paper's figures, from a checkout)
-and ``bench`` (the engine benchmarks).
+alpha = 1 Unger curves), ``validate`` (the paper's figures, ``python -m
+validation`` of a checkout) and ``bench`` (the engine benchmarks, ``python -m
+benchmarks`` of a checkout).
 
-Bad input (a scene value out of range, an unknown engine or variant, a
-malformed TOML file, an output folder that cannot be written) is reported in
-one line naming the field and the value, with exit status 2, before anything
-is computed or written. See ``docs/cli.md``.
+Bad input (a value out of range, an unknown engine or variant, a malformed
+TOML file, an output folder that cannot be written) is reported in one line
+naming the field and the value, with exit status 2, before anything is
+computed or written. An interrupt (Ctrl-C, SIGTERM) at any moment, start-up
+included, ends with one line and exit status 128 + the signal number (130
+for Ctrl-C). See ``docs/cli.md``.
+
+Adding a subcommand: write ``_add_NAME(sub, common)``, which calls
+``sub.add_parser("NAME", parents=[common], ...)`` and sets ``func=`` to a
+``cmd_NAME(args) -> int``, and list it in :data:`_COMMANDS`. Errors raised as
+:class:`InputError` (or any error type in :func:`_user_errors`) become the
+one-line exit-2 message.
+
+The tools that live outside the package (``validation/``, ``benchmarks/``)
+build their parsers with :class:`Parser` and :func:`tool_prog`, and run their
+``main`` through :func:`guarded`, so they report errors and interrupts the
+same way when ``shearzone validate``/``shearzone bench`` runs them.
 """
 
 from __future__ import annotations
@@ -19,13 +33,19 @@ import csv
 import io
 import json
 import logging
+import math
 import os
+import signal
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Callable, Sequence
 
-__all__ = ["main", "build_parser", "DEFAULT_SCENE", "InputError"]
+__all__ = ["main", "build_parser", "DEFAULT_SCENE", "InputError", "Parser", "tool_prog",
+           "guarded", "int_at_least", "float_between", "writable_folder", "writable_file",
+           "PROG_ENV", "READY_ENV"]
 
 log = logging.getLogger("shearzone_graph.cli")
 
@@ -34,14 +54,83 @@ log = logging.getLogger("shearzone_graph.cli")
 DEFAULT_SCENE = {"split_radius": 60, "disorder": 0.5, "bands": 3000}
 DEFAULT_HEIGHT_RATIO = 0.5  # H = round(0.5 R_s) unless H is given
 
+#: Environment variable giving a tool run by ``shearzone validate``/``bench`` its program name.
+PROG_ENV = "SHEARZONE_PROG"
+#: Environment variable naming a file the command creates once it handles interrupts
+#: (so a supervisor, or a test, knows when a signal gets the one-line answer).
+READY_ENV = "SHEARZONE_READY_FILE"
+
 
 class InputError(ValueError):
     """Bad input found by the CLI itself (an output path, a flag combination)."""
 
 
-class _Parser(argparse.ArgumentParser):
+class _Interrupted(KeyboardInterrupt):
+    """SIGTERM (or another terminating signal) turned into an unwinding exception."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line with exit status 2."""
+
     def error(self, message):  # one line, exit status 2, no usage block
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def tool_prog(default: str) -> str:
+    """The program name for a tool's parser: ``$SHEARZONE_PROG`` if set, else ``default``.
+
+    ``shearzone validate`` sets it to ``"shearzone validate"`` when it runs
+    ``python -m validation``, so usage lines say what the user typed.
+    """
+    return os.environ.get(PROG_ENV) or default
+
+
+# --- argument types: a bad value is a one-line usage error naming the flag ----------------
+def int_at_least(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type=``: an integer in ``[lo, hi]`` (``hi`` None: no upper limit).
+
+    Examples
+    --------
+    >>> int_at_least(1)("3")
+    3
+    """
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            want = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be {want}, got {v}")
+        return v
+
+    conv.__name__ = "integer"
+    return conv
+
+
+def float_between(lo: float, hi: float) -> Callable[[str], float]:
+    """An argparse ``type=``: a finite number in ``[lo, hi]``.
+
+    Examples
+    --------
+    >>> float_between(0, 1)("0.5")
+    0.5
+    """
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(v) or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be in [{lo:g}, {hi:g}], got {text}")
+        return v
+
+    conv.__name__ = "number"
+    return conv
 
 
 # --- helpers ------------------------------------------------------------------------------
@@ -55,8 +144,26 @@ def _show_progress(args) -> bool:
     return sys.stderr.isatty() and args.verbosity >= 0
 
 
-def _writable_folder(path, flag: str, create: bool = True) -> Path:
-    """Make sure ``path`` is (or can become) a writable folder, or raise naming ``flag``."""
+def writable_folder(path, flag: str, create: bool = True) -> Path:
+    """Make sure ``path`` is (or can become) a writable folder, or raise naming ``flag``.
+
+    Parameters
+    ----------
+    path : str or Path
+    flag : str
+        The option the path came from, named in the error.
+    create : bool
+        Create a missing folder (and its parents); else a missing folder is an error.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        The path is a file, cannot be created, or is not writable.
+    """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise InputError(f"{flag}: {str(p)!r} exists and is not a folder")
@@ -77,11 +184,32 @@ def _writable_folder(path, flag: str, create: bool = True) -> Path:
     return p
 
 
-def _writable_file(path, flag: str) -> Path:
+def writable_file(path, flag: str, suffixes: Sequence[str] | None = None) -> Path:
+    """Make sure a file can be written at ``path`` (its folder is created if missing).
+
+    Parameters
+    ----------
+    path : str or Path
+    flag : str
+        The option the path came from, named in the error.
+    suffixes : sequence of str, optional
+        Accepted file name endings (``".csv"``); anything else is refused.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+    """
     p = Path(path)
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise InputError(f"{flag}: cannot write {p.suffix or 'a file without a suffix'!s} "
+                         f"({str(p)!r}); use {' or '.join(suffixes)}")
     if p.exists() and p.is_dir():
         raise InputError(f"{flag}: {str(p)!r} is a folder, not a file")
-    _writable_folder(p.parent if str(p.parent) else Path("."), flag)
+    writable_folder(p.parent if str(p.parent) else Path("."), flag)
     return p
 
 
@@ -104,8 +232,6 @@ def _num(v) -> str:
 
 
 def _pm(value, err, digits=2) -> str:
-    import math
-
     if value is None or not math.isfinite(value):
         return "-"
     if err is None or not math.isfinite(err):
@@ -131,17 +257,27 @@ def _numbers(res, cfg) -> dict:
     return _jsonable(d)
 
 
+def _zone(name_pos, name_w, fit, where, scene) -> str:
+    """One zone's numbers, or ``-`` with the reason when the fit is off the lattice."""
+    from .plotting import fit_off_lattice
+
+    why = fit_off_lattice(fit, where, scene)
+    if why:
+        return f"{name_pos} = -   {name_w} = -   [{fit.status}: {why}]"
+    return (f"{name_pos} = {_pm(fit.position, fit.position_err)}   "
+            f"{name_w} = {_pm(fit.width, fit.width_err)}   [{fit.status}]")
+
+
 def format_summary(res, wall: float) -> str:
+    """The lines ``shearzone run`` prints: scene, surface zone, axis zone, order, run."""
     sc = res.scene
     s = res.summary()
     lines = [
         f"scene    R_s = {sc.split_radius}, H = {sc.fill_height} (H/R_s = "
         f"{sc.fill_height / sc.split_radius:.3g}), alpha = {sc.disorder:g}; {sc.paths} paths, "
         f"stencil {sc.stencil}, {sc.cost_rule} cost, refresh {sc.refresh}",
-        f"surface  R_c = {_pm(s['R_c'], s['R_c_err'])}   W = {_pm(s['W'], s['W_err'])}   "
-        f"[{s['surface_status']}]",
-        f"axis     h_top = {_pm(s['h_top'], s['h_top_err'])}   W_c = "
-        f"{_pm(s['W_c'], s['W_c_err'])}   [{s['axis_status']}]",
+        f"surface  {_zone('R_c', 'W', res.surface, 'surface', sc)}",
+        f"axis     {_zone('h_top', 'W_c', res.axis, 'axis', sc)}",
         f"order    m = {_pm(s['m'], s['m_err'], 3)} (fraction of open bands)",
         f"run      {res.bands} bands, burn-in {res.burn_in} "
         f"({'stationary' if res.stationary else 'NOT stationary'}), "
@@ -198,20 +334,32 @@ def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[P
     return written
 
 
+def _refuse_unused_lattice_flags(cfg) -> None:
+    """``margin``/``outer_radius`` shape the free lattice only: refuse them on directed paths."""
+    sc = cfg.scene
+    if sc.paths != "directed":
+        return
+    for field, flag in (("margin", "--margin"), ("outer_radius", "--outer-radius")):
+        v = getattr(sc, field)
+        if v is not None:
+            raise InputError(f"{flag} {v}: directed paths stop at r = R_s, so {field} has no "
+                             f"effect; drop it or use --paths free")
+
+
 def cmd_run(args) -> int:
     from .config import run_config
     from .dynamics import Simulation
 
-    flags = {"split_radius": args.split_radius, "fill_height": args.fill_height,
-             "disorder": args.disorder, "stencil": args.stencil, "paths": args.paths,
-             "cost_rule": args.cost_rule, "refresh": args.refresh, "margin": args.margin,
-             "outer_radius": args.outer_radius, "bands": args.bands, "seed": args.seed,
-             "engine": args.engine}
+    from .scene import scene_arguments
+
+    flags = scene_arguments(args)
+    flags.update({"bands": args.bands, "seed": args.seed, "engine": args.engine})
     cfg = run_config(args.config, flags, defaults=DEFAULT_SCENE,
                      default_height_ratio=DEFAULT_HEIGHT_RATIO)
-    json_path = _writable_file(args.json, "--json") if args.json else None
-    ckpt = _writable_file(args.checkpoint, "--checkpoint") if args.checkpoint else None
-    out = _writable_folder(args.out, "--out")
+    _refuse_unused_lattice_flags(cfg)
+    json_path = writable_file(args.json, "--json") if args.json else None
+    ckpt = writable_file(args.checkpoint, "--checkpoint") if args.checkpoint else None
+    out = writable_folder(args.out, "--out")
     sim = None
     if ckpt is not None and ckpt.exists():
         try:
@@ -243,6 +391,33 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _add_run(sub, common) -> None:
+    r = sub.add_parser("run", parents=[common], help="run one scene",
+                       description="Run one scene, print its numbers, write result.json, CSV "
+                                   "profiles and figure.png to --out. With no arguments: "
+                                   "R_s = 60, H = 30, alpha = 0.5, 3000 bands.")
+    r.add_argument("-c", "--config", metavar="TOML",
+                   help="scene file with [scene] and [run] tables; flags override it")
+    from .scene import add_scene_arguments
+
+    add_scene_arguments(r.add_argument_group(
+        "scene (default: R_s = 60, H = round(R_s / 2), alpha = 0.5)"))
+    g = r.add_argument_group("run")
+    g.add_argument("--bands", type=int, metavar="N", help="bands in all, burn-in included "
+                   f"(default {DEFAULT_SCENE['bands']})")
+    g.add_argument("--seed", type=int, metavar="N", help="root seed (default 2007)")
+    g.add_argument("--engine", metavar="NAME",
+                   help="scipy (default), networkx, dag, incremental, dag-numba or auto")
+    g.add_argument("--checkpoint", metavar="PATH",
+                   help="checkpoint file: written during the run, continued if it exists")
+    o = r.add_argument_group("files")
+    o.add_argument("--out", default="out/run", metavar="DIR",
+                   help="output folder (default out/run)")
+    o.add_argument("--json", metavar="PATH", help="also write the headline numbers here")
+    o.add_argument("--no-figure", action="store_true", help="skip figure.png")
+    r.set_defaults(func=cmd_run)
+
+
 # --- sweep --------------------------------------------------------------------------------
 def _store_path(args, grid, grid_file: Path) -> Path:
     if args.store:
@@ -258,8 +433,6 @@ def cmd_sweep(args) -> int:
     from .store import ResultStore
     from .sweep import make_executor, plan_sweep, run_sweep
 
-    if args.jobs is not None and args.jobs < 1:
-        raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     grid_file = Path(args.grid)
     grid = sweep_grid(grid_file)
     specs = plan_sweep(grid)
@@ -275,7 +448,7 @@ def cmd_sweep(args) -> int:
         print(f"{len(specs)} runs planned: {n} stored, {len(specs) - n} to run; "
               f"store {store_path}")
         return 0
-    _writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
+    writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
     # Connect first: an unreachable scheduler must not leave a new, empty store behind.
     with make_executor(jobs=args.jobs, scheduler=args.scheduler) as ex:
         with ResultStore(store_path) as store:
@@ -292,7 +465,26 @@ def cmd_sweep(args) -> int:
     return 1 if rep.failed else 0
 
 
+def _add_sweep(sub, common) -> None:
+    w = sub.add_parser("sweep", parents=[common], help="run a TOML grid into the result store",
+                       description="Run every point of a sweep grid that the store does not "
+                                   "hold yet; each finished run is stored at once.")
+    w.add_argument("grid", metavar="GRID.toml", help="sweep grid ([sweep] table)")
+    w.add_argument("--store", metavar="PATH",
+                   help="SQLite store (default: the grid's store, else results/<grid>.sqlite)")
+    x = w.add_mutually_exclusive_group()
+    x.add_argument("--jobs", "-j", type=int_at_least(1), metavar="N",
+                   help="local worker processes (default: one per CPU)")
+    x.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (needs the dask extra)")
+    w.add_argument("--dry-run", action="store_true", help="list the runs, run nothing")
+    w.set_defaults(func=cmd_sweep)
+
+
 # --- export -------------------------------------------------------------------------------
+EXPORT_FORMATS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+
+
 def cmd_export(args) -> int:
     from .store import ResultStore
 
@@ -300,17 +492,24 @@ def cmd_export(args) -> int:
     if not store_path.exists():
         raise InputError(f"store: {str(store_path)!r} does not exist")
     fmt = args.format
-    if fmt is None:
-        fmt = "parquet" if args.out and Path(args.out).suffix in (".parquet", ".pq") else "csv"
+    out = None
+    if args.out:
+        suffix = Path(args.out).suffix.lower()
+        if fmt is None:
+            if suffix not in EXPORT_FORMATS:
+                raise InputError(f"--out: cannot export to {suffix or 'a file without a suffix'}"
+                                 f" ({args.out!r}); use .csv or .parquet")
+            fmt = EXPORT_FORMATS[suffix]
+        out = writable_file(args.out, "--out")
+    fmt = fmt or "csv"
     if fmt == "parquet":
-        if not args.out:
+        if out is None:
             raise InputError("--format parquet needs --out PATH")
         try:
             import pyarrow  # noqa: F401
         except ImportError:
             raise InputError("--format parquet needs pyarrow (pip install pyarrow); "
                              "use --format csv") from None
-    out = _writable_file(args.out, "--out") if args.out else None
     with ResultStore(store_path, create=False, readonly=True) as st:
         df = st.table()
     if out is None:
@@ -327,185 +526,304 @@ def cmd_export(args) -> int:
     return 0
 
 
-# --- continuum, bench ---------------------------------------------------------------------
-def cmd_continuum(args) -> int:
+def _add_export(sub, common) -> None:
+    e = sub.add_parser("export", parents=[common], help="the store as a CSV or Parquet table",
+                       description="One row per stored run: scene, inputs, numbers.")
+    e.add_argument("store", metavar="STORE", help="SQLite store")
+    e.add_argument("--out", "-o", metavar="PATH",
+                   help="file to write, .csv or .parquet (default: CSV on stdout)")
+    e.add_argument("--format", metavar="{csv,parquet}", choices=("csv", "parquet"),
+                   help="default: from the --out suffix (.csv, .parquet/.pq)")
+    e.set_defaults(func=cmd_export)
+
+
+# --- continuum ----------------------------------------------------------------------------
+CONTINUUM_MAX_HEIGHTS = 10_000
+_CONTINUUM_COLUMNS = ("H_over_Rs", "S_open", "Rc_over_Rs", "S_closed", "htop_over_Rs",
+                      "global_branch")
+
+
+def _continuum_task(height):
+    """One height's row of :func:`~shearzone_graph.continuum.unger_curves`, or, for
+    ``None``, the transition (so a pool computes it beside the curves)."""
     from . import continuum
 
-    # Check the output path before the solver spends seconds on the curves.
-    rest = list(args.rest)
-    for i, a in enumerate(rest):
-        if a == "--out" and i + 1 < len(rest):
-            _writable_file(rest[i + 1], "--out")
-        elif a.startswith("--out="):
-            _writable_file(a.split("=", 1)[1], "--out")
+    if height is None:
+        return continuum.unger_transition()
+    return tuple(continuum.unger_curves([height]).iloc[0])
+
+
+def cmd_continuum(args) -> int:
+    import numpy as np
+    import pandas as pd
+
+    from .sweep import LocalExecutor
+
+    if args.min > args.max:
+        raise InputError(f"--min {args.min:g} is above --max {args.max:g}: the range is "
+                         "reversed")
+    if args.min == args.max and args.num > 1:
+        raise InputError(f"--min = --max = {args.min:g} is an empty range for --num "
+                         f"{args.num}; give --num 1 or a wider range")
+    out = writable_file(args.out, "--out", suffixes=(".csv",))
+    heights = [float(h) for h in np.linspace(args.min, args.max, args.num)]
+    bar = None
+    if _show_progress(args):
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(heights) + 1, desc="heights", unit="H", leave=False)
+    rows, transition = {}, None
+    # The heights are independent: a pool computes them in parallel (results do not
+    # depend on the number of workers), the transition alongside.
+    with LocalExecutor(args.jobs) as ex:
+        try:
+            for height, value, error in ex.imap_unordered(_continuum_task, [None, *heights]):
+                if error is not None:
+                    raise error
+                if height is None:
+                    transition = value
+                else:
+                    rows[height] = value
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+    df = pd.DataFrame([rows[h] for h in heights], columns=_CONTINUUM_COLUMNS)
+    _atomic_write(out, df.to_csv(index=False))
+    t = transition
+    if args.verbosity >= 0:
+        print(f"wrote {len(df)} rows to {out}; switch H/R_s = {t.switch:.6f}, hysteresis "
+              f"[{t.closed_appears:.6f}, {t.open_vanishes:.6f}]")
+    return 0
+
+
+def _add_continuum(sub, common) -> None:
+    from .continuum import RATIO_RANGE
+
+    lo, hi = RATIO_RANGE
+    c = sub.add_parser("continuum", parents=[common],
+                       help="the alpha = 1 Unger-model curves (CSV)",
+                       description="The continuum (Unger) model's open and closed bands "
+                                   "against H/R_s, written as CSV, and its switch point and "
+                                   f"hysteresis range. H/R_s in [{lo:g}, {hi:g}], the range "
+                                   "the solver is validated for.")
+    c.add_argument("--out", required=True, metavar="CSV", help="CSV file to write")
+    c.add_argument("--min", type=float_between(lo, hi), default=lo, metavar="H/R_S",
+                   help=f"smallest H/R_s (default {lo:g})")
+    c.add_argument("--max", type=float_between(lo, hi), default=hi, metavar="H/R_S",
+                   help=f"largest H/R_s (default {hi:g})")
+    c.add_argument("--num", type=int_at_least(1, CONTINUUM_MAX_HEIGHTS), default=150,
+                   metavar="N", help="number of heights, evenly spaced (default 150)")
+    c.add_argument("--jobs", "-j", type=int_at_least(1), default=None, metavar="N",
+                   help="worker processes (default: one per CPU)")
+    c.set_defaults(func=cmd_continuum)
+
+
+# --- tools of the checkout: validate, bench -----------------------------------------------
+def _checkout(tool: str) -> Path | None:
+    """The source tree holding ``tool/__main__.py`` beside this package, if there is one."""
+    root = Path(__file__).resolve().parents[1]
+    return root if (root / tool / "__main__.py").is_file() else None
+
+
+def _run_tool(tool: str, command: str, argv: list[str]) -> int:
+    """``python -m TOOL ARGV`` in the checkout, with the program name ``shearzone COMMAND``."""
+    root = _checkout(tool)
+    if root is None:
+        raise InputError(f"no checkout: {tool}/ is not beside the package in "
+                         f"{Path(__file__).resolve().parents[1]}; it lives in the source tree "
+                         "(git clone, then pip install -e .)")
+    env = dict(os.environ)
+    env[PROG_ENV] = f"shearzone {command}"
+    env.pop(READY_ENV, None)   # the tool's own readiness is not ours
+    proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root, env=env)
     try:
-        return int(continuum.main(args.rest) or 0)
-    except OSError as exc:
-        where = f" {exc.filename!r}" if exc.filename else ""
-        raise InputError(f"--out: cannot write{where}: {exc.strerror or exc}") from None
-
-
-def cmd_bench(args) -> int:
-    import importlib
-
-    try:
-        bench = importlib.import_module("shearzone_graph.bench")
-    except ModuleNotFoundError as exc:
-        if exc.name != "shearzone_graph.bench":
-            raise
-        raise InputError("the benchmarks are not part of this installation (no module "
-                         "shearzone_graph.bench); see benchmarks/ in the source tree") from None
-    return int(bench.main(args.rest) or 0)
+        rc = proc.wait()
+    except KeyboardInterrupt as exc:
+        # Ctrl-C reaches the whole foreground group, the tool included; a signal sent to
+        # this process alone is passed on. Either way the tool says so itself.
+        sig = getattr(exc, "signum", signal.SIGINT)
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        try:
+            rc = proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            rc = proc.wait()
+    return 128 - rc if rc < 0 else rc
 
 
 def cmd_validate(args) -> int:
-    """``python -m validation`` of the source tree (the paper's figures and claims)."""
-    import importlib
+    """``python -m validation`` of the checkout (the paper's figures and claims)."""
+    return _run_tool("validation", "validate", args.rest)
 
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "validation" / "__main__.py").exists():
-        raise InputError("the validation entries live in the source tree (validation/), which "
-                         "this installation does not have; use a checkout with pip install -e .")
-    if str(root) not in sys.path:
-        sys.path.insert(0, str(root))
-    mod = importlib.import_module("validation.__main__")
-    return int(mod.main(args.rest) or 0)
+
+def cmd_bench(args) -> int:
+    """``python -m benchmarks`` of the checkout (the engines timed side by side)."""
+    if _checkout("benchmarks") is None and _checkout("validation") is not None:
+        # A checkout from before the harness moved to benchmarks/: it is still in the package.
+        import importlib.util
+
+        if importlib.util.find_spec("shearzone_graph.bench") is not None:
+            from . import bench
+
+            return int(bench.main(args.rest) or 0)
+    return _run_tool("benchmarks", "bench", args.rest)
+
+
+def _add_tools(sub, common) -> None:
+    sub.add_parser("validate", add_help=False,
+                   help="the paper's figures and claims (python -m validation of a checkout)",
+                   description="Runs python -m validation in the checkout with these "
+                               "arguments: list | run [NAME ...] [--form quick|full] "
+                               "[--out DIR]; shearzone validate --help lists them.")
+    sub.add_parser("bench", add_help=False,
+                   help="engine benchmarks (python -m benchmarks of a checkout)",
+                   description="Runs python -m benchmarks in the checkout with these "
+                               "arguments; shearzone bench --help lists them.")
+
+
+#: The subcommands, in the order ``shearzone --help`` lists them.
+_COMMANDS = (_add_run, _add_sweep, _add_export, _add_continuum, _add_tools)
+#: Subcommands whose arguments belong to a tool run in a subprocess.
+_PASSTHROUGH = {"validate": cmd_validate, "bench": cmd_bench}
 
 
 # --- parser -------------------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
+def _version() -> str:
     from ._version import __version__
 
-    common = _Parser(add_help=False)
+    return __version__
+
+
+class _CommandListFormatter(argparse.HelpFormatter):
+    """Keeps every command's help on its own line (``continuum`` is the longest name)."""
+
+    def __init__(self, prog, **kw):
+        super().__init__(prog, **kw)
+        self._action_max_length = max(self._action_max_length, 4 + len("continuum"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``shearzone`` parser, every subcommand included."""
+    common = Parser(add_help=False)
     g = common.add_argument_group("messages")
     g.add_argument("-v", "--verbose", action="count", default=0,
                    help="more messages (-vv for debugging)")
     g.add_argument("-q", "--quiet", action="count", default=0,
                    help="only errors; no summary, no progress bar")
 
-    p = _Parser(prog="shearzone",
-                description="The lattice model of shear zones in split-bottom granular flow "
-                            "(Torok, Unger, Kertesz, Wolf, PRE 75, 011305).")
-    p.add_argument("--version", action="version", version=f"shearzone-graph {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-
-    r = sub.add_parser("run", parents=[common], help="run one scene",
-                       description="Run one scene, print its numbers, write result.json, CSV "
-                                   "profiles and figure.png to --out. With no arguments: "
-                                   "R_s = 60, H = 30, alpha = 0.5, 3000 bands.")
-    r.add_argument("-c", "--config", metavar="TOML",
-                   help="scene file with [scene] and [run] tables; flags override it")
-    s = r.add_argument_group("scene (default: R_s = 60, H = round(R_s / 2), alpha = 0.5)")
-    s.add_argument("--split-radius", type=int, metavar="R_S", help="R_s, lattice units (>= 1)")
-    s.add_argument("--fill-height", type=int, metavar="H", help="H, lattice units (>= 1)")
-    s.add_argument("--disorder", type=float, metavar="ALPHA",
-                   help="alpha in [0, 1]; 1 = deterministic")
-    s.add_argument("--stencil", type=int, metavar="{8,16}", help="moves (default 8)")
-    s.add_argument("--paths", metavar="{free,directed}", help="path variant (default free)")
-    s.add_argument("--cost-rule", metavar="{midpoint,arrival}",
-                   help="arc weight rule (default midpoint)")
-    s.add_argument("--refresh", metavar="{nn,path,nnn}", help="refresh rule (default nn)")
-    s.add_argument("--margin", type=int, metavar="N", help="free paths: columns beyond R_s")
-    s.add_argument("--outer-radius", type=int, metavar="R",
-                   help="free paths: outer wall radius instead of a margin")
-    g = r.add_argument_group("run")
-    g.add_argument("--bands", type=int, metavar="N", help="bands in all, burn-in included "
-                   f"(default {DEFAULT_SCENE['bands']})")
-    g.add_argument("--seed", type=int, metavar="N", help="root seed (default 2007)")
-    g.add_argument("--engine", metavar="NAME",
-                   help="scipy (default), networkx, dag, incremental, dag-numba or auto")
-    g.add_argument("--checkpoint", metavar="PATH",
-                   help="checkpoint file: written during the run, continued if it exists")
-    o = r.add_argument_group("files")
-    o.add_argument("--out", default="out/run", metavar="DIR",
-                   help="output folder (default out/run)")
-    o.add_argument("--json", metavar="PATH", help="also write the headline numbers here")
-    o.add_argument("--no-figure", action="store_true", help="skip figure.png")
-    r.set_defaults(func=cmd_run)
-
-    w = sub.add_parser("sweep", parents=[common], help="run a TOML grid into the result store",
-                       description="Run every point of a sweep grid that the store does not "
-                                   "hold yet; each finished run is stored at once.")
-    w.add_argument("grid", metavar="GRID.toml", help="sweep grid ([sweep] table)")
-    w.add_argument("--store", metavar="PATH",
-                   help="SQLite store (default: the grid's store, else results/<grid>.sqlite)")
-    x = w.add_mutually_exclusive_group()
-    x.add_argument("--jobs", "-j", type=int, metavar="N",
-                   help="local worker processes (default: one per CPU)")
-    x.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler, e.g. tcp://host:8786 (needs the dask extra)")
-    w.add_argument("--dry-run", action="store_true", help="list the runs, run nothing")
-    w.set_defaults(func=cmd_sweep)
-
-    e = sub.add_parser("export", parents=[common], help="the store as a CSV or Parquet table",
-                       description="One row per stored run: scene, inputs, numbers.")
-    e.add_argument("store", metavar="STORE", help="SQLite store")
-    e.add_argument("--out", "-o", metavar="PATH", help="file to write (default: CSV on stdout)")
-    e.add_argument("--format", metavar="{csv,parquet}", choices=("csv", "parquet"),
-                   help="default: from the --out suffix (.parquet/.pq), else csv")
-    e.set_defaults(func=cmd_export)
-
-    sub.add_parser("continuum", add_help=False, help="the alpha = 1 Unger-model curves (CSV)",
-                   description="Passes its arguments to the continuum solver: "
-                               "--out CSV [--min --max --num].")
-
-    sub.add_parser("validate", add_help=False,
-                   help="the paper's figures and claims (validation/ of a checkout)",
-                   description="Passes its arguments to python -m validation: "
-                               "list | run [NAME ...] [--form quick|full] [--out DIR].")
-    sub.add_parser("bench", add_help=False, help="engine benchmarks (shearzone bench --help)",
-                   description="Passes its arguments to shearzone_graph.bench.")
+    p = Parser(prog="shearzone",
+               formatter_class=_CommandListFormatter,
+               description="The lattice model of shear zones in split-bottom granular flow "
+                           "(Torok, Unger, Kertesz, Wolf, PRE 75, 011305).")
+    p.add_argument("--version", action="version", version=f"shearzone-graph {_version()}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    for add in _COMMANDS:
+        add(sub, common)
     return p
 
 
-_PASSTHROUGH = {"continuum": cmd_continuum, "bench": cmd_bench, "validate": cmd_validate}
-
-
-def main(argv=None) -> int:
-    """Entry point of the ``shearzone`` console script; returns the exit status."""
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Exception types that are the user's input, reported in one line with exit status 2."""
     from .config import ConfigError
     from .store import StoreError
     from .sweep import ExecutorError
 
+    return (InputError, ConfigError, StoreError, ExecutorError)
+
+
+def _terminated(signum, frame):
+    raise _Interrupted(signum)
+
+
+def _install_signal_handlers() -> None:
+    """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
+    stopped and stores closed; runs already committed stay committed."""
+    try:
+        signal.signal(signal.SIGTERM, _terminated)
+        if signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread (embedded use): leave the handlers alone
+        pass
+    ready = os.environ.get(READY_ENV)
+    if ready:
+        try:
+            Path(ready).touch()
+        except OSError:
+            pass
+
+
+def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
+    """Run ``fn()`` as a command named ``prog``: its exit status, or one line on stderr.
+
+    A user error (``InputError``, a configuration or store error, or one of
+    ``errors``) gives ``prog: error: MESSAGE`` and status 2; an interrupt
+    (Ctrl-C, SIGTERM) gives ``prog: interrupted`` and 128 + the signal number;
+    a closed pipe on stdout ends quietly with status 0.
+
+    Parameters
+    ----------
+    prog : str
+        Program name, as the user typed it (``"shearzone validate"``).
+    fn : callable
+        The command's work; returns the exit status.
+    errors : tuple of exception types
+        Further exception types to report as user errors.
+
+    Returns
+    -------
+    int
+    """
+    _install_signal_handlers()
+    try:
+        return int(fn() or 0)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        what = "interrupted" if signum == signal.SIGINT else \
+            f"stopped by {signal.Signals(signum).name}"
+        print(f"{prog}: {what}", file=sys.stderr)
+        return 128 + int(signum)
+    except BrokenPipeError:  # `shearzone export s.sqlite | head`
+        # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except Exception as exc:
+        try:
+            user = _user_errors() + tuple(errors)
+        except KeyboardInterrupt:
+            raise
+        if isinstance(exc, user):
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``shearzone`` console script; returns the exit status."""
+    _install_signal_handlers()
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser()
-    if argv and argv[0] in _PASSTHROUGH:
-        # argparse's REMAINDER does not take leading options in a subparser:
-        # hand everything after the command to the tool that owns it.
-        args = argparse.Namespace(command=argv[0], rest=argv[1:], func=_PASSTHROUGH[argv[0]],
-                                  verbose=0, quiet=0)
-    else:
+    command = argv[0] if argv and not argv[0].startswith("-") else None
+
+    def work() -> int:
+        if command in _PASSTHROUGH:
+            # The tool owns its arguments (and its --help): hand it everything after the name.
+            return _PASSTHROUGH[command](argparse.Namespace(command=command, rest=argv[1:]))
+        parser = build_parser()
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # argparse: --help, --version, or a usage error (status 2)
             return int(exc.code or 0)
-    if not getattr(args, "func", None):
-        parser.print_help(sys.stderr)
-        return 2
-    args.verbosity = args.verbose - args.quiet
-    _setup_logging(args.verbosity)
-    # SIGTERM (a batch system's kill, `kill PID`) unwinds like Ctrl-C: workers are
-    # stopped and the store is closed; runs already committed stay committed.
-    import signal
-
-    def _terminated(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    try:
-        signal.signal(signal.SIGTERM, _terminated)
-    except ValueError:  # not the main thread (embedded use): leave the handler alone
-        pass
-    try:
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return 2
+        args.verbosity = args.verbose - args.quiet
+        _setup_logging(args.verbosity)
         return args.func(args)
-    except (InputError, ConfigError, StoreError, ExecutorError) as exc:
-        print(f"shearzone {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"shearzone {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # `shearzone export s.sqlite | head`
-        sys.stderr.close()
-        return 0
+
+    return guarded("shearzone" + (f" {command}" if command else ""), work)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,41 +10,112 @@ import math
 
 import numpy as np
 
-__all__ = ["run_figure", "save_run_figure"]
+__all__ = ["run_figure", "save_run_figure", "fit_off_lattice"]
 
 
 def _finite(x) -> bool:
     return x is not None and isinstance(x, (int, float, np.floating)) and math.isfinite(x)
 
 
-def _mark_zone(ax, result, colour):
-    """The fitted zone: R_c +- W on the surface, h_top +- W_c on the axis, the split point."""
+def fit_off_lattice(fit, where: str, scene) -> str | None:
+    """Why a zone fit is not a number on this lattice, or ``None`` if it is one.
+
+    A surface zone's centre ``R_c`` must lie on the lattice's radii
+    ``[0, r_max]`` and its width ``W`` be positive and no wider than the
+    lattice; an axis zone's ``h_top`` must lie in ``[0, H]`` and ``W_c`` be
+    positive and at most ``H``. A fit outside (an erf fitted to a profile
+    pressed against a wall can put its centre anywhere) is no fit.
+
+    Parameters
+    ----------
+    fit : ZoneFit
+    where : {"surface", "axis"}
+    scene : Scene
+
+    Returns
+    -------
+    str or None
+        A short reason, e.g. ``"fitted h_top 147.92 is above the surface h = 60"``.
+    """
+    pos, width = fit.position, fit.width
+    if not _finite(pos):
+        return None     # no number to judge: the status says why
+    if where == "surface":
+        name, wname, lo, hi, top = "R_c", "W", 0, scene.r_max, f"the outer wall r = {scene.r_max}"
+        bottom = "the axis r = 0"
+    else:
+        name, wname, lo, hi, top = "h_top", "W_c", 0, scene.fill_height, \
+            f"the surface h = {scene.fill_height}"
+        bottom = "the bottom h = 0"
+    if pos > hi:
+        return f"fitted {name} {pos:.2f} is beyond {top}"
+    if pos < lo:
+        return f"fitted {name} {pos:.2f} is below {bottom}"
+    if _finite(width) and not 0 < width <= hi - lo:
+        return f"fitted {wname} {width:.2f} is wider than the lattice ({hi - lo})"
+    return None
+
+
+def _zone_marks(ax, result, colour) -> list:
+    """Draw the fitted zones on ``ax``; return legend entries ``(handle, label)``.
+
+    A zone is drawn where its fit is a number on the lattice: the position as
+    a marker on the surface (R_c) or on the axis (h_top), the width as a bar,
+    clamped to the lattice. A fit off the lattice, or one whose status gives
+    no number although bands went that way, is a "no fit" legend entry that
+    says why. The marks are left out of the layout, so whatever a fit says
+    the panels keep their size.
+    """
+    from matplotlib.lines import Line2D
+
     sc = result.scene
-    H = sc.fill_height
-    s, a = result.surface, result.axis
-    if _finite(s.position):
-        ax.plot([s.position], [H], marker="v", ms=9, color=colour, clip_on=False, zorder=5,
-                label=f"R_c = {s.position:.1f}" + (f", W = {s.width:.1f}"
-                                                  if _finite(s.width) else ""))
-        if _finite(s.width):
-            ax.plot([s.position - s.width, s.position + s.width], [H, H], color=colour, lw=4,
-                    solid_capstyle="butt", clip_on=False, zorder=5)
-    if _finite(a.position):
-        ax.plot([0], [a.position], marker=">", ms=9, color=colour, clip_on=False, zorder=5,
-                label=f"h_top = {a.position:.1f}" + (f", W_c = {a.width:.1f}"
-                                                    if _finite(a.width) else ""))
-        if _finite(a.width):
-            ax.plot([0, 0], [a.position - a.width, a.position + a.width], color=colour, lw=4,
-                    solid_capstyle="butt", clip_on=False, zorder=5)
-    ax.plot([sc.split_radius], [0], marker="^", ms=9, color="k", clip_on=False, zorder=5,
-            label=f"split point R_s = {sc.split_radius}")
+    H, r_max = sc.fill_height, sc.r_max
+    entries = []
+    zones = (("surface", result.surface, "R_c", "W", "v", "no_open_bands"),
+             ("axis", result.axis, "h_top", "W_c", ">", "no_closed_bands"))
+    for where, fit, name, wname, marker, absent in zones:
+        why = fit_off_lattice(fit, where, sc)
+        if why is None and _finite(fit.position):
+            p, w = float(fit.position), fit.width
+            label = f"{name} = {p:.1f}" + (f", {wname} = {w:.1f}" if _finite(w) else "")
+            lo, hi = (0, r_max) if where == "surface" else (0, H)
+            xy = (lambda v: ([v], [H])) if where == "surface" else (lambda v: ([0], [v]))
+            arts = ax.plot(*xy(p), marker=marker, ms=9, color=colour, ls="none",
+                           clip_on=False, zorder=5)
+            if _finite(w):
+                a, b = max(lo, p - w), min(hi, p + w)
+                seg = ([a, b], [H, H]) if where == "surface" else ([0, 0], [a, b])
+                arts += ax.plot(*seg, color=colour, lw=4, solid_capstyle="butt",
+                                clip_on=False, zorder=5)
+            for art in arts:
+                art.set_in_layout(False)
+            entries.append((arts[0], label))
+        elif fit.status != absent:
+            reason = why or fit.status.replace("_", " ")
+            entries.append((Line2D([], [], marker="x", ls="none", color="0.4"),
+                            f"{name}: no fit ({fit.status}; {reason})" if why
+                            else f"{name}: no fit ({reason})"))
+    art, = ax.plot([sc.split_radius], [0], marker="^", ms=9, color="k", ls="none",
+                   clip_on=False, zorder=5)
+    art.set_in_layout(False)
+    entries.append((art, f"split point R_s = {sc.split_radius}"))
+    return entries
 
 
 def run_figure(result):
     """A two-panel figure of ``result``: omega(r, h) with its 1/2 contour, and log10 P(r, h).
 
     Both panels mark the fitted zone (position +- width on the surface and on
-    the axis) and the split point. Returns a ``matplotlib.figure.Figure``.
+    the axis) and the split point; a fit that is not a number on the lattice
+    is listed as "no fit" with its reason. The axes span the lattice exactly.
+
+    Parameters
+    ----------
+    result : SimulationResult
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -53,7 +124,9 @@ def run_figure(result):
     n_r, n_h = sc.shape
     extent = (-0.5, n_r - 0.5, -0.5, n_h - 0.5)
     aspect = n_h / n_r
-    fig = Figure(figsize=(11, max(3.2, 11 / 2 * aspect + 1.4)), layout="constrained")
+    # Two panels side by side, each about 4.6 in wide; tall lattices are capped in height
+    # (the panels then narrow), so the figure stays on a screen.
+    fig = Figure(figsize=(11, min(9.0, max(3.6, 4.6 * aspect + 1.9))), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
     title = (f"R_s = {sc.split_radius}, H = {sc.fill_height}, alpha = {sc.disorder:g} "
@@ -62,6 +135,7 @@ def run_figure(result):
     fig.suptitle(title, fontsize=9)
 
     ax = axes[0]
+    entries = []
     if result.omega is not None:
         im = ax.imshow(result.omega.T, origin="lower", extent=extent, cmap="viridis",
                        vmin=0, vmax=1, interpolation="nearest", aspect="equal")
@@ -69,10 +143,8 @@ def run_figure(result):
         if result.omega.min() < 0.5 < result.omega.max():
             ax.contour(np.arange(n_r), np.arange(n_h), result.omega.T, levels=[0.5],
                        colors="w", linewidths=1)
-        _mark_zone(ax, result, "tab:red")
+        entries = _zone_marks(ax, result, "tab:red")
     ax.set_title("angular velocity (white: omega = 1/2)", fontsize=9)
-    ax.set_xlabel("r")
-    ax.set_ylabel("h")
 
     ax = axes[1]
     if result.occurrence is not None:
@@ -82,17 +154,18 @@ def run_figure(result):
         im = ax.imshow(logp.T, origin="lower", extent=extent, cmap="magma",
                        interpolation="nearest", aspect="equal")
         fig.colorbar(im, ax=ax, label="log10 P(r, h)", shrink=0.8)
-        _mark_zone(ax, result, "tab:cyan")
+        _zone_marks(ax, result, "tab:cyan")
     ax.set_title("band occurrence (fraction of bands through a site)", fontsize=9)
-    ax.set_xlabel("r")
-    ax.set_ylabel("h")
-    handles, labels = axes[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncols=len(handles), fontsize=8,
-                   frameon=False)
     for a in axes:
+        a.set_xlabel("r")
+        a.set_ylabel("h")
         a.set_xlim(extent[0], extent[1])
         a.set_ylim(extent[2], extent[3])
+    if entries:
+        handles, labels = zip(*entries)
+        fig.legend(handles, labels, loc="outside lower center",
+                   ncols=len(handles) if sum(map(len, labels)) < 110 else 1, fontsize=8,
+                   frameon=False)
     return fig
 
 

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import os
 import subprocess
 import sys
@@ -127,6 +128,8 @@ BAD = [
     (["--disorder", "lots"], "--disorder", "lots"),
     (["--bands", "0"], "bands", "0"),
     (["--engine", "dag"], "dag", "directed"),
+    (["--paths", "directed", "--margin", "5"], "--margin 5", "directed"),
+    (["--paths", "directed", "--outer-radius", "20"], "--outer-radius 20", "directed"),
 ]
 
 
@@ -225,15 +228,57 @@ def test_sweep_dry_run_and_rerun(tmp_path, capsys):
     assert "done 0, skipped 4, failed 0" in capsys.readouterr().out
 
 
-def test_continuum_subcommand(tmp_path, capsys):
+def test_continuum_subcommand_equals_the_api(tmp_path, capsys):
+    from shearzone_graph.continuum import unger_curves, unger_transition
+
+    import pandas as pd
+
     out = tmp_path / "curves.csv"
-    assert main(["continuum", "--out", str(out), "--num", "3", "--min", "0.3", "--max", "0.9"]) == 0
-    lines = out.read_text().splitlines()
-    assert len(lines) == 4
+    # a pool of two computes what one process computes
+    assert main(["continuum", "--out", str(out), "--num", "3", "--min", "0.3", "--max", "0.9",
+                 "--jobs", "2"]) == 0
+    got = pd.read_csv(out)
+    pd.testing.assert_frame_equal(got, unger_curves([0.3, 0.6, 0.9]), check_exact=False,
+                                  rtol=1e-15)
+    t = unger_transition()
+    assert capsys.readouterr().out.splitlines()[-1] == (
+        f"wrote 3 rows to {out}; switch H/R_s = {t.switch:.6f}, hysteresis "
+        f"[{t.closed_appears:.6f}, {t.open_vanishes:.6f}]")
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--num", "-3"], ("--num", "-3")),
+    (["--num", "0"], ("--num", "0")),
+    (["--num", "1e9"], ("--num", "1e9")),
+    (["--min", "-1"], ("--min", "-1")),
+    (["--min", "nan"], ("--min", "nan")),
+    (["--max", "inf"], ("--max", "inf")),
+    (["--max", "40"], ("--max", "40")),
+    (["--min", "2", "--max", "1"], ("--min 2", "--max 1", "reversed")),
+    (["--min", "0.5", "--max", "0.5", "--num", "4"], ("empty range", "--num 1")),
+    (["--jobs", "0"], ("--jobs", "0")),
+])
+def test_continuum_bad_numbers(tmp_path, capsys, flags, words):
+    out = tmp_path / "c.csv"
+    rc = main(["continuum", "--out", str(out), *flags])
+    _check_refused(rc, capsys.readouterr().err, *words)
+    assert not out.exists()
+
+
+def test_continuum_bad_paths(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     rc = main(["continuum", "--out", str(blocker / "c.csv"), "--num", "2"])
     _check_refused(rc, capsys.readouterr().err, "--out", "a_file")
+    rc = main(["continuum", "--out", str(tmp_path / "c.xlsx"), "--num", "2"])
+    _check_refused(rc, capsys.readouterr().err, "--out", ".xlsx", ".csv")
+    rc = main(["continuum", "--out", str(tmp_path), "--num", "2"])
+    _check_refused(rc, capsys.readouterr().err, "--out")
+    assert sorted(os.listdir(tmp_path)) == ["a_file"]
+    # one height is a range too
+    assert main(["continuum", "--out", str(tmp_path / "one.csv"), "--min", "0.5", "--max",
+                 "0.5", "--num", "1", "-q"]) == 0
+    assert len((tmp_path / "one.csv").read_text().splitlines()) == 2
 
 
 def test_bench_subcommand_passes_through(tmp_path):
@@ -252,8 +297,46 @@ def test_help_and_version(capsys):
     assert main([]) == 2
 
 
-def test_validate_subcommand_lists_the_entries(capsys):
-    if not (REPO / "validation" / "__main__.py").exists():
-        pytest.skip("no validation/ beside the package (an installed wheel)")
+def test_validate_runs_the_checkouts_validation_in_a_subprocess(capfd):
     assert main(["validate", "list"]) == 0
-    assert "fig2" in capsys.readouterr().out
+    assert "fig2" in capfd.readouterr().out
+    assert main(["validate", "--help"]) == 0
+    assert capfd.readouterr().out.startswith("usage: shearzone validate ")
+    assert main(["validate", "run", "nope"]) == 2
+    assert capfd.readouterr().err == ("shearzone validate: error: unknown entry 'nope'; see "
+                                      "'shearzone validate list'\n")
+
+
+def test_validate_bad_arguments(capfd):
+    for flags, words in ((["run", "fig1", "--jobs", "0"], ("--jobs", "0")),
+                         (["run", "fig1", "--form", "huge"], ("--form", "huge"))):
+        _check_refused(main(["validate", *flags]), capfd.readouterr().err, *words)
+
+
+def test_validate_unwritable_out_is_refused_before_any_run(tmp_path, capfd):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep\n")
+    rc = main(["validate", "run", "fig1", "--out", str(blocker / "v")])
+    _check_refused(rc, capfd.readouterr().err, "--out", "a_file")
+    assert blocker.read_text() == "keep\n"
+
+
+def test_tools_need_a_checkout(monkeypatch, capsys):
+    from shearzone_graph import cli
+
+    monkeypatch.setattr(cli, "_checkout", lambda tool: None)
+    for cmd in ("validate", "bench"):
+        rc = main([cmd, "list"])
+        err = capsys.readouterr().err
+        _check_refused(rc, err, f"shearzone {cmd}: error: no checkout")
+
+
+def test_usage_lines_say_what_the_user_types(capsys):
+    for cmd in ("run", "sweep", "export", "continuum"):
+        assert main([cmd, "--help"]) == 0
+        assert capsys.readouterr().out.startswith(f"usage: shearzone {cmd} ")
+    assert main(["--help"]) == 0
+    helptext = capsys.readouterr().out
+    assert helptext.startswith("usage: shearzone ")
+    for cmd in ("run", "sweep", "export", "continuum", "validate", "bench"):
+        assert re.search(rf"^    {cmd} +\S", helptext, re.M), cmd
