@@ -273,9 +273,7 @@ def format_summary(res, wall: float) -> str:
     sc = res.scene
     s = res.summary()
     lines = [
-        f"scene    R_s = {sc.split_radius}, H = {sc.fill_height} (H/R_s = "
-        f"{sc.fill_height / sc.split_radius:.3g}), alpha = {sc.disorder:g}; {sc.paths} paths, "
-        f"stencil {sc.stencil}, {sc.cost_rule} cost, refresh {sc.refresh}",
+        f"scene    {sc.describe()}",
         f"surface  {_zone('R_c', 'W', res.surface, 'surface', sc)}",
         f"axis     {_zone('h_top', 'W_c', res.axis, 'axis', sc)}",
         f"order    m = {_pm(s['m'], s['m_err'], 3)} (fraction of open bands)",
@@ -557,7 +555,7 @@ def cmd_continuum(args) -> int:
     import numpy as np
     import pandas as pd
 
-    from .sweep import LocalExecutor
+    from .executor import LocalExecutor
 
     if args.min > args.max:
         raise InputError(f"--min {args.min:g} is above --max {args.max:g}: the range is "
@@ -575,7 +573,7 @@ def cmd_continuum(args) -> int:
     rows, transition = {}, None
     # The heights are independent: a pool computes them in parallel (results do not
     # depend on the number of workers), the transition alongside.
-    with LocalExecutor(args.jobs) as ex:
+    with LocalExecutor(args.jobs, preload=("shearzone_graph.continuum.rays",)) as ex:
         try:
             for height, value, error in ex.imap_unordered(_continuum_task, [None, *heights]):
                 if error is not None:
@@ -627,30 +625,55 @@ def _checkout(tool: str) -> Path | None:
     return root if (root / tool / "__main__.py").is_file() else None
 
 
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child, before exec
+    """Linux: the tool gets SIGKILL if ``shearzone`` dies (it is in its own process group)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _run_tool(tool: str, command: str, argv: list[str]) -> int:
-    """``python -m TOOL ARGV`` in the checkout, with the program name ``shearzone COMMAND``."""
+    """``python -m TOOL ARGV`` in the checkout, with the program name ``shearzone COMMAND``.
+
+    The tool runs in its own process group, so an interrupt reaches this
+    process alone, which passes it on: to a tool that is ready (it answers
+    with its own one line), or, while the tool is still starting up, by
+    stopping it (this process then says ``interrupted``).
+    """
     root = _checkout(tool)
     if root is None:
         raise InputError(f"no checkout: {tool}/ is not beside the package in "
                          f"{Path(__file__).resolve().parents[1]}; it lives in the source tree "
                          "(git clone, then pip install -e .)")
+    fd, ready_name = tempfile.mkstemp(prefix=f"shearzone-{tool}-", suffix=".ready")
+    os.close(fd)
+    ready = Path(ready_name)
+    ready.unlink()
     env = dict(os.environ)
     env[PROG_ENV] = f"shearzone {command}"
-    env.pop(READY_ENV, None)   # the tool's own readiness is not ours
-    proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root, env=env)
+    env[READY_ENV] = str(ready)
     try:
-        rc = proc.wait()
-    except KeyboardInterrupt as exc:
-        # Ctrl-C reaches the whole foreground group, the tool included; a signal sent to
-        # this process alone is passed on. Either way the tool says so itself.
-        sig = getattr(exc, "signum", signal.SIGINT)
-        if proc.poll() is None:
-            proc.send_signal(sig)
+        proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root, env=env,
+                                process_group=0,
+                                preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         try:
-            rc = proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
             rc = proc.wait()
+        except KeyboardInterrupt as exc:
+            if not ready.exists():
+                proc.kill()
+                proc.wait()
+                raise
+            proc.send_signal(getattr(exc, "signum", signal.SIGINT))
+            try:
+                rc = proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                rc = proc.wait()
+    finally:
+        ready.unlink(missing_ok=True)
     return 128 - rc if rc < 0 else rc
 
 
@@ -738,6 +761,28 @@ def _terminated(signum, frame):
     raise _Interrupted(signum)
 
 
+def _unraisable(hook):
+    """``sys.unraisablehook`` that gives a swallowed interrupt a second chance.
+
+    An interrupt that lands in a finaliser or a weakref callback (logging's,
+    the garbage collector's) is "ignored" by Python and the program would
+    carry on; the signal is sent again, to land where it can unwind.
+    """
+    def on_unraisable(unraisable):
+        exc = unraisable.exc_value
+        if isinstance(exc, KeyboardInterrupt):
+            import threading
+
+            # from another thread: the handler then runs in the main thread's own code
+            threading.Timer(0.01, os.kill, (os.getpid(), getattr(exc, "signum",
+                                                                signal.SIGINT))).start()
+            return
+        hook(unraisable)
+
+    on_unraisable.wraps_interrupts = True
+    return on_unraisable
+
+
 def _install_signal_handlers() -> None:
     """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
     stopped and stores closed; runs already committed stay committed."""
@@ -747,6 +792,8 @@ def _install_signal_handlers() -> None:
             signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread (embedded use): leave the handlers alone
         pass
+    if not getattr(sys.unraisablehook, "wraps_interrupts", False):
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
     ready = os.environ.get(READY_ENV)
     if ready:
         try:

@@ -129,9 +129,8 @@ def run_figure(result):
     fig = Figure(figsize=(11, min(9.0, max(3.6, 4.6 * aspect + 1.9))), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
-    title = (f"R_s = {sc.split_radius}, H = {sc.fill_height}, alpha = {sc.disorder:g} "
-             f"({sc.paths}, stencil {sc.stencil}, {sc.cost_rule}, refresh {sc.refresh}); "
-             f"{result.bands} bands, burn-in {result.burn_in}, engine {result.engine}")
+    title = (f"{sc.describe()}; {result.bands} bands, burn-in {result.burn_in}, "
+             f"engine {result.engine}")
     fig.suptitle(title, fontsize=9)
 
     ax = axes[0]

@@ -252,7 +252,8 @@ class ResultStore:
                 c.execute(f"PRAGMA application_id = {APPLICATION_ID}")
             c.execute("COMMIT")
         except BaseException:
-            c.execute("ROLLBACK")
+            if c.in_transaction:  # an interrupt may land after COMMIT
+                c.execute("ROLLBACK")
             raise
 
     # --- context manager -----------------------------------------------------------

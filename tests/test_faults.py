@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import shearzone_graph
-from shearzone_graph.cli import main
+from shearzone_graph.cli import READY_ENV, main
 from shearzone_graph.config import sweep_grid
 from shearzone_graph.store import ARRAY_FIELDS, SCALAR_COLUMNS, TIMING_COLUMNS, ResultStore
 from shearzone_graph.sweep import LocalExecutor, plan_sweep, run_sweep
@@ -92,17 +92,32 @@ def sweep_cmd(grid, store, jobs=2):
             str(store), "--jobs", str(jobs)]
 
 
-def start(grid, store, jobs=2):
+def start(grid, store, jobs=2, cmd=None):
     """The sweep CLI in its own session (a group kill takes the workers, as a batch
-    system's would); output goes to files, which orphans cannot hold open."""
+    system's would); output goes to files, which orphans cannot hold open.
+
+    The command creates ``proc.ready`` once it answers signals in one line
+    (``SHEARZONE_READY_FILE``); :func:`wait_ready` waits for it.
+    """
     out = open(f"{store}.out", "w")
     err = open(f"{store}.err", "w")
-    proc = subprocess.Popen(sweep_cmd(grid, store, jobs), env=ENV, start_new_session=True,
+    ready = Path(f"{store}.ready")
+    proc = subprocess.Popen(cmd or sweep_cmd(grid, store, jobs),
+                            env={**ENV, READY_ENV: str(ready)}, start_new_session=True,
                             stdout=out, stderr=err, text=True)
     out.close()
     err.close()
-    proc.out_path, proc.err_path = f"{store}.out", f"{store}.err"
+    proc.out_path, proc.err_path, proc.ready = f"{store}.out", f"{store}.err", ready
     return proc
+
+
+def wait_ready(proc, timeout=60.0):
+    """Wait until the command has started (its ready file exists), however loaded the machine."""
+    deadline = time.monotonic() + timeout
+    while not proc.ready.exists():
+        assert proc.poll() is None, f"exited with {proc.returncode} before it was ready"
+        assert time.monotonic() < deadline, "not ready after {timeout} s"
+        time.sleep(0.01)
 
 
 def session_alive(pid):
@@ -156,14 +171,15 @@ SIGNALS = {"SIGKILL": (signal.SIGKILL, True), "SIGTERM": (signal.SIGTERM, False)
 
 def kill_times(name, n):
     rng = np.random.default_rng([2007, sum(map(ord, name))])
-    # from just after start-up to past the typical end of the sweep (~1 s + 2 s of runs)
-    return rng.uniform(0.6, 3.0, size=n)
+    # seconds after the sweep is ready: from its imports to past the typical end of its runs
+    return rng.uniform(0.0, 2.4, size=n)
 
 
 def interrupt_once(grid, tmp_path, reference, name, delay):
     sig, group = SIGNALS[name]
     store = tmp_path / f"{name}-{delay:.3f}.sqlite"
     proc = start(grid, store)
+    wait_ready(proc)
     time.sleep(delay)
     at_kill = stored(store)
     if proc.poll() is None:
@@ -176,7 +192,13 @@ def interrupt_once(grid, tmp_path, reference, name, delay):
     assert all(reference[0][k] == v for k, v in runs.items())
     assert all(reference[1][k] == v for k, v in arrays.items())
     if name == "SIGINT" and proc.returncode != 0:
-        assert proc.returncode == 130 and "interrupted" in proc.err, proc.err
+        assert proc.returncode == 130 and proc.err.endswith("shearzone sweep: interrupted\n"), \
+            proc.err
+        assert "Traceback" not in proc.err, proc.err
+    if name == "SIGTERM" and proc.returncode != 0:
+        assert proc.returncode == 143 and "shearzone sweep: stopped by SIGTERM" in proc.err, \
+            proc.err
+        assert "Traceback" not in proc.err, proc.err
     resume_and_compare(grid, store, reference)
     KILL_LOG.append((name, round(float(delay), 2), len(runs), proc.returncode, orphans))
     if name != "SIGTERM":  # SIGTERM's orphans: see test_sigterm_leaves_no_orphans
@@ -345,3 +367,35 @@ def test_store_under_a_file_is_reported(grid, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert blocker.read_text() == "x"
+
+
+# --- interrupts at start-up and mid-work, every subcommand ----------------------------------
+def _command(name, tmp_path, grid):
+    cli = [sys.executable, "-m", "shearzone_graph.cli"]
+    return {
+        "run": [*cli, "run", "--split-radius", "12", "--fill-height", "6", "--bands", "100000",
+                "--out", str(tmp_path / "run")],
+        "sweep": [*cli, "sweep", str(grid), "--store", str(tmp_path / "s.sqlite"), "--jobs", "2"],
+        "continuum": [*cli, "continuum", "--out", str(tmp_path / "c.csv"), "--jobs", "1"],
+        "validate": [*cli, "validate", "run", "fig2", "--out", str(tmp_path / "v"), "--jobs",
+                     "1"],
+    }[name]
+
+
+@pytest.mark.parametrize("name", ["run", "sweep", "continuum", "validate"])
+@pytest.mark.parametrize("sig, after", [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.0),
+                                        (signal.SIGINT, 1.5)])
+def test_an_interrupt_gets_one_line_at_any_moment(name, sig, after, grid, tmp_path):
+    """0 s after ready: the command is still importing; 1.5 s: it is computing."""
+    proc = start(grid, tmp_path / name, cmd=_command(name, tmp_path, grid))
+    wait_ready(proc)
+    time.sleep(after)
+    assert proc.poll() is None, "finished before the signal"
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)          # Ctrl-C: the terminal signals the foreground group
+    else:
+        os.kill(proc.pid, sig)            # kill PID
+    reap(proc)
+    what = "interrupted" if sig == signal.SIGINT else "stopped by SIGTERM"
+    assert proc.returncode == 128 + sig, (proc.returncode, proc.err)
+    assert proc.err == f"shearzone {name}: {what}\n", proc.err
