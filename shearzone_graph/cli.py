@@ -257,15 +257,12 @@ def _numbers(res, cfg) -> dict:
     return _jsonable(d)
 
 
-def _zone(name_pos, name_w, fit, where, scene) -> str:
-    """One zone's numbers, or ``-`` with the reason when the fit is off the lattice."""
-    from .plotting import fit_off_lattice
-
-    why = fit_off_lattice(fit, where, scene)
-    if why:
-        return f"{name_pos} = -   {name_w} = -   [{fit.status}: {why}]"
+def _zone(name_pos, name_w, fit) -> str:
+    """One zone's numbers; a fit withheld as impossible says why."""
+    reason = getattr(fit, "reason", "")
     return (f"{name_pos} = {_pm(fit.position, fit.position_err)}   "
-            f"{name_w} = {_pm(fit.width, fit.width_err)}   [{fit.status}]")
+            f"{name_w} = {_pm(fit.width, fit.width_err)}   [{fit.status}"
+            + (f": {reason}]" if reason else "]"))
 
 
 def format_summary(res, wall: float) -> str:
@@ -274,8 +271,8 @@ def format_summary(res, wall: float) -> str:
     s = res.summary()
     lines = [
         f"scene    {sc.describe()}",
-        f"surface  {_zone('R_c', 'W', res.surface, 'surface', sc)}",
-        f"axis     {_zone('h_top', 'W_c', res.axis, 'axis', sc)}",
+        f"surface  {_zone('R_c', 'W', res.surface)}",
+        f"axis     {_zone('h_top', 'W_c', res.axis)}",
         f"order    m = {_pm(s['m'], s['m_err'], 3)} (fraction of open bands)",
         f"run      {res.bands} bands, burn-in {res.burn_in} "
         f"({'stationary' if res.stationary else 'NOT stationary'}), "
@@ -357,23 +354,36 @@ def cmd_run(args) -> int:
     _refuse_unused_lattice_flags(cfg)
     json_path = writable_file(args.json, "--json") if args.json else None
     ckpt = writable_file(args.checkpoint, "--checkpoint") if args.checkpoint else None
+    made_out = not Path(args.out).exists()
     out = writable_folder(args.out, "--out")
-    sim = None
-    if ckpt is not None and ckpt.exists():
+    try:
+        sim = None
+        if ckpt is not None and ckpt.exists():
+            try:
+                sim = Simulation.load(str(ckpt), engine=cfg.engine)
+            except ValueError as exc:
+                raise InputError(f"--checkpoint: {exc}") from None
+            if sim.scene != cfg.scene or sim.seedseq.entropy != cfg.seed:
+                raise InputError(f"--checkpoint: {str(ckpt)!r} holds another run "
+                                 f"(scene {sim.scene.to_dict()}, seed {sim.seedseq.entropy})")
+            log.info("resuming %s at band %d", ckpt, sim.n)
+        else:
+            sim = Simulation(cfg.scene, engine=cfg.engine, seed=cfg.seed)
+        log.info("running %s bands on %s", cfg.bands, cfg.engine)
+        t0 = time.perf_counter()
         try:
-            sim = Simulation.load(str(ckpt), engine=cfg.engine)
-        except ValueError as exc:
-            raise InputError(f"--checkpoint: {exc}") from None
-        if sim.scene != cfg.scene or sim.seedseq.entropy != cfg.seed:
-            raise InputError(f"--checkpoint: {str(ckpt)!r} holds another run "
-                             f"(scene {sim.scene.to_dict()}, seed {sim.seedseq.entropy})")
-        log.info("resuming %s at band %d", ckpt, sim.n)
-    else:
-        sim = Simulation(cfg.scene, engine=cfg.engine, seed=cfg.seed)
-    log.info("running %s bands on %s", cfg.bands, cfg.engine)
-    t0 = time.perf_counter()
-    sim.run_to(cfg.bands, progress=_show_progress(args),
-               checkpoint=str(ckpt) if ckpt else None)
+            sim.run_to(cfg.bands, progress=_show_progress(args),
+                       checkpoint=str(ckpt) if ckpt else None)
+        except KeyboardInterrupt as exc:
+            if ckpt is not None and ckpt.exists():
+                exc.shearzone_note = (f"checkpoint {str(ckpt)!r} holds {sim.n} bands; the same "
+                                      "command continues from there")
+            raise
+    except BaseException:
+        # nothing half-made: an output folder this run created and left empty goes again
+        if made_out and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
     res = sim.result()
     wall = time.perf_counter() - t0
     written = _write_run_outputs(out, res, cfg, wall, figure=not args.no_figure)
@@ -830,7 +840,8 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         signum = getattr(exc, "signum", signal.SIGINT)
         what = "interrupted" if signum == signal.SIGINT else \
             f"stopped by {signal.Signals(signum).name}"
-        print(f"{prog}: {what}", file=sys.stderr)
+        note = getattr(exc, "shearzone_note", "")
+        print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
         return 128 + int(signum)
     except BrokenPipeError:  # `shearzone export s.sqlite | head`
         # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.

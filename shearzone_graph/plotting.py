@@ -10,50 +10,11 @@ import math
 
 import numpy as np
 
-__all__ = ["run_figure", "save_run_figure", "fit_off_lattice"]
+__all__ = ["run_figure", "save_run_figure"]
 
 
 def _finite(x) -> bool:
     return x is not None and isinstance(x, (int, float, np.floating)) and math.isfinite(x)
-
-
-def fit_off_lattice(fit, where: str, scene) -> str | None:
-    """Why a zone fit is not a number on this lattice, or ``None`` if it is one.
-
-    A surface zone's centre ``R_c`` must lie on the lattice's radii
-    ``[0, r_max]`` and its width ``W`` be positive and no wider than the
-    lattice; an axis zone's ``h_top`` must lie in ``[0, H]`` and ``W_c`` be
-    positive and at most ``H``. A fit outside (an erf fitted to a profile
-    pressed against a wall can put its centre anywhere) is no fit.
-
-    Parameters
-    ----------
-    fit : ZoneFit
-    where : {"surface", "axis"}
-    scene : Scene
-
-    Returns
-    -------
-    str or None
-        A short reason, e.g. ``"fitted h_top 147.92 is above the surface h = 60"``.
-    """
-    pos, width = fit.position, fit.width
-    if not _finite(pos):
-        return None     # no number to judge: the status says why
-    if where == "surface":
-        name, wname, lo, hi, top = "R_c", "W", 0, scene.r_max, f"the outer wall r = {scene.r_max}"
-        bottom = "the axis r = 0"
-    else:
-        name, wname, lo, hi, top = "h_top", "W_c", 0, scene.fill_height, \
-            f"the surface h = {scene.fill_height}"
-        bottom = "the bottom h = 0"
-    if pos > hi:
-        return f"fitted {name} {pos:.2f} is beyond {top}"
-    if pos < lo:
-        return f"fitted {name} {pos:.2f} is below {bottom}"
-    if _finite(width) and not 0 < width <= hi - lo:
-        return f"fitted {wname} {width:.2f} is wider than the lattice ({hi - lo})"
-    return None
 
 
 def _zone_marks(ax, result, colour) -> list:
@@ -61,9 +22,9 @@ def _zone_marks(ax, result, colour) -> list:
 
     A zone is drawn where its fit is a number on the lattice: the position as
     a marker on the surface (R_c) or on the axis (h_top), the width as a bar,
-    clamped to the lattice. A fit off the lattice, or one whose status gives
-    no number although bands went that way, is a "no fit" legend entry that
-    says why. The marks are left out of the layout, so whatever a fit says
+    clamped to the lattice. A fit withheld as impossible (its ``reason``
+    says why), or one whose status gives no number although bands went that
+    way, is a "no fit" legend entry. The marks are left out of the layout, so whatever a fit says
     the panels keep their size.
     """
     from matplotlib.lines import Line2D
@@ -74,15 +35,14 @@ def _zone_marks(ax, result, colour) -> list:
     zones = (("surface", result.surface, "R_c", "W", "v", "no_open_bands"),
              ("axis", result.axis, "h_top", "W_c", ">", "no_closed_bands"))
     for where, fit, name, wname, marker, absent in zones:
-        why = fit_off_lattice(fit, where, sc)
-        if why is None and _finite(fit.position):
-            p, w = float(fit.position), fit.width
+        lo, hi = (0, r_max) if where == "surface" else (0, H)
+        p, w = fit.position, fit.width
+        if _finite(p) and lo <= p <= hi:
             label = f"{name} = {p:.1f}" + (f", {wname} = {w:.1f}" if _finite(w) else "")
-            lo, hi = (0, r_max) if where == "surface" else (0, H)
-            xy = (lambda v: ([v], [H])) if where == "surface" else (lambda v: ([0], [v]))
-            arts = ax.plot(*xy(p), marker=marker, ms=9, color=colour, ls="none",
-                           clip_on=False, zorder=5)
-            if _finite(w):
+            xy = ([p], [H]) if where == "surface" else ([0], [p])
+            arts = ax.plot(*xy, marker=marker, ms=9, color=colour, ls="none", clip_on=False,
+                           zorder=5)
+            if _finite(w):      # the bar is clamped to the lattice
                 a, b = max(lo, p - w), min(hi, p + w)
                 seg = ([a, b], [H, H]) if where == "surface" else ([0, 0], [a, b])
                 arts += ax.plot(*seg, color=colour, lw=4, solid_capstyle="butt",
@@ -91,10 +51,10 @@ def _zone_marks(ax, result, colour) -> list:
                 art.set_in_layout(False)
             entries.append((arts[0], label))
         elif fit.status != absent:
-            reason = why or fit.status.replace("_", " ")
+            why = getattr(fit, "reason", "") or (
+                f"fitted {name} = {p:.2f} lies outside the lattice" if _finite(p) else "")
             entries.append((Line2D([], [], marker="x", ls="none", color="0.4"),
-                            f"{name}: no fit ({fit.status}; {reason})" if why
-                            else f"{name}: no fit ({reason})"))
+                            f"{name}: no fit ({fit.status}" + (f"; {why})" if why else ")")))
     art, = ax.plot([sc.split_radius], [0], marker="^", ms=9, color="k", ls="none",
                    clip_on=False, zorder=5)
     art.set_in_layout(False)

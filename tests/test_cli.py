@@ -340,3 +340,67 @@ def test_usage_lines_say_what_the_user_types(capsys):
     assert helptext.startswith("usage: shearzone ")
     for cmd in ("run", "sweep", "export", "continuum", "validate", "bench"):
         assert re.search(rf"^    {cmd} +\S", helptext, re.M), cmd
+
+
+# --- impossible fits, checkpoints ---------------------------------------------------------------
+def test_an_impossible_fit_is_printed_as_no_number_with_its_reason(tmp_path, capsys):
+    """A directed alpha = 0 scene whose axis profile never crosses 1/2: the erf's centre
+    would lie above the surface. It is printed as '-' with the reason, and is null in JSON."""
+    rc = main(["run", "--split-radius", "30", "--fill-height", "20", "--disorder", "0",
+               "--paths", "directed", "--bands", "300", "--seed", "1", "--out",
+               str(tmp_path / "o"), "--json", str(tmp_path / "n.json")])
+    assert rc == 0
+    axis = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("axis ")][0]
+    assert axis.startswith("axis     h_top = -   W_c = -   [at_boundary: fitted h_top = ")
+    assert "lies outside the lattice (0 <= h <= 20); no fit]" in axis
+    nums = json.loads((tmp_path / "n.json").read_text())
+    assert nums["h_top"] is None and nums["W_c"] is None and nums["axis_status"] == "at_boundary"
+    png = (tmp_path / "o" / "figure.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_checkpoint_bands_are_the_total_and_the_engine_is_the_one_used(tmp_path, capsys):
+    ck = tmp_path / "run.ckpt"
+    base = ["--split-radius", "12", "--fill-height", "6", "--seed", "4", "--no-figure",
+            "--checkpoint", str(ck), "--out", str(tmp_path / "o")]
+    assert main(["run", *base, "--bands", "150", "-q"]) == 0
+    assert main(["run", *base, "--bands", "100", "--engine", "networkx"]) == 0
+    out = capsys.readouterr().out
+    assert "150 bands" in out and "engine scipy" in out
+    assert ("note     the checkpoint already holds 150 bands, more than the 100 asked for; "
+            "none were run") in out
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert res["bands"] == 150 and res["engines"] == {"scipy": 150}
+
+
+@pytest.mark.parametrize("content", [b"", b"junk\n" * 10, b"PK\x03\x04garbage",
+                                     b"\x93NUMPY\x01\x00v\x00{'descr': '|O', 'fortran_order': "
+                                     b"False, 'shape': (1,), }"])
+def test_a_junk_checkpoint_gets_one_line_and_is_never_unpickled(tmp_path, capsys, content):
+    ck = tmp_path / "junk.ckpt"
+    ck.write_bytes(content)
+    rc = main(["run", *SMALL, "--checkpoint", str(ck), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    _check_refused(rc, err, "--checkpoint", str(ck))
+    assert "pickle" not in err
+    assert ck.read_bytes() == content and not (tmp_path / "o").exists()
+
+
+def test_export_refuses_what_it_cannot_write(tmp_path, capsys):
+    g = tmp_path / "g.toml"
+    g.write_text("[sweep]\nR_s = 8\nH = 4\nbands = 20\n")
+    store = tmp_path / "s.sqlite"
+    assert main(["sweep", str(g), "--store", str(store), "--jobs", "1", "-q"]) == 0
+    for name in ("x.xlsx", "x", "x.json"):
+        rc = main(["export", str(store), "--out", str(tmp_path / name)])
+        _check_refused(rc, capsys.readouterr().err, "--out", ".csv or .parquet")
+        assert not (tmp_path / name).exists()
+    rc = main(["export", str(store), "--out", str(tmp_path / "no" / "x.csv"), "--format",
+               "bogus"])
+    _check_refused(rc, capsys.readouterr().err, "--format", "bogus")
+    rc = main(["export", str(tmp_path / "missing.sqlite")])
+    _check_refused(rc, capsys.readouterr().err, "missing.sqlite", "does not exist")
+    # an explicit --format names the format whatever the suffix says
+    assert main(["export", str(store), "--out", str(tmp_path / "t.txt"), "--format", "csv",
+                 "-q"]) == 0
+    assert (tmp_path / "t.txt").read_text().startswith("key,")

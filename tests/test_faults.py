@@ -399,3 +399,30 @@ def test_an_interrupt_gets_one_line_at_any_moment(name, sig, after, grid, tmp_pa
     what = "interrupted" if sig == signal.SIGINT else "stopped by SIGTERM"
     assert proc.returncode == 128 + sig, (proc.returncode, proc.err)
     assert proc.err == f"shearzone {name}: {what}\n", proc.err
+
+
+def test_an_interrupted_run_writes_its_checkpoint_and_continues(tmp_path):
+    ck = tmp_path / "run.ckpt"
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "shearzone_graph.cli", "run", "--split-radius", "12",
+           "--fill-height", "6", "--bands", "100000", "--seed", "5", "--checkpoint", str(ck),
+           "--out", str(out), "--no-figure"]
+    proc = start(None, tmp_path / "run", cmd=cmd)
+    wait_ready(proc)
+    deadline = time.monotonic() + 60
+    time.sleep(1.5)                      # into the bands (the first save is after 60 s)
+    assert proc.poll() is None and time.monotonic() < deadline
+    os.killpg(proc.pid, signal.SIGINT)
+    reap(proc)
+    assert proc.returncode == 130, proc.err
+    assert proc.err.startswith(f"shearzone run: interrupted; checkpoint '{ck}' holds ")
+    assert proc.err.endswith(" bands; the same command continues from there\n")
+    assert proc.err.count("\n") == 1
+    held = int(proc.err.split(" holds ")[1].split()[0])
+    assert held > 0 and ck.exists()
+    assert not out.exists()              # nothing half-made
+    # the same command, asking for a few more bands, continues from there
+    more = [c if c != "100000" else str(held + 20) for c in cmd]
+    done = subprocess.run(more, env=ENV, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert f"{held + 20} bands" in done.stdout

@@ -14,7 +14,7 @@ import pytest
 
 from shearzone_graph import Scene, simulate
 from shearzone_graph.fits import ZoneFit
-from shearzone_graph.plotting import fit_off_lattice, run_figure
+from shearzone_graph.plotting import run_figure
 
 DPI = 120
 CASES = {
@@ -30,11 +30,16 @@ def results():
     return {name: simulate(sc, bands=150, rng=1, progress=False) for name, sc in CASES.items()}
 
 
+REASON = "fitted h_top = 147.92 lies outside the lattice (0 <= h <= 60); no fit"
+
+
 def off_lattice(res):
-    """The same result with both fits where the issue found them: far off the lattice."""
-    H = res.scene.fill_height
+    """The same result with both fits off the lattice: the axis fit withheld with its reason
+    (as the analysis reports it), the surface fit a bare number far outside (as an older
+    store may hold it)."""
+    nan = float("nan")
     return dataclasses.replace(res, surface=ZoneFit(-15.18, 3.0, 0.5, 0.5, "at_boundary"),
-                               axis=ZoneFit(2.47 * H, 16.74, 1.0, 1.0, "at_boundary"))
+                               axis=ZoneFit(nan, nan, nan, nan, "at_boundary", REASON))
 
 
 def render(res):
@@ -109,23 +114,10 @@ def test_a_fit_off_the_lattice_is_no_fit_and_moves_nothing(results, name):
         assert b.width == pytest.approx(a.width, rel=0.1) and \
             b.height == pytest.approx(a.height, rel=0.1), (a.bounds, b.bounds)
     texts = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert any(t.startswith("R_c: no fit") and "below the axis" in t for t in texts), texts
-    assert any(t.startswith("h_top: no fit") and "beyond the surface" in t for t in texts)
+    assert "R_c: no fit (at_boundary; fitted R_c = -15.18 lies outside the lattice)" in texts
+    assert f"h_top: no fit (at_boundary; {REASON})" in texts
 
 
 def test_the_at_boundary_scene_is_at_the_boundary(results):
     assert "at_boundary" in (results["at_boundary"].surface.status,
                              results["at_boundary"].axis.status)
-
-
-@pytest.mark.parametrize("where, fit, words", [
-    ("axis", ZoneFit(147.92, 16.74, 1, 1, "at_boundary"), "h_top 147.92 is beyond the surface h = 60"),
-    ("axis", ZoneFit(-0.6, 1.0, 1, 1, "at_boundary"), "below the bottom h = 0"),
-    ("surface", ZoneFit(-15.18, 3.0, 1, 1, "at_boundary"), "R_c -15.18 is below the axis"),
-    ("surface", ZoneFit(40.0, 500.0, 1, 1, "at_boundary"), "W 500.00 is wider than the lattice"),
-    ("surface", ZoneFit(40.0, 3.0, 1, 1, "ok"), None),
-    ("axis", ZoneFit(np.nan, np.nan, np.nan, np.nan, "no_closed_bands"), None),
-])
-def test_fit_off_lattice(where, fit, words):
-    why = fit_off_lattice(fit, where, Scene(90, 60))
-    assert why == words if words is None else words in why
