@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from shearzone_graph import Scene, Simulation, refresh_sites, run_replicas, simulate
+from shearzone_graph import Scene, Simulation, run_replicas, simulate
+from shearzone_graph.dynamics import refresh_sites
 
 
 def test_omega_bounds_and_directed_monotone():
@@ -112,7 +113,7 @@ def test_forced_band_ensemble_is_that_band():
     # and an ensemble of forced bands: all bands equal the corridor.
     band = sim.engine.solve(sim.graph)
     assert band.sites.tolist() == [[6, h] for h in range(5)]
-    from shearzone_graph import band_omega2
+    from shearzone_graph.observables import band_omega2
     w = band_omega2(s, band.sites) / 2
     assert np.all(w[:6] == 1.0) and np.all(w[6] == 0.5) and np.all(w[7:] == 0.0)
 
@@ -310,3 +311,32 @@ def test_impossible_fit_is_null_in_json_csv_and_store(tmp_path):
     df.to_csv(tmp_path / "t.csv", index=False)
     row = next(csv.DictReader(open(tmp_path / "t.csv")))
     assert row["h_top"] == "" and row["axis_status"] == r.axis.status
+
+
+# --- the public face ----------------------------------------------------------------------
+def test_import_is_lazy_and_the_api_small():
+    import subprocess
+    import sys
+
+    code = ("import sys, shearzone_graph as s; "
+            "print(len(s.__all__), 'numpy' in sys.modules, 'scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    n, numpy_loaded, scipy_loaded = out.stdout.split()
+    assert int(n) <= 25 and numpy_loaded == "False" and scipy_loaded == "False"
+    import shearzone_graph as szg
+
+    for name in szg.__all__:
+        assert getattr(szg, name) is not None
+    with pytest.warns(DeprecationWarning, match="shearzone_graph.observables"):
+        from shearzone_graph import band_omega2  # noqa: F401
+    with pytest.raises(AttributeError):
+        szg.no_such_name  # noqa: B018
+
+
+def test_version_is_defined_once():
+    from importlib.metadata import version
+
+    from shearzone_graph import __version__
+    from shearzone_graph._version import __version__ as v
+
+    assert __version__ == v == version("shearzone-graph")
