@@ -39,6 +39,10 @@ def _moves(stencil: int, paths: str) -> np.ndarray:
     return _rules.stencil(stencil).moves(paths)
 
 
+#: Longest lattice side accepted (sites); beyond it even one row would not fit in memory.
+MAX_LENGTH = 10**9
+
+
 def _check_int(name: str, value, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, Integral):
         # Accept integral floats (2.0) from TOML/CLI, refuse 2.5 or "2".
@@ -48,8 +52,16 @@ def _check_int(name: str, value, minimum: int) -> int:
             raise ValueError(f"{name} must be an integer, got {value!r}")
     value = int(value)
     if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+        raise ValueError(f"{name} must be >= {minimum}, got {_short(value)}")
+    if value > MAX_LENGTH:
+        raise ValueError(f"{name} must be <= {MAX_LENGTH} (a lattice side in sites; no machine "
+                         f"holds a longer one), got {_short(value)}")
     return value
+
+
+def _short(value: int) -> str:
+    """An integer for a message: its digits, or its size if it has very many."""
+    return repr(value) if value.bit_length() < 200 else f"an integer of {value.bit_length()} bits"
 
 
 def _check_choice(name: str, value, choices) -> str:

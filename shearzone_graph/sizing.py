@@ -25,6 +25,7 @@ cannot fit in this machine's memory is refused with a one-line message.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 
@@ -68,7 +69,18 @@ class MemoryEstimate:
 
     @property
     def gib(self) -> float:
-        return self.total / GiB
+        """``total`` in GiB (``inf`` for a count beyond floating point)."""
+        try:
+            return self.total / GiB
+        except OverflowError:
+            return float("inf")
+
+
+def _count(n: int) -> str:
+    """A site or arc count for a message: exact when short, a power of ten when huge."""
+    if n < 10**12:
+        return str(n)
+    return f"about 10^{int(math.log10(n))}"
 
 
 def lattice_counts(scene) -> tuple[int, int]:
@@ -185,7 +197,7 @@ def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None) 
     e = estimate(scene, engine, dynamics=False)
     if e.total > limit:
         raise ValueError(
-            f"lattice of {e.n_sites} sites ({e.n_arcs} arcs) needs about {e.gib:.1f} GiB for one "
+            f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about {e.gib:.1f} GiB for one "
             f"{engine} band, more than this machine's {limit / GiB:.1f} GiB "
             f"(split_radius={scene.split_radius}, fill_height={scene.fill_height}, "
             f"margin={scene.margin}, outer_radius={scene.outer_radius})")
