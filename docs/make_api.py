@@ -100,7 +100,7 @@ def render() -> str:
            "conformance kit `shearzone_graph.testing`, by topic. Each summary is the first",
            "paragraph of the docstring; follow the link to the defining module for the full",
            "numpydoc text. Everything else is imported from the module that holds it.",
-           f"`shearzone_graph.__version__` is the package version "
+           "`shearzone_graph.__version__` is the package version "
            "(recorded in every result and checkpoint).", ""]
     known = {k for k, _ in SECTIONS}
     extra = sorted({r[0] for r in rows} - known)
@@ -109,11 +109,11 @@ def render() -> str:
         if not sec:
             continue
         out += [f"## {title}", "", "| name | summary |", "|---|---|"]
-        for _, name, qual, kind, sig, summ, link in sec:
+        for _, name, _qual, _kind, _sig, summ, link in sec:
             summ = summ.replace("|", "\\|")
             out.append(f"| [`{name}`]({link}) | {summ} |")
         out.append("")
-        for _, name, qual, kind, sig, summ, link in sec:
+        for _, _name, qual, kind, sig, _summ, _link in sec:
             if sig:
                 out.append(f"- `{qual}{sig}`" if kind == "function"
                            else f"- `class {qual}{sig}`")

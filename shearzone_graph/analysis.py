@@ -115,11 +115,16 @@ def _versions() -> dict:
 class SimulationResult:
     """What a run measured, with the record needed to reproduce it.
 
-    Attributes
+    Parameters
     ----------
-    scene, engine, seed, version
-        The inputs: the scene, engine name, ``{"entropy", "spawn_key"}`` of the
-        SeedSequence, and the package version.
+    scene : Scene
+        The scene that ran.
+    engine : str
+        Name of the engine (all of them, joined, if a resumed run changed engine).
+    seed : dict
+        ``{"entropy", "spawn_key"}`` of the run's SeedSequence.
+    version : str
+        The package version.
     bands, burn_in : int
         Bands run in all, and bands discarded as transient (whole blocks).
     omega : ndarray ``[r, h]`` or None
@@ -127,21 +132,30 @@ class SimulationResult:
     occurrence : ndarray ``[r, h]`` or None
         Fraction of retained bands through each site (the paper's P(r, h)).
     surface, axis : ZoneFit
-        erf fits of ``omega(r, H)`` (position R_c, width W) and
+        The erf fits of ``omega(r, H)`` (position R_c, width W) and
         ``omega(0, h)`` (position h_top, width W_c).
     m, m_err : float
         Order parameter ``omega(0, H)`` (fraction of open bands) and its error.
     costs, ends_r, ends_h, kinds_open, mean_xi : ndarray or None
         Per-band series (all bands, burn-in included).
+    stationary : bool
+        Whether every burn-in verdict found a steady state.
     stationarity : dict
         Burn-in verdicts per series (``mean_xi``, ``cost``).
     tau_int, n_eff : dict
         Integrated autocorrelation times and effective sample sizes of the
         per-band series after the burn-in.
+    n_blocks, block_len : int
+        Blocks after the burn-in, and bands per block (the error bars' resolution).
     timings : dict
         Seconds spent solving, refreshing, and measuring.
+    deterministic : bool
+        True for ``disorder = 1``, where one band is the whole answer.
     wall_fraction : float
         Fraction of retained bands that touched the lattice's outer radius.
+    notes : list of str
+        What the analysis or the run wants the reader to know (withheld fits,
+        a resumed checkpoint, a steady state not established).
     bands_used : int
         Bands that enter omega, P, m and the fits (after the burn-in).
     versions : dict
@@ -188,16 +202,34 @@ class SimulationResult:
         """Bands after the burn-in (all of them enter the averages: ``bands_used``)."""
         return self.bands - self.burn_in
 
-    def surface_profile(self):
-        """``(r, omega(r, H))``."""
+    def surface_profile(self) -> tuple[np.ndarray, np.ndarray]:
+        """The surface profile ``(r, omega(r, H))``.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``r`` and ``omega(r, H)``.
+        """
         return np.arange(self.scene.shape[0]), self.omega[:, -1]
 
-    def axis_profile(self):
-        """``(h, omega(0, h))``."""
+    def axis_profile(self) -> tuple[np.ndarray, np.ndarray]:
+        """The axis profile ``(h, omega(0, h))``.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``h`` and ``omega(0, h)``.
+        """
         return np.arange(self.scene.shape[1]), self.omega[0, :]
 
     def summary(self) -> dict:
-        """Scalars in lattice units, under the CLI's names (:data:`SUMMARY_FIELDS`, in order)."""
+        """Collect the scalars in lattice units, under the CLI's names.
+
+        Returns
+        -------
+        dict
+            :data:`SUMMARY_FIELDS`, in order.
+        """
         out = {}
         for f in RESULT_FIELDS:
             out[f.name] = f.value(self)
@@ -206,7 +238,13 @@ class SimulationResult:
         return out
 
     def to_dict(self) -> dict:
-        """Everything, JSON-ready (arrays as lists)."""
+        """Everything, JSON-ready.
+
+        Returns
+        -------
+        dict
+            Every field, arrays as lists and fits as dicts.
+        """
         def conv(v):
             if isinstance(v, np.ndarray):
                 return v.tolist()

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._typing import ArrayLike
 from .rules import cost_rule
 from .scene import Scene
 
@@ -16,7 +17,7 @@ __all__ = ["Band", "band_from_nodes", "path_cost"]
 class Band:
     """One instantaneous shear band.
 
-    Attributes
+    Parameters
     ----------
     sites : ndarray of int, shape (k, 2)
         ``(r, h)`` rows in path order, source ``(R_s, 0)`` first, target last.
@@ -56,8 +57,19 @@ class Band:
         """The band's last non-target site, from which every tied end is one step."""
         return (int(self.sites[-2, 0]), int(self.sites[-2, 1]))
 
-    def with_end(self, end) -> np.ndarray:
-        """The band's sites with its final step into ``end`` (one of :attr:`tied_ends`)."""
+    def with_end(self, end: tuple[int, int]) -> np.ndarray:
+        """The band's sites with its final step into ``end`` (one of :attr:`tied_ends`).
+
+        Parameters
+        ----------
+        end : tuple of int
+            ``(r, h)``, one of :attr:`tied_ends`.
+
+        Returns
+        -------
+        ndarray of int, shape (k, 2)
+            A writable copy of :attr:`sites` with its last row replaced.
+        """
         s = np.array(self.sites)
         s[-1] = end
         return s
@@ -82,8 +94,23 @@ def band_from_nodes(scene: Scene, nodes, cost: float, engine: str, tied_ends=())
                 engine=engine, tied_ends=tuple(tied_ends))
 
 
-def path_cost(scene: Scene, strength: np.ndarray, sites) -> float:
-    """Cost ``S`` of a site path, re-summed from the strengths under the scene's rule."""
+def path_cost(scene: Scene, strength: np.ndarray, sites: ArrayLike) -> float:
+    """Cost ``S`` of a site path, re-summed from the strengths under the scene's rule.
+
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+    strength : ndarray, shape ``scene.shape``
+        Site strengths ``u[r, h]``.
+    sites : array_like of int, shape (k, 2)
+        ``(r, h)`` rows in path order.
+
+    Returns
+    -------
+    float
+        The sum over steps of the scene's cost rule (0 for fewer than two sites).
+    """
     sites = np.asarray(sites, dtype=np.int64)
     if len(sites) < 2:
         return 0.0

@@ -43,9 +43,13 @@ import tomllib
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .scene import SCENE_ALIASES, SCENE_FIELD_NAMES, Scene
 from .scene import SCENE_FIELDS as _SCENE_TABLE
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
 
 __all__ = ["ConfigError", "RunConfig", "SweepGrid", "GridPoint", "load_toml", "run_config",
            "sweep_grid", "SCENE_FIELDS", "GRID_AXES", "DEFAULT_SEED", "DEFAULT_ENGINE"]
@@ -322,8 +326,25 @@ class SweepGrid:
         return out
 
 
-def sweep_grid(source, where: str | None = None) -> SweepGrid:
+def sweep_grid(source: str | os.PathLike | dict, where: str | None = None) -> SweepGrid:
     """Parse a sweep grid from a TOML path or an already-loaded dict, and validate every point.
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        A TOML file with one ``[sweep]`` table, or that document as a dict.
+    where : str, optional
+        How the source is named in error messages (default: the path, or ``sweep``).
+
+    Returns
+    -------
+    SweepGrid
+        The axes in canonical order, replicas, root seed and store path.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the field and the value, for anything it cannot honour.
 
     Examples
     --------

@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 from contextlib import contextmanager
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
@@ -37,6 +38,10 @@ from .rules import refresh_rule
 from .scene import Scene
 from .state import TIE_CONVENTIONS, TIE_WEIGHT, BandState, seed_sequence
 from .step import step as band_step
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ._typing import EngineLike, ProgressLike, SeedLike
+    from .executor import Executor
 
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",
            "combine_replicas", "TIE_WEIGHT", "TIE_CONVENTIONS"]
@@ -72,14 +77,20 @@ def _signals_deferred(wanted: bool):
 
 
 class Simulation:
-    """A resumable run of the band dynamics: a :class:`~shearzone_graph.state.BandState`
-    driven by the one band step, with checkpoints.
+    """A resumable run of the band dynamics, with checkpoints.
+
+    A :class:`~shearzone_graph.state.BandState` driven by the one band step
+    (:func:`shearzone_graph.step.step`).
 
     Parameters
     ----------
     scene : Scene
+        The lattice and its variant.
     engine : str or Engine
+        A registered engine name, ``"auto"`` or an instance; every engine gives
+        the same bands.
     seed : int, SeedSequence or None
+        The seed (``None`` draws fresh entropy, which the result records).
     observe : iterable of {"omega", "occurrence", "ends", "costs"}
         What to accumulate; a run pays only for what it measures. ``omega``
         is needed for the fits and ``m``.
@@ -111,8 +122,9 @@ class Simulation:
     (200, True)
     """
 
-    def __init__(self, scene: Scene, engine="scipy", seed=None,
-                 observe=("omega", "occurrence", "ends", "costs"), max_blocks: int = 16,
+    def __init__(self, scene: Scene, engine: EngineLike = "scipy", seed: SeedLike = None,
+                 observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
+                 max_blocks: int = 16,
                  ties: str = "share", state: BandState | None = None):
         self.state = state if state is not None else BandState.new(scene, engine, seed, observe,
                                                                    max_blocks, ties)
@@ -127,10 +139,16 @@ class Simulation:
 
     # --- the loop ---------------------------------------------------------------
     def step(self) -> Band:
-        """One band: solve, observe, refresh (:func:`shearzone_graph.step.step`). Returns it."""
+        """Run one band: solve, observe, refresh (:func:`shearzone_graph.step.step`).
+
+        Returns
+        -------
+        Band
+            The band just found.
+        """
         return band_step(self.state)
 
-    def run(self, bands: int, progress=None, checkpoint: str | None = None,
+    def run(self, bands: int, progress: ProgressLike = None, checkpoint: str | None = None,
             checkpoint_every: float = 60.0) -> None:
         """Run ``bands`` more bands (one, if the scene is deterministic and none has run).
 
@@ -139,7 +157,7 @@ class Simulation:
         bands : int
             Bands to add.
         progress : bool or None
-            tqdm bar; None shows it only when stderr is a terminal.
+            A tqdm bar; None shows it only when stderr is a terminal.
         checkpoint : str, optional
             A path written every ``checkpoint_every`` seconds, at the end, and
             when the run is interrupted (SIGINT or SIGTERM): the signal is held
@@ -182,7 +200,7 @@ class Simulation:
             # the handlers are restored: let the first signal act as it would have
             signal.raise_signal(caught[0])
 
-    def run_to(self, bands: int, progress=None, checkpoint: str | None = None,
+    def run_to(self, bands: int, progress: ProgressLike = None, checkpoint: str | None = None,
                checkpoint_every: float = 60.0) -> int:
         """Run until ``bands`` bands in all have run; returns how many this call ran.
 
@@ -194,12 +212,17 @@ class Simulation:
         ----------
         bands : int
             Bands wanted in all, burn-in included.
-        progress, checkpoint, checkpoint_every
+        progress : bool or None
+            A tqdm bar; None shows it only when stderr is a terminal.
+        checkpoint : str, optional
             As for :meth:`run`.
+        checkpoint_every : float
+            Seconds between checkpoints.
 
         Returns
         -------
         int
+            Bands this call ran.
         """
         bands = int(bands)
         if bands < 1:
@@ -216,17 +239,24 @@ class Simulation:
 
     # --- checkpoints --------------------------------------------------------------
     def save(self, path: str) -> None:
-        """Write the complete state to ``path`` (an ``.npz`` archive) atomically."""
+        """Write the complete state to ``path`` (an ``.npz`` archive) atomically.
+
+        Parameters
+        ----------
+        path : str
+            The checkpoint file (no pickled objects: arrays and JSON only).
+        """
         meta, arrays = self.state.checkpoint()
         write_checkpoint(path, meta, arrays)
 
     @classmethod
-    def load(cls, path: str, engine=None) -> Simulation:
+    def load(cls, path: str, engine: EngineLike | None = None) -> Simulation:
         """Restore a run saved by :meth:`save`, optionally continuing on another engine.
 
         Parameters
         ----------
         path : str
+            A checkpoint written by :meth:`save`.
         engine : str or Engine, optional
             Default: the engine the checkpoint was running on. The result
             records every engine that computed bands (``engines``).
@@ -234,6 +264,7 @@ class Simulation:
         Returns
         -------
         Simulation
+            Ready to continue where the checkpoint ended.
 
         Raises
         ------
@@ -258,12 +289,19 @@ class Simulation:
 
     # --- analysis -----------------------------------------------------------------
     def result(self) -> SimulationResult:
-        """Analyse what has run (:func:`shearzone_graph.analysis.analyse`)."""
+        """Analyse what has run (:func:`shearzone_graph.analysis.analyse`).
+
+        Returns
+        -------
+        SimulationResult
+            The fields, fits and errors of the bands after the burn-in.
+        """
         return analyse(self.state, notes=self.notes)
 
 
-def simulate(scene: Scene, bands: int = 2000, engine="scipy", rng=None,
-             observe=("omega", "occurrence", "ends", "costs"), progress=None,
+def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng: SeedLike = None,
+             observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
+             progress: ProgressLike = None,
              checkpoint: str | None = None, resume: bool = False,
              max_blocks: int = 16) -> SimulationResult:
     """Run the self-organised band dynamics and analyse the ensemble.
@@ -271,26 +309,31 @@ def simulate(scene: Scene, bands: int = 2000, engine="scipy", rng=None,
     Parameters
     ----------
     scene : Scene
+        The lattice and its variant.
     bands : int
         Bands in all (burn-in included; it is found and discarded). Ignored
         for ``disorder = 1``, where one band is the whole answer.
     engine : str or Engine
+        A registered engine name, ``"auto"`` or an instance.
     rng : int, SeedSequence or None
         The seed. ``None`` draws fresh entropy, which the result records.
     observe : iterable
         Subset of ``("omega", "occurrence", "ends", "costs")``.
     progress : bool or None
-        tqdm progress bar (None: only on a terminal).
+        A tqdm progress bar (None: only on a terminal).
     checkpoint : str, optional
         Path of a checkpoint written during the run (and on an interrupt);
         with ``resume=True`` an existing checkpoint is continued up to
         ``bands`` in all.
     resume : bool
+        Continue ``checkpoint`` if it exists.
     max_blocks : int
+        Blocks kept for burn-in and error bars.
 
     Returns
     -------
     SimulationResult
+        The fields, fits and errors of the bands after the burn-in.
 
     Examples
     --------
@@ -315,24 +358,29 @@ def _replica_job(args):
                     observe=observe, progress=False)
 
 
-def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4, engine="scipy", rng=None,
-                 jobs: int = 1, observe=("omega", "occurrence", "ends", "costs"),
-                 executor=None) -> tuple[dict, list[SimulationResult]]:
+def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
+                 engine: EngineLike = "scipy", rng: SeedLike = None, jobs: int = 1,
+                 observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
+                 executor: Executor | None = None) -> tuple[dict, list[SimulationResult]]:
     """Independent replicas of one scene (``SeedSequence.spawn`` children), in parallel.
 
     Parameters
     ----------
     scene : Scene
+        The lattice and its variant.
     bands : int
         Bands per replica.
     replicas : int
+        Number of independent runs.
     engine : str or Engine
+        A registered engine name, ``"auto"`` or an instance.
     rng : int, SeedSequence or None
         Root seed; replica ``i`` runs with its ``i``-th spawned child.
     jobs : int
         Local worker processes (a :class:`~shearzone_graph.executor.LocalExecutor`);
         ignored when ``executor`` is given.
     observe : iterable
+        Subset of ``("omega", "occurrence", "ends", "costs")``.
     executor : Executor, optional
         Where the replicas run (the same executors as sweeps: local pool, Dask).
 

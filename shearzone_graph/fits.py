@@ -39,6 +39,7 @@ import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 from scipy.special import erf
 
+from ._typing import ArrayLike
 from .stats import block_jackknife
 
 __all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
@@ -55,7 +56,7 @@ _NAMES = {"surface": ("R_c", "W", "r"), "axis": ("h_top", "W_c", "h")}
 class ZoneFit:
     """Position and width of a zone from an erf fit, with errors and a status.
 
-    Attributes
+    Parameters
     ----------
     position, width : float
         The fitted centre and width (NaN where they do not apply or would
@@ -76,12 +77,18 @@ class ZoneFit:
     reason: str = ""
 
     def to_dict(self) -> dict:
-        """The fields as a dict (NaN kept; :func:`~shearzone_graph.persist.json_value` maps
-        them to ``None``)."""
+        """The fields as a dict.
+
+        Returns
+        -------
+        dict
+            NaN kept (:func:`~shearzone_graph.persist.json_value` maps it to ``None``).
+        """
         return asdict(self)
 
     @property
     def ok(self) -> bool:
+        """Whether the fit succeeded (status ``ok``)."""
         return self.status == "ok"
 
 
@@ -120,13 +127,24 @@ def _step_position(x, y):
     return float(np.interp(0.5, y[::-1], np.asarray(x, float)[::-1]))
 
 
-def fit_profile(x, y, kind: str = "surface") -> ZoneFit:
+def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:
     """Fit one profile (no error estimate beyond the fit itself).
 
-    ``kind`` is ``"surface"`` (x = r, y = omega(r, H)) or ``"axis"``
-    (x = h, y = omega(0, h)). ``position_err``/``width_err`` are the fit's
-    own standard errors, which ignore correlations between profile points:
-    use :func:`fit_profile_blocks` for honest errors.
+    ``position_err``/``width_err`` are the fit's own standard errors, which
+    ignore correlations between profile points: use :func:`fit_profile_blocks`
+    for honest errors.
+
+    Parameters
+    ----------
+    x, y : array_like of float
+        The profile: ``r`` and ``omega(r, H)``, or ``h`` and ``omega(0, h)``.
+    kind : {"surface", "axis"}
+        Which profile it is (it decides the zone's direction and its status).
+
+    Returns
+    -------
+    ZoneFit
+        Centre and width with the fit's own errors, or NaN and a status.
 
     Examples
     --------

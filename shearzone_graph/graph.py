@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,6 +35,11 @@ import scipy.sparse as sp
 from .rules import cost_rule as _cost_rule
 from .scene import Scene
 from .strength import validate_strength
+
+if TYPE_CHECKING:  # pragma: no cover
+    import networkx as nx
+
+    from ._typing import ArrayLike
 
 __all__ = ["RadialCutGraph", "arc_weights", "topology", "Topology"]
 
@@ -177,6 +183,7 @@ class RadialCutGraph:
     Parameters
     ----------
     scene : Scene
+        The lattice and its variant.
     strength : array_like, shape ``scene.shape``
         Site strengths ``u[r, h]`` (validated: finite, >= 0).
     compiled : bool or None
@@ -205,7 +212,7 @@ class RadialCutGraph:
     True
     """
 
-    def __init__(self, scene: Scene, strength, compiled: bool | None = None):
+    def __init__(self, scene: Scene, strength: ArrayLike, compiled: bool | None = None):
         self.scene = scene
         topo = topology(scene)
         self.topology = topo
@@ -256,10 +263,18 @@ class RadialCutGraph:
             self.weight[:] = r.weights(u[t.tail], u[t.head], t.steps[t.move])
 
     # --- updates -----------------------------------------------------------
-    def arcs_touching(self, nodes) -> np.ndarray:
+    def arcs_touching(self, nodes: ArrayLike) -> np.ndarray:
         """CSR positions of all arcs with tail or head in ``nodes`` (may repeat).
 
-        The out-arcs of each node in turn, then the in-arcs of each node in turn.
+        Parameters
+        ----------
+        nodes : array_like of int
+            Flat node numbers.
+
+        Returns
+        -------
+        ndarray of int64
+            The out-arcs of each node in turn, then the in-arcs of each node in turn.
         """
         nodes = np.asarray(nodes, dtype=np.int64).ravel()
         in_pos, in_ptr = self.topology.in_arcs()
@@ -267,7 +282,7 @@ class RadialCutGraph:
         inn = in_pos[_ranges(in_ptr, nodes)].astype(np.int64)
         return np.concatenate([out, inn])
 
-    def update(self, sites_or_nodes, values) -> np.ndarray:
+    def update(self, sites_or_nodes: ArrayLike, values: ArrayLike) -> np.ndarray:
         """Set strengths at some sites and rewrite only the arcs touching them, in place.
 
         ``O(number of sites)``: the arcs are found through the topology's CSR
@@ -317,8 +332,14 @@ class RadialCutGraph:
                     float(self.weight[p])
         return pos
 
-    def set_strength(self, strength) -> None:
-        """Replace the whole field (validated) and rewrite every weight in place."""
+    def set_strength(self, strength: ArrayLike) -> None:
+        """Replace the whole field (validated) and rewrite every weight in place.
+
+        Parameters
+        ----------
+        strength : array_like, shape ``scene.shape``
+            Site strengths ``u[r, h]``.
+        """
         u = validate_strength(self.scene, strength)
         self.strength[...] = u
         self._u_ext[:-1] = u.ravel()
@@ -334,11 +355,14 @@ class RadialCutGraph:
         r, h = divmod(node, self.scene.fill_height + 1)
         return (r, h)
 
-    def to_networkx(self):
+    def to_networkx(self) -> nx.DiGraph:
         """The same arcs as a networkx ``DiGraph`` (kept in sync by :meth:`update`).
 
-        Nodes are ``(r, h)`` tuples plus ``"sink"``; every edge carries an
-        explicit ``weight`` (networkx would silently read a missing key as 1).
+        Returns
+        -------
+        networkx.DiGraph
+            Nodes are ``(r, h)`` tuples plus ``"sink"``; every edge carries an
+            explicit ``weight`` (networkx would silently read a missing key as 1).
         """
         if self._nx is None:
             import networkx as nx

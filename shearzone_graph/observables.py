@@ -49,7 +49,7 @@ are exact and a resumed run reproduces an uninterrupted one bit for bit.
 
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from typing import Iterable
 
 import numpy as np
 from scipy import ndimage

@@ -18,11 +18,15 @@ import math
 from dataclasses import dataclass, field
 from dataclasses import fields as dataclass_fields
 from numbers import Integral, Real
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import rules as _rules
 from . import sizing as _sizing
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ._typing import ArrayLike
 
 __all__ = ["Scene", "SceneField", "SCENE_FIELDS", "SCENE_FIELD_NAMES", "SCENE_ALIASES",
            "add_scene_arguments", "scene_arguments", "STENCILS", "PATHS", "COST_RULES",
@@ -287,6 +291,7 @@ class Scene:
 
     @property
     def n_sites(self) -> int:
+        """Number of lattice sites, ``(R_max + 1) (H + 1)``."""
         return self.shape[0] * self.shape[1]
 
     @property
@@ -299,27 +304,67 @@ class Scene:
         """Allowed steps ``(dr, dh)`` as an ``(k, 2)`` integer array (read-only copy)."""
         return self._moves.copy()
 
-    def node(self, r, h):
-        """Flat node number of site(s) ``(r, h)``."""
+    def node(self, r: ArrayLike, h: ArrayLike) -> np.ndarray:
+        """Flat node number of site(s) ``(r, h)``.
+
+        Parameters
+        ----------
+        r, h : array_like of int
+            Radial and vertical lattice coordinates.
+
+        Returns
+        -------
+        ndarray of int
+            ``r (H + 1) + h``.
+        """
         return np.asarray(r) * (self.fill_height + 1) + np.asarray(h)
 
-    def site(self, node):
-        """Site ``(r, h)`` of flat node number(s)."""
+    def site(self, node: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Site ``(r, h)`` of flat node number(s).
+
+        Parameters
+        ----------
+        node : array_like of int
+            Flat node numbers.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(r, h)``, the radial and vertical coordinates.
+        """
         return np.divmod(np.asarray(node), self.fill_height + 1)
 
     def u_max(self) -> np.ndarray:
-        """``u_max(r, h) = r^2 (H - h)`` on the lattice, indexed ``[r, h]``."""
+        """The strength scale ``u_max(r, h) = r^2 (H - h)`` on the lattice.
+
+        Returns
+        -------
+        ndarray, shape ``shape``
+            Indexed ``[r, h]``.
+        """
         return _rules.strength_rule.u_max(self.shape, self.fill_height)
 
     def target_mask(self) -> np.ndarray:
-        """Absorbing targets: the surface ``h = H, r >= 1`` and the axis ``r = 0``."""
+        """Mark the absorbing targets: the surface ``h = H, r >= 1`` and the axis ``r = 0``.
+
+        Returns
+        -------
+        ndarray of bool, shape ``shape``
+            True on the targets, indexed ``[r, h]``.
+        """
         m = np.zeros(self.shape, dtype=bool)
         m[0, :] = True
         m[:, -1] = True
         return m
 
     def fields(self) -> dict:
-        """The fields' values by name, in :data:`SCENE_FIELDS` order."""
+        """The fields' values by name.
+
+        Returns
+        -------
+        dict
+            In :data:`SCENE_FIELDS` order.
+        """
         return {f.name: getattr(self, f.name) for f in SCENE_FIELDS}
 
     def to_dict(self) -> dict:
@@ -360,13 +405,29 @@ class Scene:
         return cls(**d)
 
     def replace(self, **changes) -> Scene:
-        """A copy with some fields changed (and validated again)."""
+        """A copy with some fields changed (and validated again).
+
+        Parameters
+        ----------
+        **changes
+            Field names and their new values.
+
+        Returns
+        -------
+        Scene
+            A new, validated scene.
+        """
         d = self.fields()
         d.update(changes)
         return Scene(**d)
 
     def describe(self) -> str:
         """The scene in one line, as the CLI, the figures and sweep listings print it.
+
+        Returns
+        -------
+        str
+            The paper's three parameters, then the variants.
 
         Examples
         --------

@@ -26,6 +26,7 @@ import sqlite3
 import time
 from hashlib import sha256
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,13 @@ from ._version import __version__
 from .analysis import SUMMARY_FIELDS
 from .persist import canonical_json, json_value
 from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
+
+    import pandas as pd
+
+    from .analysis import SimulationResult
 
 __all__ = ["ResultStore", "StoreError", "run_key", "SCHEMA_VERSION", "APPLICATION_ID",
            "SCALAR_COLUMNS"]
@@ -144,8 +152,11 @@ class ResultStore:
         The file; created (with its folder) if it does not exist, unless
         ``create=False``.
     create : bool
+        Create the file if it is missing (else a missing file is an error).
     readonly : bool
         Open an existing store for reading only (``export``, ``--dry-run``).
+    timeout : float
+        Seconds to wait for another process's lock.
 
     Raises
     ------
@@ -161,7 +172,7 @@ class ResultStore:
     (0, 'ok')
     """
 
-    def __init__(self, path, create: bool = True, readonly: bool = False,
+    def __init__(self, path: str | os.PathLike, create: bool = True, readonly: bool = False,
                  timeout: float = 60.0):
         self.path = Path(path)
         self._timeout = timeout
@@ -258,6 +269,7 @@ class ResultStore:
 
     # --- context manager -----------------------------------------------------------
     def close(self) -> None:
+        """Close the database connection."""
         self.conn.close()
 
     def __enter__(self):
@@ -274,24 +286,63 @@ class ResultStore:
         return self.has(key)
 
     def has(self, key: str) -> bool:
+        """Whether a run with this key is stored.
+
+        Parameters
+        ----------
+        key : str
+            The run's key (:func:`run_key`).
+
+        Returns
+        -------
+        bool
+            True if the store holds it.
+        """
         return self.conn.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone() \
             is not None
 
     def keys(self) -> set[str]:
+        """The keys of every stored run.
+
+        Returns
+        -------
+        set of str
+            One key per stored run.
+        """
         return {r[0] for r in self.conn.execute("SELECT key FROM runs")}
 
     def integrity_check(self) -> str:
-        """SQLite's ``PRAGMA integrity_check`` (``'ok'`` when intact)."""
+        """Run SQLite's ``PRAGMA integrity_check`` on the file.
+
+        Returns
+        -------
+        str
+            ``'ok'`` when intact, else SQLite's findings.
+        """
         return "; ".join(r[0] for r in self.conn.execute("PRAGMA integrity_check"))
 
     # --- writing -------------------------------------------------------------------
-    def put(self, key: str, result, config: dict, wall_seconds: float = float("nan"),
-            values: dict | None = None) -> bool:
-        """Store a finished run in one transaction. Returns False if ``key`` was already there.
+    def put(self, key: str, result: SimulationResult, config: dict,
+            wall_seconds: float = float("nan"), values: dict | None = None) -> bool:
+        """Store a finished run in one transaction.
 
-        ``result`` is a :class:`~shearzone_graph.SimulationResult`; ``config`` the
-        resolved configuration (stored as JSON); ``values`` the grid values
-        (``height_ratio`` is taken from it when present).
+        Parameters
+        ----------
+        key : str
+            The run's identity (a hash of its resolved configuration).
+        result : SimulationResult
+            The finished run.
+        config : dict
+            The resolved configuration (stored as JSON).
+        wall_seconds : float
+            Compute time of the run.
+        values : dict, optional
+            The grid values (``height_ratio`` is taken from it when present).
+
+        Returns
+        -------
+        bool
+            False if ``key`` was already there (nothing written).
         """
         sc = result.scene
         summ = result.summary()
@@ -340,7 +391,24 @@ class ResultStore:
 
     # --- reading -------------------------------------------------------------------
     def get(self, key: str) -> dict:
-        """One run: its scalar columns, ``config``, ``result`` (JSON record) and ``arrays``."""
+        """One stored run.
+
+        Parameters
+        ----------
+        key : str
+            The run's key (:func:`run_key`).
+
+        Returns
+        -------
+        dict
+            Its scalar columns, ``config``, ``result`` (the JSON record) and
+            ``arrays`` (name to ndarray).
+
+        Raises
+        ------
+        KeyError
+            If no run has this key.
+        """
         cur = self.conn.execute(f"SELECT {', '.join(SCALAR_COLUMNS)}, config_json, result_json "
                                 "FROM runs WHERE key = ?", (key,))
         row = cur.fetchone()
@@ -354,8 +422,14 @@ class ResultStore:
             "SELECT name, npy FROM arrays WHERE key = ? ORDER BY name", (key,))}
         return out
 
-    def table(self):
-        """The scalar columns of every run as a pandas DataFrame (one row per run, by key)."""
+    def table(self) -> pd.DataFrame:
+        """The scalar columns of every run as a pandas DataFrame.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per run, ordered by the scene's fields and the key.
+        """
         import pandas as pd
 
         order = ", ".join(SCENE_FIELD_NAMES + ("bands_requested", "engine", "replica", "key"))

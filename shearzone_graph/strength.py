@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._typing import ArrayLike, SeedLike
 from .rules import strength_rule
 from .scene import Scene
 
@@ -27,8 +28,20 @@ def strength_from_xi(scene: Scene, xi: np.ndarray) -> np.ndarray:
     return strength_rule.from_xi(scene.u_max(), scene.disorder, xi)
 
 
-def strength_field(scene: Scene, rng=None) -> np.ndarray:
+def strength_field(scene: Scene, rng: SeedLike = None) -> np.ndarray:
     """Draw a strength field for ``scene``, indexed ``[r, h]``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+    rng : int, SeedSequence, Generator or None
+        Seed or generator of the uniform draws ``xi``.
+
+    Returns
+    -------
+    ndarray, shape ``scene.shape``
+        ``u = u_max (alpha + (1 - alpha) xi)``, the scene's strength rule.
 
     Examples
     --------
@@ -41,12 +54,31 @@ def strength_field(scene: Scene, rng=None) -> np.ndarray:
     return strength_from_xi(scene, xi)
 
 
-def validate_strength(scene: Scene, strength, name: str = "strength") -> np.ndarray:
+def validate_strength(scene: Scene, strength: ArrayLike, name: str = "strength") -> np.ndarray:
     """Return ``strength`` as a C-contiguous float64 ``[r, h]`` array, or raise.
 
-    Raises ``ValueError`` naming the problem: wrong shape, non-numeric dtype,
-    NaN, infinite or negative values. Both graph libraries give wrong answers
-    on such weights without an error, so they are refused here, at the boundary.
+    Both graph libraries give wrong answers on NaN, infinite or negative
+    weights without an error, so they are refused here, at the boundary.
+
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+    strength : array_like, shape ``scene.shape``
+        Site strengths ``u[r, h]``.
+    name : str
+        How the array is named in error messages.
+
+    Returns
+    -------
+    ndarray of float64
+        The validated field.
+
+    Raises
+    ------
+    ValueError
+        Naming the problem: wrong shape, non-numeric dtype, NaN, infinite or
+        negative values.
     """
     if np.ma.isMaskedArray(strength) and np.ma.getmaskarray(strength).any():
         # np.asarray would silently use the data under the mask

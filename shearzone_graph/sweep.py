@@ -135,20 +135,28 @@ class SweepReport:
         return not self.failed
 
 
-def run_sweep(grid_or_specs, store: ResultStore, executor: Executor | None = None,
+def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
+              executor: Executor | None = None,
               progress: bool | None = None, source: str | None = None) -> SweepReport:
     """Run every planned run that ``store`` does not hold yet; store each as it finishes.
 
     Parameters
     ----------
     grid_or_specs : SweepGrid or list of RunSpec
+        What to run: a parsed grid (:func:`sweep_grid`) or planned runs.
     store : ResultStore
+        Where finished runs go (one transaction each); runs it holds are skipped.
     executor : Executor, optional
         Default: :class:`LocalExecutor` with one worker per available CPU.
     progress : bool or None
-        tqdm bar over runs; None shows it only when stderr is a terminal.
+        A tqdm bar over runs; None shows it only when stderr is a terminal.
     source : str, optional
         Recorded in each run's stored configuration (the grid file).
+
+    Returns
+    -------
+    SweepReport
+        Runs planned, skipped (already stored), run and failed, and the time taken.
     """
     t0 = time.perf_counter()
     specs = plan_sweep(grid_or_specs) if isinstance(grid_or_specs, SweepGrid) \

@@ -33,7 +33,7 @@ What is checked:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
@@ -42,6 +42,11 @@ from .engines import engines_for, get_engine, minimal_band
 from .scene import COST_RULES, PATHS, STENCILS, Scene
 from .strength import as_rng, strength_field, validate_strength
 
+if TYPE_CHECKING:  # pragma: no cover
+    from hypothesis.strategies import SearchStrategy
+
+    from ._typing import ArrayLike, EngineLike, SeedLike
+
 __all__ = ["check_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
            "scenes", "strength_fields", "scenes_and_fields"]
 
@@ -49,8 +54,18 @@ __all__ = ["check_band", "band_difference", "engine_bands", "conformance", "Conf
 def band_difference(reference: Band, band: Band) -> str | None:
     """``None`` if ``band`` is ``reference`` (sites, tied ends, cost), else where they part.
 
-    The message names the first differing site and says whether the two paths
-    cost the same (a tie broken another way) or not.
+    Parameters
+    ----------
+    reference : Band
+        The oracle's band of the field.
+    band : Band
+        The band to compare with it.
+
+    Returns
+    -------
+    str or None
+        None when they agree; else a sentence naming the first differing site
+        and whether the two paths cost the same (a tie broken another way) or not.
     """
     a, b = np.asarray(reference.sites), np.asarray(band.sites)
     n = min(len(a), len(b))
@@ -72,12 +87,29 @@ def band_difference(reference: Band, band: Band) -> str | None:
     return None
 
 
-def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12,
+def check_band(scene: Scene, strength: ArrayLike, band: Band, rtol: float = 1e-12,
                reference: Band | None = None) -> None:
     """Raise ``AssertionError`` unless ``band`` is a valid band of ``scene`` with its stated cost.
 
-    With ``reference`` (the oracle's band of the same field), also unless it
-    is that band: same sites, same tied ends, same cost bit for bit.
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+    strength : array_like, shape ``scene.shape``
+        Site strengths ``u[r, h]``.
+    band : Band
+        The band to check: allowed moves, no repeated site, ends on its first
+        target, kind and tied ends consistent, cost re-summed within ``rtol``.
+    rtol : float
+        Relative tolerance of the re-summed cost.
+    reference : Band, optional
+        The oracle's band of the same field; then ``band`` must also be that
+        band: same sites, same tied ends, same cost bit for bit.
+
+    Raises
+    ------
+    AssertionError
+        Naming the first property that fails.
     """
     u = validate_strength(scene, strength)
     s = np.asarray(band.sites)
@@ -115,11 +147,28 @@ def check_band(scene: Scene, strength, band: Band, rtol: float = 1e-12,
         assert why is None, why
 
 
-def engine_bands(scene: Scene, strength, rtol: float = 1e-12) -> dict:
+def engine_bands(scene: Scene, strength: ArrayLike, rtol: float = 1e-12) -> dict[str, Band]:
     """The band on every registered engine that serves ``scene``, each checked against the oracle.
 
-    Returns ``{engine name: Band}``; raises ``AssertionError`` naming the engine
-    and the first difference if any engine's band is not the oracle's.
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+    strength : array_like, shape ``scene.shape``
+        Site strengths ``u[r, h]``.
+    rtol : float
+        Relative tolerance of each band's re-summed cost.
+
+    Returns
+    -------
+    dict
+        ``{engine name: Band}``.
+
+    Raises
+    ------
+    AssertionError
+        Naming the engine and the first difference if any engine's band is not
+        the oracle's.
     """
     u = validate_strength(scene, strength)
     ref = minimal_band(scene, u, "scipy")
@@ -139,10 +188,17 @@ def engine_bands(scene: Scene, strength, rtol: float = 1e-12) -> dict:
 class ConformanceReport:
     """Outcome of :func:`conformance`.
 
-    ``worst_rel`` is the largest ``|cost - reference| / max(|reference|, tiny)``
-    found, ``worst_case`` its index in the cases, and ``failures`` lists
-    ``(index, message)`` for bands that failed :func:`check_band` or exceeded
-    ``rtol``.
+    Parameters
+    ----------
+    n_cases : int
+        Cases run.
+    worst_rel : float
+        The largest ``|cost - reference| / max(|reference|, tiny)`` found.
+    worst_case : int or None
+        Its index in the cases.
+    failures : list of (int, str)
+        ``(index, message)`` for bands that failed :func:`check_band`, exceeded
+        ``rtol`` or differ from the reference band.
     """
 
     n_cases: int = 0
@@ -152,6 +208,7 @@ class ConformanceReport:
 
     @property
     def ok(self) -> bool:
+        """True when no case failed."""
         return not self.failures
 
 
@@ -162,17 +219,27 @@ def _as_callable(engine) -> Callable[[Scene, np.ndarray], Band]:
     return lambda s, u: minimal_band(s, u, eng)
 
 
-def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12) -> ConformanceReport:
+def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases: Iterable,
+                reference: EngineLike | Callable[[Scene, np.ndarray], Band] = "scipy",
+                rtol: float = 1e-12) -> ConformanceReport:
     """Run ``engine`` on ``(scene, strength)`` cases against ``reference``.
 
     Parameters
     ----------
     engine : str, Engine or callable ``(scene, strength) -> Band``
+        The engine under test.
     cases : iterable of ``(Scene, ndarray)``
+        Scenes and strength fields (:func:`random_cases`, a corpus).
     reference : str, Engine or callable
         The oracle (default: scipy Dijkstra).
     rtol : float
         Relative cost tolerance.
+
+    Returns
+    -------
+    ConformanceReport
+        Each case passes when the band is valid, its cost within ``rtol`` and
+        its sites those of the reference band.
     """
     run, ref = _as_callable(engine), _as_callable(reference)
     rep = ConformanceReport()
@@ -200,9 +267,28 @@ def conformance(engine, cases: Iterable, reference="scipy", rtol: float = 1e-12)
     return rep
 
 
-def random_cases(n: int = 50, rng=None, max_radius: int = 12, max_height: int = 10,
-                 paths=None, **fixed) -> list:
-    """``n`` random ``(scene, strength)`` cases (all variants unless fixed)."""
+def random_cases(n: int = 50, rng: SeedLike = None, max_radius: int = 12, max_height: int = 10,
+                 paths: str | None = None, **fixed) -> list[tuple[Scene, np.ndarray]]:
+    """``n`` random ``(scene, strength)`` cases (all variants unless fixed).
+
+    Parameters
+    ----------
+    n : int
+        Number of cases.
+    rng : int, SeedSequence, Generator or None
+        Seed of the draws.
+    max_radius, max_height : int
+        Largest ``split_radius`` and ``fill_height`` drawn.
+    paths : {"free", "directed"}, optional
+        Fix the paths (default: drawn).
+    **fixed
+        Further scene fields to fix.
+
+    Returns
+    -------
+    list of (Scene, ndarray)
+        Scenes with a drawn strength field each.
+    """
     rng = as_rng(rng)
     out = []
     for _ in range(n):
@@ -218,8 +304,22 @@ def random_cases(n: int = 50, rng=None, max_radius: int = 12, max_height: int = 
     return out
 
 
-def brute_force_cost(scene: Scene, strength) -> float:
-    """Minimum cost over *all* simple paths from the source to a target (tiny lattices only)."""
+def brute_force_cost(scene: Scene, strength: ArrayLike) -> float:
+    """Minimum cost over *all* simple paths from the source to a target (tiny lattices only).
+
+    Parameters
+    ----------
+    scene : Scene
+        At most 16 sites (simple paths grow factorially).
+    strength : array_like, shape ``scene.shape``
+        Site strengths ``u[r, h]``.
+        Site strengths ``u[r, h]``.
+
+    Returns
+    -------
+    float
+        The exact minimum, by depth-first enumeration.
+    """
     u = validate_strength(scene, strength)
     # simple paths grow factorially: a 5 x 4 free 16-stencil lattice took ~1 min
     if scene.n_sites > 16:
@@ -248,8 +348,21 @@ def brute_force_cost(scene: Scene, strength) -> float:
 
 
 # --- hypothesis strategies -------------------------------------------------------
-def scenes(max_radius: int = 8, max_height: int = 6, **fixed):
-    """Strategy for small valid scenes; keyword arguments fix fields or give strategies."""
+def scenes(max_radius: int = 8, max_height: int = 6, **fixed) -> SearchStrategy:
+    """Strategy for small valid scenes; keyword arguments fix fields or give strategies.
+
+    Parameters
+    ----------
+    max_radius, max_height : int
+        Largest ``split_radius`` and ``fill_height``.
+    **fixed
+        Scene fields fixed to a value or drawn from a given strategy.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Of :class:`Scene`.
+    """
     from hypothesis import strategies as st
 
     def strat(name, default):
@@ -269,11 +382,21 @@ def scenes(max_radius: int = 8, max_height: int = 6, **fixed):
     )
 
 
-def strength_fields(scene: Scene):
+def strength_fields(scene: Scene) -> SearchStrategy:
     """Strategy for strength fields of ``scene``: drawn, tie-heavy integers, or arbitrary.
 
     Built with ``.map`` (never ``.filter``): a seed becomes a drawn field; small
     integers give exact ties and zeros; floats cover wide magnitudes.
+
+    Parameters
+    ----------
+    scene : Scene
+        The lattice and its variant.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Of float64 arrays of shape ``scene.shape``.
     """
     from hypothesis import strategies as st
     from hypothesis.extra import numpy as hnp
@@ -288,6 +411,17 @@ def strength_fields(scene: Scene):
     return st.one_of(drawn, ties, scaled_ties, wide)
 
 
-def scenes_and_fields(**kw):
-    """Strategy for ``(scene, strength)`` pairs."""
+def scenes_and_fields(**kw) -> SearchStrategy:
+    """Strategy for ``(scene, strength)`` pairs.
+
+    Parameters
+    ----------
+    **kw
+        Passed to :func:`scenes`.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Of ``(Scene, ndarray)``.
+    """
     return scenes(**kw).flatmap(lambda s: strength_fields(s).map(lambda u: (s, u)))

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from shearzone_graph import Scene, Simulation, minimal_band, strength_field
+from shearzone_graph import Scene, Simulation, strength_field
 from shearzone_graph.engines import engines_for, get_engine
 from shearzone_graph.testing import engine_bands
 

@@ -14,7 +14,7 @@ from hypothesis import given, settings, strategies as st
 
 from shearzone_graph import (EngineUnavailable, Scene, minimal_band, path_cost,
                              strength_field)
-from shearzone_graph.engines import engines_for, registered
+from shearzone_graph.engines import engines_for
 from shearzone_graph.testing import (brute_force_cost, check_band, conformance, engine_bands,
                                      random_cases, scenes_and_fields)
 
@@ -182,8 +182,10 @@ def test_conformance_kit_reports_worst_disagreement():
     rep = conformance("dag", cases)
     assert rep.ok and rep.n_cases == 60 and rep.worst_rel <= 1e-12
     # A broken engine (cost off by 1% + 1) must be caught.
-    bad = lambda s, u: (lambda b: type(b)(b.sites, b.cost * 1.01 + 1.0, b.kind, b.end, b.touched_wall))(
-        minimal_band(s, u))
+    def bad(s, u):
+        b = minimal_band(s, u)
+        return type(b)(b.sites, b.cost * 1.01 + 1.0, b.kind, b.end, b.touched_wall)
+
     rep = conformance(bad, cases[:5])
     assert not rep.ok and len(rep.failures) == 5
 

@@ -61,7 +61,7 @@ def test_invalid_fields_name_field_and_value(field, value):
 def test_integral_float_accepted_and_frozen():
     s = Scene(split_radius=5.0, fill_height=3)
     assert s.split_radius == 5 and isinstance(s.split_radius, int)
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError):   # dataclasses.FrozenInstanceError
         s.split_radius = 6
 
 

@@ -49,12 +49,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
 from ._checks import check_kind, check_ratio
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    from numpy.typing import ArrayLike
 
 __all__ = ["UngerBand", "UngerTransition", "unger_band", "band_curve", "unger_curves",
            "unger_transition", "bottom_radius", "curve_cost"]
@@ -308,7 +313,7 @@ def curve_cost(r, h, H_over_Rs: float) -> float:
     return float(np.sum(rm * rm * (float(H_over_Rs) - hm) * ds))
 
 
-def unger_curves(ratios) -> "pandas.DataFrame":  # noqa: F821
+def unger_curves(ratios: ArrayLike) -> pd.DataFrame:
     """Open and closed continuum bands over a set of heights.
 
     Parameters

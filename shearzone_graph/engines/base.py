@@ -22,16 +22,27 @@ from __future__ import annotations
 
 import importlib.util
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..rules import COST_RULES, PATHS, STENCILS
 
+if TYPE_CHECKING:  # pragma: no cover
+    from ..band import Band
+    from ..graph import RadialCutGraph
+    from ..scene import Scene
+
 __all__ = ["Engine", "EngineUnavailable", "ForwardField", "ReverseField", "PathOnly"]
 
 
 class EngineUnavailable(ValueError):
-    """The engine cannot serve this scene (for example ``dag`` on free paths)."""
+    """The engine cannot serve this scene (for example ``dag`` on free paths).
+
+    Raised by :meth:`Engine.check`, :func:`~shearzone_graph.minimal_band` and
+    :class:`~shearzone_graph.Simulation`; its message names the engine and
+    the capability it lacks.
+    """
 
 
 @dataclass
@@ -88,8 +99,19 @@ class Engine:
         self.stats = {}
 
     @classmethod
-    def unsupported(cls, scene) -> str | None:
-        """``None`` if the engine can serve ``scene``, else a sentence saying why not."""
+    def unsupported(cls, scene: Scene) -> str | None:
+        """Say why the engine cannot serve ``scene``, or ``None`` if it can.
+
+        Parameters
+        ----------
+        scene : Scene
+            The lattice and its variant.
+
+        Returns
+        -------
+        str or None
+            A sentence naming the capability that is missing.
+        """
         if scene.paths not in cls.paths:
             return (f"it needs paths={' or '.join(map(repr, cls.paths))} "
                     f"(this scene has paths={scene.paths!r})")
@@ -102,18 +124,47 @@ class Engine:
                 return f"it needs {mod}, which is not installed ({_INSTALL.get(mod, 'pip install ' + mod)})"
         return None
 
-    def check(self, scene) -> None:
-        """Raise :class:`EngineUnavailable` unless the engine can serve ``scene``."""
+    def check(self, scene: Scene) -> None:
+        """Raise :class:`EngineUnavailable` unless the engine can serve ``scene``.
+
+        Parameters
+        ----------
+        scene : Scene
+            The lattice and its variant.
+        """
         why = self.unsupported(scene)
         if why:
             raise EngineUnavailable(f"engine {self.name!r} cannot serve this scene: {why}")
 
-    def compute(self, graph):  # pragma: no cover - interface
-        """The engine's field on ``graph``: a ForwardField, ReverseField or PathOnly."""
+    def compute(self, graph: RadialCutGraph  # pragma: no cover - interface
+                ) -> ForwardField | ReverseField | PathOnly:
+        """The engine's field on ``graph``: what it computed, before the band rule.
+
+        Parameters
+        ----------
+        graph : RadialCutGraph
+            The scene's arcs with the current weights.
+
+        Returns
+        -------
+        ForwardField, ReverseField or PathOnly
+            Costs from the split point, costs to the targets, or one optimal path.
+        """
         raise NotImplementedError
 
-    def solve(self, graph):
-        """The canonical band of the graph's strength field, found through this engine."""
+    def solve(self, graph: RadialCutGraph) -> Band:
+        """The canonical band of the graph's strength field, found through this engine.
+
+        Parameters
+        ----------
+        graph : RadialCutGraph
+            The scene's arcs with the current weights.
+
+        Returns
+        -------
+        Band
+            The model's one band of the field (docs/model.md), whatever the engine.
+        """
         from .canonical import band_from_field
 
         self.check(graph.scene)
@@ -122,6 +173,14 @@ class Engine:
         self.stats["tie_fallback"] = fallback
         return band
 
-    def notify(self, positions) -> None:
-        """Weights at these CSR positions changed (stateless engines ignore it)."""
+    def notify(self, positions: np.ndarray) -> None:
+        """Tell the engine that the weights at these CSR positions changed.
+
+        Stateless engines ignore it.
+
+        Parameters
+        ----------
+        positions : ndarray of int
+            CSR positions rewritten by :meth:`RadialCutGraph.update` (may repeat).
+        """
         return None

@@ -188,9 +188,9 @@ def canonical_from_forward(graph, D, name: str) -> Band:
     nodes = out[:m][::-1].copy()
     is_target = graph.is_target
     if len(nodes) >= 2:
-        c, ends = _tied_ends(graph, D[nodes[-2]], int(nodes[-2]), is_target)
+        _, ends = _tied_ends(graph, D[nodes[-2]], int(nodes[-2]), is_target)
     else:  # pragma: no cover - a band has at least the source and its end
-        c, ends = cost, [int(nodes[-1])]
+        ends = [int(nodes[-1])]
     return _make_band(graph, nodes, cost, ends if ends else [int(nodes[-1])], name)
 
 

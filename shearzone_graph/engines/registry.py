@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, Callable
 
-from .base import Engine, EngineUnavailable
+from .base import Engine
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .._typing import ArrayLike, EngineLike
+    from ..band import Band
+    from ..scene import Scene
 
 __all__ = ["register_engine", "registered", "available_engines", "engines_for", "fastest_engine",
            "get_engine", "engine_class", "minimal_band"]
@@ -23,13 +29,24 @@ FASTEST = {"directed": ("dag-numba", "incremental", "dag", "scipy"),
            "free": ("incremental", "scipy")}
 
 
-def register_engine(name: str, factory=None):
+def register_engine(name: str, factory: Callable[[], Engine] | None = None) -> Callable:
     """Make an engine available by ``name``: ``register_engine("mine", MyEngine)``.
 
-    ``factory`` is an :class:`Engine` subclass (its capabilities are read from
-    the class) or a callable returning an :class:`Engine`. Used without
-    ``factory``, it is a class decorator. Every test that loops over
-    :func:`registered` then runs on the new engine.
+    Every test that loops over :func:`registered` then runs on the new engine.
+
+    Parameters
+    ----------
+    name : str
+        The name ``engine=`` will accept (not ``"auto"``).
+    factory : Engine subclass or callable, optional
+        An :class:`Engine` subclass (its capabilities are read from the class)
+        or a callable returning an :class:`Engine`. Without it,
+        ``register_engine(name)`` is a class decorator.
+
+    Returns
+    -------
+    callable
+        ``factory`` itself, or the decorator when ``factory`` is None.
     """
     if not isinstance(name, str) or not name or name == "auto":
         raise ValueError(f"engine name must be a non-empty string other than 'auto', got {name!r}")
@@ -62,7 +79,13 @@ def registered() -> list[str]:
 
 
 def available_engines() -> list[str]:
-    """Names accepted by ``engine=``: the registered engines and ``"auto"``."""
+    """List the names ``engine=`` accepts: the registered engines and ``"auto"``.
+
+    Returns
+    -------
+    list of str
+        Sorted registered names, then ``"auto"``.
+    """
     return registered() + ["auto"]
 
 
@@ -91,10 +114,21 @@ def fastest_engine(scene) -> str:
     return "scipy"
 
 
-def get_engine(engine, scene=None) -> Engine:
+def get_engine(engine: EngineLike, scene: Scene | None = None) -> Engine:
     """An :class:`Engine` from a name or an instance; unknown names raise ``ValueError``.
 
-    ``"auto"`` (with ``scene``) picks :func:`fastest_engine`.
+    Parameters
+    ----------
+    engine : str or Engine
+        A registered name, ``"auto"`` (needs ``scene``: :func:`fastest_engine`),
+        or an instance (returned as is).
+    scene : Scene, optional
+        The scene ``"auto"`` chooses for.
+
+    Returns
+    -------
+    Engine
+        A new instance of the engine (or ``engine`` itself if it is one).
     """
     if isinstance(engine, Engine):
         return engine
@@ -110,12 +144,13 @@ def get_engine(engine, scene=None) -> Engine:
     return eng
 
 
-def minimal_band(scene, strength, engine="scipy"):
+def minimal_band(scene: Scene, strength: ArrayLike, engine: EngineLike = "scipy") -> Band:
     """The instantaneous shear band of one strength field.
 
     Parameters
     ----------
     scene : Scene
+        The lattice and its variant.
     strength : array_like, shape ``scene.shape``
         Site strengths ``u[r, h]`` (finite, >= 0).
     engine : str or Engine
@@ -127,6 +162,7 @@ def minimal_band(scene, strength, engine="scipy"):
     Returns
     -------
     Band
+        The canonical minimal-cost band from the split point to a target.
 
     Raises
     ------

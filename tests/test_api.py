@@ -1,0 +1,153 @@
+"""The public face: numpydoc docstrings, type hints and module boundaries.
+
+The checks run on every name in ``shearzone_graph.__all__`` and
+``shearzone_graph.testing.__all__`` and on their public methods; the numpydoc
+checks are those of ``[tool.numpydoc_validation]`` in pyproject.toml.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import tomllib
+import warnings
+from pathlib import Path
+
+import pytest
+
+import shearzone_graph
+import shearzone_graph.testing
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "shearzone_graph"
+
+
+def _public_objects():
+    """``(qualified name, object)`` of every public name and public method."""
+    out = []
+    for mod in (shearzone_graph, shearzone_graph.testing):
+        for name in mod.__all__:
+            if name == "__version__":
+                continue
+            obj = getattr(mod, name)
+            out.append((f"{obj.__module__}.{obj.__qualname__}", obj))
+            if inspect.isclass(obj):
+                for attr, v in vars(obj).items():
+                    if attr.startswith("_"):
+                        continue
+                    if inspect.isfunction(v) or isinstance(v, (property, classmethod,
+                                                                  staticmethod)):
+                        out.append((f"{obj.__module__}.{obj.__qualname__}.{attr}", v))
+    return out
+
+
+PUBLIC = _public_objects()
+
+
+def _numpydoc_checks() -> tuple[set, set]:
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["numpydoc_validation"]
+    checks = cfg["checks"]
+    assert checks[0] == "all", "the check list is 'all' followed by the exclusions"
+    return set(), set(checks[1:])
+
+
+def test_public_surface_is_the_documented_one():
+    assert len(PUBLIC) > 60            # names and methods: the loop below is not vacuous
+    assert sorted(shearzone_graph.__all__) == sorted(set(shearzone_graph.__all__))
+
+
+@pytest.mark.parametrize("qualname", [q for q, _ in PUBLIC])
+def test_numpydoc(qualname):
+    validate = pytest.importorskip("numpydoc.validate").validate
+    _, excluded = _numpydoc_checks()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        errors = [(code, msg) for code, msg in validate(qualname)["errors"]
+                  if code not in excluded]
+    assert not errors, f"{qualname}: {errors}"
+
+
+def _function(obj):
+    if isinstance(obj, property):
+        return obj.fget
+    if isinstance(obj, (classmethod, staticmethod)):
+        return obj.__func__
+    return obj
+
+
+@pytest.mark.parametrize("qualname,obj", PUBLIC, ids=[q for q, _ in PUBLIC])
+def test_type_hints(qualname, obj):
+    f = _function(obj)
+    if inspect.isclass(f):
+        f = f.__init__
+        if f is object.__init__:
+            return
+    try:
+        sig = inspect.signature(f)
+    except (TypeError, ValueError):
+        return
+    missing = [p for p, v in sig.parameters.items() if p not in ("self", "cls")
+               and v.kind not in (v.VAR_POSITIONAL, v.VAR_KEYWORD)
+               and v.annotation is inspect.Parameter.empty]
+    if f.__name__ != "__init__" and sig.return_annotation is inspect.Signature.empty:
+        missing.append("return")
+    assert not missing, f"{qualname}: no annotation for {missing}"
+
+
+def test_package_is_typed():
+    assert (PACKAGE / "py.typed").is_file()
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "py.typed" in data["tool"]["setuptools"]["package-data"]["shearzone_graph"]
+
+
+# --- module boundaries -----------------------------------------------------------------
+def _modules():
+    return sorted(p for p in PACKAGE.rglob("*.py"))
+
+
+def _dotted(path: Path) -> str:
+    return ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+
+
+def _resolve(module: str, node: ast.ImportFrom, is_pkg: bool) -> str:
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".")
+    base = base if is_pkg else base[:-1]
+    base = base[:len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def test_no_module_uses_another_modules_private_names_or_imports_upwards():
+    """``from .x import _y`` and ``x._y`` across modules, and imports of the package root."""
+    bad = []
+    for path in _modules():
+        mod = _dotted(path)
+        tree = ast.parse(path.read_text())
+        is_pkg = path.name == "__init__.py"
+        imported_modules = {}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                target = _resolve(mod, node, is_pkg)
+                if target == "shearzone_graph" and mod != "shearzone_graph":
+                    for a in node.names:
+                        if not (PACKAGE / a.name).exists() and \
+                                not (PACKAGE / f"{a.name}.py").exists():
+                            bad.append(f"{mod}: imports {a.name} from the package root")
+                for a in node.names:
+                    if a.name.startswith("_") and not a.name.startswith("__"):
+                        sub = Path(*target.split(".")[1:], a.name)
+                        if not ((PACKAGE / sub).exists() or (PACKAGE / f"{sub}.py").exists()):
+                            bad.append(f"{mod}: imports private {a.name} from {target}")
+                    else:
+                        imported_modules[a.asname or a.name] = f"{target}.{a.name}"
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    imported_modules[a.asname or a.name.split(".")[0]] = a.name
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.attr.startswith("_") and not node.attr.startswith("__")):
+                target = imported_modules.get(node.value.id, "")
+                if target.startswith("shearzone_graph") and target != mod:
+                    bad.append(f"{mod}: uses {node.value.id}.{node.attr} of {target}")
+    assert not bad, "\n".join(bad)
