@@ -1,0 +1,7 @@
+"""``python -m benchmarks ...`` (see :mod:`benchmarks`)."""
+
+import sys
+
+from . import main
+
+sys.exit(main(sys.argv[1:]))

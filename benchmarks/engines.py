@@ -1,0 +1,302 @@
+"""Every engine on the same scenes, in one process: one-shot calls and the band step.
+
+Scenes: ``H = 0.75 R_s``, stencil 8, midpoint rule, ``alpha`` 0.5, free and
+directed paths. Per scene and engine:
+
+* ``bare``: ``scipy.sparse.csgraph.dijkstra`` from the split point on the
+  graph's CSR, nothing else: the unit of every ratio.
+* ``one-shot``: ``minimal_band(scene, u, engine)`` on a new field, the way a
+  user checking their own engine calls it (the lattice's topology is built
+  once per scene and cached; each call builds the weights and solves). Timed
+  alternately with a bare solve (paired): ``one-shot / bare``.
+* ``step``: ``Simulation.step`` in steady state after ``--burn`` bands (solve,
+  observables, refresh), each timed step followed by a bare solve of the same
+  matrix (paired); the split into solve / observables / refresh comes from the
+  step's own timings. ``bare / step`` is the speed-up. Each band's cost is
+  checked against the bare solve.
+
+Targets are defined at R_s = 600, H = 450 (issue: speed and scale): a free
+``incremental`` band step >= 25x a bare solve, a directed ``dag-numba`` band
+step >= 15x, a ``scipy`` one-shot <= 1.5x a bare solve, a ``dag-numba``
+one-shot >= 5x faster than a bare solve. Runs without R_s = 600 report them as
+not assessed. Times are medians; ratios are paired, so a shared machine's load
+cancels to first order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import csgraph
+
+from .machine import describe, machine_info
+
+TARGET_SIZE = 600
+#: (name, paths, engine, kind, op, limit): kind "step" = bare/step speed-up,
+#: "oneshot" = one-shot/bare time ratio
+TARGETS = [
+    ("free band step with incremental, speed-up over a bare solve", "free", "incremental",
+     "step", ">=", 25.0),
+    ("directed band step with dag-numba, speed-up over a bare solve", "directed", "dag-numba",
+     "step", ">=", 15.0),
+    ("scipy one-shot minimal_band / bare solve (free)", "free", "scipy", "oneshot", "<=", 1.5),
+    ("dag-numba one-shot, speed-up over a bare solve (directed)", "directed", "dag-numba",
+     "oneshot_speedup", ">=", 5.0),
+]
+
+
+def _bare(g):
+    return lambda: csgraph.dijkstra(g.csr, directed=True, indices=g.source)
+
+
+def _med(v):
+    return float(np.median(v))
+
+
+def engines_for_scene(scene, networkx_max: int):
+    from shearzone_graph.engines import get_engine, registered
+
+    out = []
+    for name in registered():
+        if name == "networkx" and scene.split_radius > networkx_max:
+            continue
+        if get_engine(name, scene).unsupported(scene) is None:
+            out.append(name)
+    return out
+
+
+def one_shot(scene, engine, fields, repeats):
+    """Paired one-shot calls: ``minimal_band`` on a field, then a bare solve of its graph."""
+    from shearzone_graph import minimal_band
+    from shearzone_graph.graph import RadialCutGraph
+
+    g = RadialCutGraph(scene, fields[0])
+    minimal_band(scene, fields[0], engine)          # compile / cache outside the timing
+    ts, tb = [], []
+    for i in range(repeats):
+        u = fields[i % len(fields)]
+        g.set_strength(u)
+        t = time.perf_counter()
+        _bare(g)()
+        tb.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        minimal_band(scene, u, engine)
+        ts.append(time.perf_counter() - t)
+    tracemalloc.start()
+    try:
+        minimal_band(scene, fields[-1], engine)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    return {"median_s": _med(ts), "min_s": float(np.min(ts)), "n": repeats,
+            "paired_bare_s": _med(tb), "oneshot_over_bare": _med(ts) / _med(tb),
+            "peak_MiB": peak / 2**20}
+
+
+def band_steps(scene, engine, seed, burn, bands):
+    """Steady-state ``Simulation.step``, each paired with a bare solve of the same matrix."""
+    from shearzone_graph import Simulation
+
+    sim = Simulation(scene, engine=engine, seed=seed)
+    t = time.perf_counter()
+    sim.step()
+    first = time.perf_counter() - t
+    for _ in range(burn):
+        sim.step()
+    g = sim.graph
+    steps, bare = [], []
+    before = dict(sim.timings)
+    for _ in range(bands):
+        t = time.perf_counter()
+        sim.step()
+        steps.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        _bare(g)()
+        bare.append(time.perf_counter() - t)
+    parts = {k: (sim.timings[k] - before[k]) / bands for k in ("solve", "observe", "refresh")}
+    # exactness: the next band's cost equals the oracle's on the current field
+    d = _bare(g)()
+    nxt = sim.engine.solve(g)
+    worst = abs(nxt.cost - d[g.sink]) / max(abs(d[g.sink]), np.finfo(float).tiny)
+    tot = sum(parts.values())
+    return {"median_s": _med(steps), "min_s": float(np.min(steps)), "n": bands,
+            "burn_in": burn, "first_call_s": first, "paired_bare_s": _med(bare),
+            "speedup": _med(bare) / _med(steps),
+            "solve_s": parts["solve"], "observe_s": parts["observe"],
+            "refresh_s": parts["refresh"],
+            "shares": {k: v / tot for k, v in parts.items()} if tot > 0 else {},
+            "rel_cost_vs_oracle": float(worst),
+            "omega_fallback_fraction": float(sim.acc.fallback_fraction)}
+
+
+def exponents(rows, key, min_size=90):
+    """Least-squares ``k`` in ``t ~ n_sites^k`` per (engine, paths) over sizes >= min_size."""
+    by = {}
+    for r in rows:
+        if key in r and r["R_s"] >= min_size:
+            by.setdefault((r["engine"], r["paths"]), []).append((r["n_sites"], r[key]))
+    out = {}
+    for (eng, paths), pts in sorted(by.items()):
+        if len(pts) >= 3:
+            n, t = np.array(pts).T
+            out[f"{eng}/{paths}"] = float(np.polyfit(np.log(n), np.log(t), 1)[0])
+    return out
+
+
+def assess(results, sizes):
+    """Each target at R_s = 600 (``met``: True/False), or None when the run lacks that size."""
+    out = []
+    for name, paths, eng, kind, op, lim in TARGETS:
+        r = next((x for x in results if x["R_s"] == TARGET_SIZE and x["paths"] == paths
+                  and x["engine"] == eng), None)
+        v = None
+        if r is not None:
+            if kind == "step" and "step" in r:
+                v = r["step"]["speedup"]
+            elif kind == "oneshot":
+                v = r["oneshot"]["oneshot_over_bare"]
+            elif kind == "oneshot_speedup":
+                v = 1.0 / r["oneshot"]["oneshot_over_bare"]
+        met = None if v is None else (v >= lim if op == ">=" else v <= lim)
+        out.append({"name": name, "value": v, "target": f"{op} {lim:g}", "met": met,
+                    "defined_at": f"R_s = {TARGET_SIZE}, H = {round(0.75 * TARGET_SIZE)}"})
+    return out
+
+
+def main_engines(argv=None, prog="python -m benchmarks") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[30, 90, 150, 300, 600])
+    ap.add_argument("--alpha", type=float, default=0.5)
+    ap.add_argument("--repeats", type=int, default=5, help="one-shot calls per engine")
+    ap.add_argument("--burn", type=int, default=64, help="bands before the timed steps")
+    ap.add_argument("--bands", type=int, default=30, help="timed band steps per engine")
+    ap.add_argument("--networkx-max", type=int, default=90, help="largest R_s for networkx")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--paths", nargs="+", default=["free", "directed"],
+                    choices=["free", "directed"])
+    ap.add_argument("--out", type=Path, default=None, help="directory for bench_engines.json")
+    ap.add_argument("--markdown", type=Path, default=None, help="also write markdown tables")
+    ap.add_argument("--quick", action="store_true", help="smoke run: R_s 20 40, few repeats")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.sizes, args.repeats, args.burn, args.bands = [20, 40], 2, 3, 3
+    from shearzone_graph import Scene, strength_field
+
+    info = machine_info()
+    print(f"machine: {describe(info)}", flush=True)
+    results = []
+    print(f"{'R_s':>5} {'paths':>8} {'engine':<12} {'bare ms':>9} {'one-shot ms':>11} "
+          f"{'1shot/bare':>10} {'step ms':>9} {'bare/step':>9}  solve/observe/refresh shares")
+    for R in args.sizes:
+        for paths in args.paths:
+            H = max(1, round(0.75 * R))
+            scene = Scene(split_radius=R, fill_height=H, disorder=args.alpha, paths=paths)
+            fields = [strength_field(scene, args.seed + i) for i in range(3)]
+            for eng in engines_for_scene(scene, args.networkx_max):
+                r = {"R_s": R, "H": H, "paths": paths, "engine": eng, "alpha": args.alpha,
+                     "n_sites": scene.n_sites}
+                r["oneshot"] = one_shot(scene, eng, fields, 1 if eng == "networkx"
+                                        else args.repeats)
+                r["oneshot_s"] = r["oneshot"]["median_s"]
+                r["bare_s"] = r["oneshot"]["paired_bare_s"]
+                if eng != "networkx":
+                    r["step"] = band_steps(scene, eng, args.seed, args.burn, args.bands)
+                    r["step_s"] = r["step"]["median_s"]
+                results.append(r)
+                st = r.get("step")
+                sh = st["shares"] if st else {}
+                print(f"{R:>5} {paths:>8} {eng:<12} {1e3 * r['bare_s']:>9.2f} "
+                      f"{1e3 * r['oneshot_s']:>11.2f} {r['oneshot']['oneshot_over_bare']:>10.2f} "
+                      + (f"{1e3 * st['median_s']:>9.2f} {st['speedup']:>9.2f}  "
+                         f"{sh.get('solve', 0):.2f}/{sh.get('observe', 0):.2f}/"
+                         f"{sh.get('refresh', 0):.2f}" if st else f"{'-':>9} {'-':>9}"),
+                      flush=True)
+    summary = {"targets": assess(results, args.sizes),
+               "exponents": {"step": exponents(results, "step_s"),
+                             "oneshot": exponents(results, "oneshot_s"),
+                             "bare": exponents(results, "bare_s")}}
+    info["load_average_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
+    print_summary(summary, args.sizes)
+    doc = {"command": " ".join([prog] + list(argv or [])), "machine": info,
+           "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+           "results": results, "summary": summary}
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        path = args.out / "bench_engines.json"
+        path.write_text(json.dumps(doc, indent=1, default=float))
+        print(f"wrote {path}")
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(markdown(doc))
+        print(f"wrote {args.markdown}")
+    return 0
+
+
+def print_summary(summary, sizes):
+    print(f"\ntargets (defined at R_s = {TARGET_SIZE}, H = {round(0.75 * TARGET_SIZE)}):")
+    for t in summary["targets"]:
+        if t["met"] is None:
+            print(f"  {t['name']:<64s} not assessed (this run has no R_s = {TARGET_SIZE}; "
+                  f"sizes {' '.join(map(str, sizes))})")
+        else:
+            print(f"  {t['name']:<64s} {t['value']:8.2f}  target {t['target']:<7s} "
+                  f"{'met' if t['met'] else 'NOT met'}")
+    print("growth exponents k in t ~ n_sites^k (sizes R_s >= 90):")
+    for kind, ex in summary["exponents"].items():
+        for k, v in ex.items():
+            print(f"  {kind:<8s} {k:<24s} k = {v:.2f}")
+
+
+def markdown(doc) -> str:
+    """The run as markdown tables (docs/speed.md quotes them)."""
+    res, m = doc["results"], doc["machine"]
+    out = [f"Generated by `{doc['command']}` on {describe(m)}; load at the end "
+           f"{'/'.join(f'{x:.2f}' for x in m['load_average_end'])}. Medians; ratios paired.\n"]
+    for paths in ("free", "directed"):
+        sub = [r for r in res if r["paths"] == paths]
+        if not sub:
+            continue
+        out.append(f"\n#### {paths} paths: band step (`Simulation.step`) and one-shot "
+                   "(`minimal_band`), H = 0.75 R_s\n")
+        out.append("| R_s | engine | bare solve (ms) | band step (ms) | bare / step | solve | "
+                   "observables | refresh | one-shot (ms) | one-shot / bare |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for r in sub:
+            st = r.get("step")
+            if st:
+                sh = st["shares"]
+                cells = (f"{1e3 * st['median_s']:.2f} | {st['speedup']:.1f} | "
+                         f"{1e3 * st['solve_s']:.2f} ({100 * sh['solve']:.0f}%) | "
+                         f"{1e3 * st['observe_s']:.2f} ({100 * sh['observe']:.0f}%) | "
+                         f"{1e3 * st['refresh_s']:.2f} ({100 * sh['refresh']:.0f}%)")
+            else:
+                cells = "- | - | - | - | -"
+            out.append(f"| {r['R_s']} | {r['engine']} | {1e3 * r['bare_s']:.2f} | {cells} | "
+                       f"{1e3 * r['oneshot_s']:.2f} | {r['oneshot']['oneshot_over_bare']:.2f} |")
+    out.append(f"\n#### Targets (defined at R_s = {TARGET_SIZE}, H = "
+               f"{round(0.75 * TARGET_SIZE)})\n")
+    out.append("| target | measured | required | met |")
+    out.append("|---|---|---|---|")
+    for t in doc["summary"]["targets"]:
+        v = "-" if t["value"] is None else f"{t['value']:.2f}"
+        met = "not assessed" if t["met"] is None else ("yes" if t["met"] else "**no**")
+        out.append(f"| {t['name']} | {v} | {t['target']} | {met} |")
+    out.append("\n#### Growth exponents: t ~ n_sites^k (R_s >= 90)\n")
+    out.append("| engine / paths | band step | one-shot | bare solve (paired with it) |")
+    out.append("|---|---|---|---|")
+    ex = doc["summary"]["exponents"]
+    for k in sorted(set(ex["step"]) | set(ex["oneshot"])):
+        cells = [f"{ex[kind][k]:.2f}" if k in ex[kind] else "-" for kind in ("step", "oneshot",
+                                                                             "bare")]
+        out.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":   # pragma: no cover
+    sys.exit(main_engines(sys.argv[1:]))

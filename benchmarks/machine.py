@@ -1,0 +1,49 @@
+"""What machine a benchmark ran on: CPU model, cores, load, memory, versions."""
+
+from __future__ import annotations
+
+import os
+import platform
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_info() -> dict:
+    """CPU model, logical cores (and those this process may use), load averages, memory."""
+    from shearzone_graph.sizing import GiB, available_memory, machine_memory
+
+    info = {"cpu": cpu_model(), "cores": os.cpu_count(),
+            "cores_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+            else os.cpu_count(),
+            "load_average": [round(x, 2) for x in os.getloadavg()],
+            "memory_GiB": round(machine_memory() / GiB, 1),
+            "available_GiB": round(available_memory() / GiB, 1),
+            "python": platform.python_version(), "platform": platform.platform()}
+    import numpy
+    import scipy
+
+    info["numpy"], info["scipy"] = numpy.__version__, scipy.__version__
+    try:
+        import numba
+        info["numba"] = numba.__version__
+    except ImportError:
+        info["numba"] = None
+    from shearzone_graph._version import __version__
+    info["shearzone_graph"] = __version__
+    return info
+
+
+def describe(info: dict) -> str:
+    """One line: ``cpu, N cores, load a/b/c (1/5/15 min), M GiB``."""
+    la = "/".join(f"{x:.2f}" for x in info["load_average"])
+    return (f"{info['cpu']}, {info['cores']} cores, load {la} (1/5/15 min), "
+            f"{info['memory_GiB']} GiB")
