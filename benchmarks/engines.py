@@ -25,7 +25,6 @@ cancels to first order.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -35,7 +34,10 @@ from pathlib import Path
 import numpy as np
 from scipy.sparse import csgraph
 
-from .machine import describe, machine_info
+from .machine import describe, finish, machine_info, progress, scene_or_error
+
+#: largest R_s the suite accepts (each scene is also checked against the memory)
+MAX_SIZE = 100_000
 
 TARGET_SIZE = 600
 #: (name, paths, engine, kind, op, limit): kind "step" = bare/step speed-up,
@@ -169,73 +171,101 @@ def assess(results, sizes):
     return out
 
 
-def main_engines(argv=None, prog="python -m benchmarks") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[30, 90, 150, 300, 600])
-    ap.add_argument("--alpha", type=float, default=0.5)
-    ap.add_argument("--repeats", type=int, default=5, help="one-shot calls per engine")
-    ap.add_argument("--burn", type=int, default=64, help="bands before the timed steps")
-    ap.add_argument("--bands", type=int, default=30, help="timed band steps per engine")
-    ap.add_argument("--networkx-max", type=int, default=90, help="largest R_s for networkx")
-    ap.add_argument("--seed", type=int, default=1)
+def build_parser(prog: str | None = None):
+    """The engines suite's parser (``python -m benchmarks [engines]``)."""
+    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+
+    ap = Parser(prog=prog or tool_prog("python -m benchmarks"),
+                description=__doc__.split("\n\n")[0] + " Subcommands: scale, run, replicas "
+                "(PROG SUBCOMMAND --help).")
+    ap.add_argument("--sizes", type=int_at_least(4, MAX_SIZE), nargs="+", metavar="R_S",
+                    default=[30, 90, 150, 300, 600], help="split radii (H = 0.75 R_s)")
+    ap.add_argument("--alpha", type=float_between(0.0, 1.0), default=0.5,
+                    help="disorder in [0, 1] (default 0.5)")
+    ap.add_argument("--repeats", type=int_at_least(1), default=5, metavar="N",
+                    help="one-shot calls per engine")
+    ap.add_argument("--burn", type=int_at_least(0), default=64, metavar="N",
+                    help="bands before the timed steps")
+    ap.add_argument("--bands", type=int_at_least(1), default=30, metavar="N",
+                    help="timed band steps per engine")
+    ap.add_argument("--networkx-max", type=int_at_least(0), default=90, metavar="R_S",
+                    help="largest R_s for networkx")
+    ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
     ap.add_argument("--paths", nargs="+", default=["free", "directed"],
                     choices=["free", "directed"])
-    ap.add_argument("--out", type=Path, default=None, help="directory for bench_engines.json")
-    ap.add_argument("--markdown", type=Path, default=None, help="also write markdown tables")
+    ap.add_argument("--out", default=None, metavar="DIR",
+                    help="folder for bench_engines.json (checked before any work)")
+    ap.add_argument("--markdown", default=None, metavar="FILE.md",
+                    help="also write markdown tables")
     ap.add_argument("--quick", action="store_true", help="smoke run: R_s 20 40, few repeats")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def run(args, prog: str, argv) -> int:
+    """Run the suite with parsed ``args``; ``argv`` is recorded as the command."""
+    from shearzone_graph import strength_field
+    from shearzone_graph.cli import writable_file, writable_folder
+
     if args.quick:
         args.sizes, args.repeats, args.burn, args.bands = [20, 40], 2, 3, 3
-    from shearzone_graph import Scene, strength_field
-
+    out = writable_folder(args.out, "--out") if args.out is not None else None
+    md = writable_file(args.markdown, "--markdown", (".md",)) if args.markdown else None
+    scenes = [(R, paths, scene_or_error("--sizes", split_radius=R,
+                                        fill_height=max(1, round(0.75 * R)),
+                                        disorder=args.alpha, paths=paths))
+              for R in args.sizes for paths in args.paths]
     info = machine_info()
     print(f"machine: {describe(info)}", flush=True)
     results = []
     print(f"{'R_s':>5} {'paths':>8} {'engine':<12} {'bare ms':>9} {'one-shot ms':>11} "
           f"{'1shot/bare':>10} {'step ms':>9} {'bare/step':>9}  solve/observe/refresh shares")
-    for R in args.sizes:
-        for paths in args.paths:
-            H = max(1, round(0.75 * R))
-            scene = Scene(split_radius=R, fill_height=H, disorder=args.alpha, paths=paths)
-            fields = [strength_field(scene, args.seed + i) for i in range(3)]
-            for eng in engines_for_scene(scene, args.networkx_max):
-                r = {"R_s": R, "H": H, "paths": paths, "engine": eng, "alpha": args.alpha,
-                     "n_sites": scene.n_sites}
-                r["oneshot"] = one_shot(scene, eng, fields, 1 if eng == "networkx"
-                                        else args.repeats)
-                r["oneshot_s"] = r["oneshot"]["median_s"]
-                r["bare_s"] = r["oneshot"]["paired_bare_s"]
-                if eng != "networkx":
-                    r["step"] = band_steps(scene, eng, args.seed, args.burn, args.bands)
-                    r["step_s"] = r["step"]["median_s"]
-                results.append(r)
-                st = r.get("step")
-                sh = st["shares"] if st else {}
-                print(f"{R:>5} {paths:>8} {eng:<12} {1e3 * r['bare_s']:>9.2f} "
-                      f"{1e3 * r['oneshot_s']:>11.2f} {r['oneshot']['oneshot_over_bare']:>10.2f} "
-                      + (f"{1e3 * st['median_s']:>9.2f} {st['speedup']:>9.2f}  "
-                         f"{sh.get('solve', 0):.2f}/{sh.get('observe', 0):.2f}/"
-                         f"{sh.get('refresh', 0):.2f}" if st else f"{'-':>9} {'-':>9}"),
-                      flush=True)
+    for i, (R, paths, scene) in enumerate(scenes, 1):
+        H = scene.fill_height
+        fields = [strength_field(scene, args.seed + i) for i in range(3)]
+        for eng in engines_for_scene(scene, args.networkx_max):
+            progress(prog, f"scene {i} of {len(scenes)} (R_s = {R}, {paths}): {eng}")
+            r = {"R_s": R, "H": H, "paths": paths, "engine": eng, "alpha": args.alpha,
+                 "n_sites": scene.n_sites}
+            r["oneshot"] = one_shot(scene, eng, fields, 1 if eng == "networkx"
+                                    else args.repeats)
+            r["oneshot_s"] = r["oneshot"]["median_s"]
+            r["bare_s"] = r["oneshot"]["paired_bare_s"]
+            if eng != "networkx":
+                r["step"] = band_steps(scene, eng, args.seed, args.burn, args.bands)
+                r["step_s"] = r["step"]["median_s"]
+            results.append(r)
+            st = r.get("step")
+            sh = st["shares"] if st else {}
+            print(f"{R:>5} {paths:>8} {eng:<12} {1e3 * r['bare_s']:>9.2f} "
+                  f"{1e3 * r['oneshot_s']:>11.2f} {r['oneshot']['oneshot_over_bare']:>10.2f} "
+                  + (f"{1e3 * st['median_s']:>9.2f} {st['speedup']:>9.2f}  "
+                     f"{sh.get('solve', 0):.2f}/{sh.get('observe', 0):.2f}/"
+                     f"{sh.get('refresh', 0):.2f}" if st else f"{'-':>9} {'-':>9}"),
+                  flush=True)
     summary = {"targets": assess(results, args.sizes),
                "exponents": {"step": exponents(results, "step_s"),
                              "oneshot": exponents(results, "oneshot_s"),
                              "bare": exponents(results, "bare_s")}}
-    info["load_average_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
+    finish(info)
     print_summary(summary, args.sizes)
     doc = {"command": " ".join([prog] + list(argv or [])), "machine": info,
            "settings": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
            "results": results, "summary": summary}
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        path = args.out / "bench_engines.json"
+    if out is not None:
+        path = out / "bench_engines.json"
         path.write_text(json.dumps(doc, indent=1, default=float))
         print(f"wrote {path}")
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(markdown(doc))
-        print(f"wrote {args.markdown}")
+    if md is not None:
+        md.write_text(markdown(doc))
+        print(f"wrote {md}")
     return 0
+
+
+def main_engines(argv=None, prog: str | None = None) -> int:
+    """``python -m benchmarks engines ARGV`` (kept for callers of the former entry point)."""
+    from . import main
+
+    return main(["engines", *(argv or [])], prog=prog)
 
 
 def print_summary(summary, sizes):
@@ -247,6 +277,10 @@ def print_summary(summary, sizes):
         else:
             print(f"  {t['name']:<64s} {t['value']:8.2f}  target {t['target']:<7s} "
                   f"{'met' if t['met'] else 'NOT met'}")
+    if not any(summary["exponents"].values()):
+        print(f"growth exponents: not fitted (they need 3 sizes with R_s >= 90; this run has "
+              f"{' '.join(map(str, sizes))})")
+        return
     print("growth exponents k in t ~ n_sites^k (sizes R_s >= 90):")
     for kind, ex in summary["exponents"].items():
         for k, v in ex.items():
@@ -256,8 +290,8 @@ def print_summary(summary, sizes):
 def markdown(doc) -> str:
     """The run as markdown tables (docs/speed.md quotes them)."""
     res, m = doc["results"], doc["machine"]
-    out = [f"Generated by `{doc['command']}` on {describe(m)}; load at the end "
-           f"{'/'.join(f'{x:.2f}' for x in m['load_average_end'])}. Medians; ratios paired.\n"]
+    out = [(f"Generated by `{doc['command']}` on {describe(m)}; load at the end "
+           f"{'/'.join(f'{x:.2f}' for x in m['load_average_end'])}. Medians; ratios paired.\n")]
     for paths in ("free", "directed"):
         sub = [r for r in res if r["paths"] == paths]
         if not sub:
@@ -287,10 +321,13 @@ def markdown(doc) -> str:
         v = "-" if t["value"] is None else f"{t['value']:.2f}"
         met = "not assessed" if t["met"] is None else ("yes" if t["met"] else "**no**")
         out.append(f"| {t['name']} | {v} | {t['target']} | {met} |")
+    ex = doc["summary"]["exponents"]
+    if not any(ex.values()):
+        out.append("\nGrowth exponents: not fitted (they need 3 sizes with R_s >= 90).")
+        return "\n".join(out) + "\n"
     out.append("\n#### Growth exponents: t ~ n_sites^k (R_s >= 90)\n")
     out.append("| engine / paths | band step | one-shot | bare solve (paired with it) |")
     out.append("|---|---|---|---|")
-    ex = doc["summary"]["exponents"]
     for k in sorted(set(ex["step"]) | set(ex["oneshot"])):
         cells = [f"{ex[kind][k]:.2f}" if k in ex[kind] else "-" for kind in ("step", "oneshot",
                                                                              "bare")]

@@ -1,9 +1,10 @@
-"""What machine a benchmark ran on: CPU model, cores, load, memory, versions."""
+"""What machine a benchmark ran on (CPU model, cores, load, memory, versions), and progress."""
 
 from __future__ import annotations
 
 import os
 import platform
+import sys
 
 
 def cpu_model() -> str:
@@ -42,8 +43,31 @@ def machine_info() -> dict:
     return info
 
 
+def finish(info: dict) -> dict:
+    """Record the load at the end of the run in ``info`` (and return it)."""
+    info["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    return info
+
+
 def describe(info: dict) -> str:
     """One line: ``cpu, N cores, load a/b/c (1/5/15 min), M GiB``."""
     la = "/".join(f"{x:.2f}" for x in info["load_average"])
     return (f"{info['cpu']}, {info['cores']} cores, load {la} (1/5/15 min), "
             f"{info['memory_GiB']} GiB")
+
+
+def progress(prog: str, text: str) -> None:
+    """A progress line on stderr, only when stderr is a terminal (the results go to stdout)."""
+    if sys.stderr.isatty():
+        print(f"{prog}: {text}", file=sys.stderr, flush=True)
+
+
+def scene_or_error(flag: str, **fields):
+    """``Scene(**fields)``, or the scene's own message as a one-line user error naming ``flag``."""
+    from shearzone_graph import Scene
+    from shearzone_graph.cli import InputError
+
+    try:
+        return Scene(**fields)
+    except ValueError as exc:
+        raise InputError(f"{flag}: {exc}") from None

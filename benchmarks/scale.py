@@ -1,4 +1,4 @@
-"""Large lattices: one band per engine with its peak memory, and a long run.
+"""Large lattices: one band per engine with its peak memory.
 
 ``python -m benchmarks scale --sizes 600 2400``: for every size (``H = 0.75
 R_s``), path variant and engine that can serve it, a fresh process builds a
@@ -7,11 +7,8 @@ its first band (a full solve) and ``--bands`` more band steps
 (``Simulation.step``), and reports its peak resident memory (``ru_maxrss``)
 next to the estimate of :mod:`shearzone_graph.sizing`. One process at a time.
 Growth exponents of the time per band and of the peak memory in sites are
-fitted over the sizes.
-
-``python -m benchmarks run --split-radius 1200 --fill-height 900 --bands 10000``:
-one run of the dynamics with the fastest engine (``auto``), timed end to end
-(bands and analysis), with its peak memory and the fitted zone.
+fitted over the sizes. A scene this machine cannot hold is refused by
+:mod:`shearzone_graph.sizing` (reported in its row, nothing allocated).
 """
 
 from __future__ import annotations
@@ -27,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .machine import describe, machine_info
+from .machine import describe, finish, machine_info, progress, scene_or_error
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -69,11 +66,15 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int) -> dic
 
 
 def _run_child(args_list) -> dict:
-    env = dict(os.environ)
+    from shearzone_graph.cli import PROG_ENV, READY_ENV
+
+    env = {k: v for k, v in os.environ.items() if k not in (PROG_ENV, READY_ENV)}
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
                                      else "")
     out = subprocess.run([sys.executable, "-m", "benchmarks", "scale", "--child", *args_list],
-                         env=env, capture_output=True, text=True)
+                         env=env, capture_output=True, text=True, check=False)
+    if out.returncode in (130, -2):
+        raise KeyboardInterrupt
     if out.returncode != 0:
         return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -86,50 +87,89 @@ def _fit(pts):
     return float(np.polyfit(np.log(n), np.log(y), 1)[0])
 
 
-def main_scale(argv=None, prog="python -m benchmarks scale") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[1])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 600, 1200, 2400])
+def build_parser(prog: str | None = None):
+    """The parser of ``python -m benchmarks scale``."""
+    from shearzone_graph.cli import Parser, int_at_least, tool_prog
+    from shearzone_graph.engines import registered
+
+    ap = Parser(prog=prog or tool_prog("python -m benchmarks scale"),
+                description=__doc__.split("\n\n")[1])
+    ap.add_argument("--sizes", type=int_at_least(4, 100_000), nargs="+", metavar="R_S",
+                    default=[300, 600, 1200, 2400], help="split radii (H = 0.75 R_s)")
     ap.add_argument("--paths", nargs="+", default=["free", "directed"],
                     choices=["free", "directed"])
-    ap.add_argument("--engines", nargs="+", default=None, help="default: every engine that "
-                    "serves the scene (networkx only up to R_s = 150)")
-    ap.add_argument("--bands", type=int, default=5, help="band steps after the first band")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--markdown", type=Path, default=None)
+    ap.add_argument("--engines", nargs="+", default=None, choices=registered(), metavar="NAME",
+                    help="default: every engine that serves the scene (networkx only up to "
+                    f"R_s = 150); one of {', '.join(registered())}")
+    ap.add_argument("--bands", type=int_at_least(0), default=5, metavar="N",
+                    help="band steps after the first band")
+    ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
+    ap.add_argument("--out", default=None, metavar="DIR",
+                    help="folder for bench_scale.json (checked before any work)")
+    ap.add_argument("--markdown", default=None, metavar="FILE.md")
     ap.add_argument("--child", nargs=6, default=None, help=argparse.SUPPRESS)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def run(args, prog: str, argv) -> int:
+    """Measure every (size, paths, engine) in a fresh process each; ``argv`` is recorded."""
+    from shearzone_graph.cli import writable_file, writable_folder
+    from shearzone_graph.engines import get_engine, registered
+
     if args.child:
         R, H, paths, engine, bands, seed = args.child
         print(json.dumps(child(int(R), int(H), paths, engine, int(bands), int(seed))))
         return 0
-    from shearzone_graph import Scene
-    from shearzone_graph.engines import get_engine, registered
-
+    out = writable_folder(args.out, "--out") if args.out is not None else None
+    md = writable_file(args.markdown, "--markdown", (".md",)) if args.markdown else None
+    plan = []
+    for R in args.sizes:
+        H = round(0.75 * R)
+        for paths in args.paths:
+            scene = scene_or_error("--sizes", split_radius=R, fill_height=H, paths=paths)
+            names = args.engines or [n for n in registered() if n != "networkx" or R <= 150]
+            plan += [(R, H, paths, eng) for eng in names
+                     if get_engine(eng, scene).unsupported(scene) is None]
     info = machine_info()
     print(f"machine: {describe(info)}", flush=True)
     rows = []
     print(f"{'R_s':>5} {'H':>5} {'paths':>8} {'engine':<12} {'sites':>9} {'setup s':>8} "
           f"{'1st band s':>10} {'band s':>8} {'peak MiB':>9} {'added':>7} {'estimate':>9}")
-    for R in args.sizes:
-        H = round(0.75 * R)
-        for paths in args.paths:
-            scene = Scene(split_radius=R, fill_height=H, paths=paths)
-            names = args.engines or [n for n in registered() if n != "networkx" or R <= 150]
-            for eng in names:
-                if get_engine(eng, scene).unsupported(scene) is not None:
-                    continue
-                r = _run_child([str(R), str(H), paths, eng, str(args.bands), str(args.seed)])
-                r.update({"R_s": R, "H": H, "paths": paths, "engine": eng})
-                rows.append(r)
-                if "error" in r:
-                    print(f"{R:>5} {H:>5} {paths:>8} {eng:<12} error: {r['error']}", flush=True)
-                    continue
-                bs = r["band_step_s"]
-                print(f"{R:>5} {H:>5} {paths:>8} {eng:<12} {r['n_sites']:>9} {r['setup_s']:>8.2f} "
-                      f"{r['first_band_s']:>10.3f} {bs if bs is not None else float('nan'):>8.4f} "
-                      f"{r['peak_MiB']:>9.0f} {r['peak_over_start_MiB']:>7.0f} "
-                      f"{r['estimate_MiB']:>9.0f}", flush=True)
+    for i, (R, H, paths, eng) in enumerate(plan, 1):
+        progress(prog, f"{i} of {len(plan)}: R_s = {R}, {paths} paths, {eng}")
+        r = _run_child([str(R), str(H), paths, eng, str(args.bands), str(args.seed)])
+        r.update({"R_s": R, "H": H, "paths": paths, "engine": eng})
+        rows.append(r)
+        if "error" in r:
+            print(f"{R:>5} {H:>5} {paths:>8} {eng:<12} error: {r['error']}", flush=True)
+            continue
+        bs = r["band_step_s"]
+        print(f"{R:>5} {H:>5} {paths:>8} {eng:<12} {r['n_sites']:>9} {r['setup_s']:>8.2f} "
+              f"{r['first_band_s']:>10.3f} {bs if bs is not None else float('nan'):>8.4f} "
+              f"{r['peak_MiB']:>9.0f} {r['peak_over_start_MiB']:>7.0f} "
+              f"{r['estimate_MiB']:>9.0f}", flush=True)
+    ex = exponents(rows)
+    if not any(ex.values()):
+        print("growth exponents: not fitted (they need 2 sizes of an engine and paths)")
+    else:
+        print("growth exponents in sites (least squares over the sizes):")
+        for key, d in ex.items():
+            for k, v in sorted(d.items()):
+                print(f"  {key:<19s} {k:<22s} k = {v:.2f}")
+    finish(info)
+    doc = {"command": " ".join([prog] + list(argv or [])), "machine": info, "rows": rows,
+           "exponents": ex}
+    if out is not None:
+        (out / "bench_scale.json").write_text(json.dumps(doc, indent=1, default=float))
+        print(f"wrote {out / 'bench_scale.json'}")
+    if md is not None:
+        md.write_text(scale_markdown(doc))
+        print(f"wrote {md}")
+    return 0
+
+
+def exponents(rows) -> dict:
+    """Least-squares ``k`` in ``y ~ n_sites^k`` per quantity and engine/paths (>= 2 sizes)."""
     ex = {}
     for key in ("band_step_s", "first_band_s", "peak_over_start_MiB"):
         by = {}
@@ -137,29 +177,21 @@ def main_scale(argv=None, prog="python -m benchmarks scale") -> int:
             if "error" not in r and r.get(key):
                 by.setdefault(f"{r['engine']}/{r['paths']}", []).append((r["n_sites"], r[key]))
         ex[key] = {k: _fit(v) for k, v in by.items() if _fit(v) is not None}
-    print("growth exponents in sites (least squares over the sizes):")
-    for key, d in ex.items():
-        for k, v in sorted(d.items()):
-            print(f"  {key:<13s} {k:<22s} k = {v:.2f}")
-    info["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
-    doc = {"command": " ".join([prog] + list(argv or [])), "machine": info, "rows": rows,
-           "exponents": ex}
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "bench_scale.json").write_text(json.dumps(doc, indent=1, default=float))
-        print(f"wrote {args.out / 'bench_scale.json'}")
-    if args.markdown:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text(scale_markdown(doc))
-        print(f"wrote {args.markdown}")
-    return 0
+    return ex
+
+
+def main_scale(argv=None, prog: str | None = None) -> int:
+    """``python -m benchmarks scale ARGV``."""
+    from . import main
+
+    return main(["scale", *(argv or [])], prog=prog)
 
 
 def scale_markdown(doc) -> str:
-    out = [f"Generated by `{doc['command']}` on {describe(doc['machine'])}; one process per row, "
-           "one at a time.\n",
-           "| R_s | H | paths | engine | sites | arcs | set-up (s) | first band (s) | "
-           "band step (s) | peak RSS (MiB) | over the start (MiB) | estimate (MiB) |",
+    out = [(f"Generated by `{doc['command']}` on {describe(doc['machine'])}; one process per row, "
+           "one at a time.\n"),
+           ("| R_s | H | paths | engine | sites | arcs | set-up (s) | first band (s) | "
+           "band step (s) | peak RSS (MiB) | over the start (MiB) | estimate (MiB) |"),
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in doc["rows"]:
         if "error" in r:
@@ -181,64 +213,3 @@ def scale_markdown(doc) -> str:
                  for q in ("band_step_s", "first_band_s", "peak_over_start_MiB")]
         out.append(f"| {k} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
-
-
-def main_run(argv=None, prog="python -m benchmarks run") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[2])
-    ap.add_argument("--split-radius", type=int, default=1200)
-    ap.add_argument("--fill-height", type=int, default=900)
-    ap.add_argument("--disorder", type=float, default=0.5)
-    ap.add_argument("--paths", default="free", choices=["free", "directed"])
-    ap.add_argument("--bands", type=int, default=10_000)
-    ap.add_argument("--engine", default="auto")
-    ap.add_argument("--seed", type=int, default=2007)
-    ap.add_argument("--out", type=Path, default=None)
-    args = ap.parse_args(argv)
-    from shearzone_graph import Scene, Simulation
-    from shearzone_graph.sizing import estimate
-
-    info = machine_info()
-    print(f"machine: {describe(info)}", flush=True)
-    scene = Scene(split_radius=args.split_radius, fill_height=args.fill_height,
-                  disorder=args.disorder, paths=args.paths)
-    t0 = time.perf_counter()
-    sim = Simulation(scene, engine=args.engine, seed=args.seed)
-    setup = time.perf_counter() - t0
-    print(f"scene {scene.describe() if hasattr(scene, 'describe') else scene}; "
-          f"{scene.n_sites} sites; engine {sim.engine_name}; estimate "
-          f"{estimate(scene, sim.engine_name).gib:.2f} GiB", flush=True)
-    t1 = time.perf_counter()
-    done = 0
-    chunk = max(1, args.bands // 10)
-    while done < args.bands:
-        k = min(chunk, args.bands - done)
-        sim.run(k, progress=False)
-        done += k
-        print(f"  {done:>6} bands  {time.perf_counter() - t1:8.1f} s", flush=True)
-    bands_s = time.perf_counter() - t1
-    t2 = time.perf_counter()
-    res = sim.result()
-    analysis = time.perf_counter() - t2
-    total = time.perf_counter() - t0
-    sm = res.summary()
-    doc = {"command": " ".join([prog] + list(argv or [])), "machine": info,
-           "scene": scene.to_dict(), "engine": sim.engine_name, "bands": args.bands,
-           "setup_s": setup, "bands_s": bands_s, "analysis_s": analysis, "total_s": total,
-           "bands_per_s": args.bands / bands_s, "peak_MiB": _rss_mib(),
-           "timings": dict(sim.timings),
-           "summary": {k: sm[k] for k in ("R_c", "R_c_err", "W", "W_err", "m", "burn_in")
-                       if k in sm}}
-    print(f"total {total:.1f} s (set-up {setup:.1f} s, {args.bands} bands {bands_s:.1f} s = "
-          f"{doc['bands_per_s']:.1f} bands/s, analysis {analysis:.1f} s); peak "
-          f"{doc['peak_MiB']:.0f} MiB", flush=True)
-    tt = sum(sim.timings.values())
-    print("  parts: " + ", ".join(f"{k} {v:.1f} s ({100 * v / tt:.0f}%)"
-                                  for k, v in sim.timings.items()))
-    print("  " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                           for k, v in doc["summary"].items()))
-    info["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "bench_run.json").write_text(json.dumps(doc, indent=1, default=float))
-        print(f"wrote {args.out / 'bench_run.json'}")
-    return 0
