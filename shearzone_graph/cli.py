@@ -694,14 +694,6 @@ def cmd_validate(args) -> int:
 
 def cmd_bench(args) -> int:
     """``python -m benchmarks`` of the checkout (the engines timed side by side)."""
-    if _checkout("benchmarks") is None and _checkout("validation") is not None:
-        # A checkout from before the harness moved to benchmarks/: it is still in the package.
-        import importlib.util
-
-        if importlib.util.find_spec("shearzone_graph.bench") is not None:
-            from . import bench
-
-            return int(bench.main(args.rest) or 0)
     return _run_tool("benchmarks", "bench", args.rest)
 
 
