@@ -1,32 +1,235 @@
-"""The quick form of every validation entry runs and writes its PNG, CSV and JSON.
+"""Validation: quick forms that test physics, grading rules that can fail, docs bound to data.
 
-The verdicts themselves are findings, not test outcomes: a claim the model
-does not reproduce is reported in docs/validation.md, not hidden by a test.
+* every entry's quick form runs (one test each, well under 20 s), writes its PNG,
+  CSV and JSON, shows the physics it is about (e.g. the quick Fig. 5 transition
+  lies between H/R_s = 0.70 and 0.85), and regrades to the same claims from its CSV;
+* the grading rule: a 5-sigma deviation differs, a 1-sigma one is reproduced;
+* the committed claims (docs/figures/validation/*.json) are what the committed CSVs
+  give, and docs/validation.md's table is what those claims print;
+* grids never list a scene twice, and grids grouped by H/R_s have exact H/R_s;
+* the error bars of independent replicas cover (validation/calibration.py; the
+  full table with ``--full``), and docs/accuracy.md's table is the committed one.
 """
 
 import json
+import math
+import re
+from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
+from shearzone_graph.store import ResultStore
+from validation import calibration
 from validation.__main__ import main
-from validation.common import REGISTRY
+from validation.common import GRADES, K_SIGMA, REGISTRY, grade, grade_exceeds, run_entry
+from validation.regrade import DOCS_DATA, regrade
+from validation.report import claim_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _physics_fig1(out):
+    t = pd.read_csv(out / "fig1.csv").sort_values("fill_height")
+    assert t["m"].iloc[0] > 0.9 and t["m"].iloc[-1] < 0.1, t[["fill_height", "m"]]
+
+
+def _physics_fig2(out):
+    t = pd.read_csv(out / "fig2.csv")
+    for (a, rs), sub in t.groupby(["disorder", "split_radius"]):
+        rc = sub.sort_values("x")["Rc_over_Rs"].to_numpy()
+        assert np.all(np.diff(rc) < 0), f"R_c/R_s does not fall with H at alpha={a}, R_s={rs}: {rc}"
+
+
+def _physics_fig3(out):
+    t = pd.read_csv(out / "fig3.csv")
+    for (a, rs), sub in t.groupby(["disorder", "split_radius"]):
+        w = sub.sort_values("x")["W"].to_numpy()
+        assert np.all(np.diff(w) > 0), f"W does not grow with H at alpha={a}, R_s={rs}: {w}"
+
+
+def _physics_fig4(out):
+    t = pd.read_csv(out / "fig4.csv")
+    assert (t["h_top"] > 0).all() and (t["h_top"] < t["fill_height"]).all(), t[["fill_height", "h_top"]]
+
+
+def _physics_fig5(out):
+    rec = json.loads((out / "fig5.json").read_text())
+    xc = [f["x_c"] for f in rec["parameters"]["fits"]]
+    assert xc and all(0.70 <= x <= 0.85 for x in xc), xc
+
+
+def _physics_path(out):
+    rec = json.loads((out / "claim_path_refresh.json").read_text())
+    nn, path = (c for c in rec["claims"])
+    # refresh 'path': the mean strength creeps up, resolved (the quick run's fixed seeds)
+    assert path["ours"] > 0 and path["significance"] > K_SIGMA, (nn, path)
+
+
+def _physics_variants(out):
+    t = pd.read_csv(out / "variants.csv")
+    assert t["Rc_over_Rs"].between(0.5, 1.0).all(), t[["variant", "Rc_over_Rs"]]
+
+
+PHYSICS = {"fig1": _physics_fig1, "fig2": _physics_fig2, "fig3": _physics_fig3,
+           "fig4": _physics_fig4, "fig5": _physics_fig5, "claim_path_refresh": _physics_path,
+           "variants": _physics_variants}
+
+
+def test_every_entry_has_a_physics_check():
+    assert set(PHYSICS) == set(REGISTRY)
+
+
+def _same_claims(a, b):
+    assert [c["claim"] for c in a] == [c["claim"] for c in b]
+    for x, y in zip(a, b):
+        assert x["verdict"] == y["verdict"], x["claim"]
+        for k in ("ours", "ours_err", "total_err", "significance"):
+            u, v = x.get(k), y.get(k)
+            if u is None or v is None:
+                assert u is None and v is None, (x["claim"], k, u, v)
+            else:
+                assert math.isclose(u, v, rel_tol=1e-9, abs_tol=1e-12), (x["claim"], k, u, v)
 
 
 @pytest.mark.slow
-def test_quick_forms_write_outputs(tmp_path):
-    assert main(["run", "--form", "quick", "--out", str(tmp_path), "--jobs", "2"]) == 0
-    for name in REGISTRY:
-        out = tmp_path / "quick"
-        assert (out / f"{name}.png").stat().st_size > 1000
-        assert (out / f"{name}.csv").stat().st_size > 0
-        rec = json.loads((out / f"{name}.json").read_text())
-        assert rec["version"] and rec["root_seed"] and rec["claims"]
-        for c in rec["claims"]:
-            assert c["verdict"] in ("reproduced", "partly reproduced", "not reproduced")
-    # a rerun finds every point in the cache and runs nothing
-    assert main(["run", "fig1", "--form", "quick", "--out", str(tmp_path)]) == 0
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_quick_form(name, tmp_path):
+    store = ResultStore(tmp_path / "v.sqlite")
+    out = tmp_path / "quick"
+    rec = run_entry(REGISTRY[name], "quick", out, jobs=1, store=store, log=lambda s: None)
+    for ext in ("png", "csv", "json"):
+        assert (out / f"{name}.{ext}").stat().st_size > (1000 if ext == "png" else 0)
+    assert rec["version"] and rec["root_seed"] and rec["claims"]
+    assert all(c["verdict"] in GRADES for c in rec["claims"])
+    PHYSICS[name](out)
+    # the CSV alone regrades every claim to the same numbers
+    _same_claims(regrade(name, "quick", src=out)["claims"], rec["claims"])
+
+
+def test_rerun_computes_nothing(tmp_path):
+    """A second run of an entry finds every point in the store."""
+    from validation import entries
+
+    store = ResultStore(tmp_path / "v.sqlite")
+    old = entries.FIG1["quick"]
+    entries.FIG1["quick"] = dict(old, rs=10, H=(5, 7, 10), bands=60)
+    try:
+        log = []
+        run_entry(REGISTRY["fig1"], "quick", tmp_path, 1, store, log=log.append)
+        assert any("ran 3 of 3" in s for s in log)
+        log.clear()
+        run_entry(REGISTRY["fig1"], "quick", tmp_path, 1, store, log=log.append)
+        assert not log
+    finally:
+        entries.FIG1["quick"] = old
 
 
 def test_unknown_entry_is_an_error(tmp_path, capsys):
     assert main(["run", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown entry" in capsys.readouterr().err
+
+
+# --- the grading rule ---------------------------------------------------------------------
+def test_grade_rule_can_fail():
+    assert grade("x", 1.0 + 5e-3, 1e-3, 1.0).verdict == "differs"
+    c = grade("x", 1.0 + 1e-3, 1e-3, 1.0)
+    assert c.verdict == "reproduced" and math.isclose(c.significance, 1.0)
+    # a measured systematic widens the total error in quadrature
+    c = grade("x", 1.0 + 5e-3, 1e-3, 1.0, {"finite size": 3e-3})
+    assert math.isclose(c.total_err, math.sqrt(1e-6 + 9e-6)) and c.verdict == "reproduced"
+    assert grade("x", float("nan"), 1e-3, 1.0).verdict == "not tested"
+    # one-sided: an unresolved effect is not reproduced, nor is one of the wrong sign
+    assert grade_exceeds("x", 3.0, 1.0, 0.0).verdict == "reproduced"
+    assert grade_exceeds("x", 1.5, 1.0, 0.0).verdict == "differs"
+    assert grade_exceeds("x", 3.0, 1.0, 5.0, below=True).verdict == "differs"
+    assert grade_exceeds("x", 1.0, 1.0, 5.0, below=True).verdict == "reproduced"
+    assert K_SIGMA == 2.0   # stated once, in docs/validation.md as well
+    assert "within 2 total errors" in (ROOT / "docs" / "validation.md").read_text()
+
+
+@pytest.mark.parametrize("form", ["quick", "full"])
+def test_grids_list_each_scene_once(form):
+    for name, e in REGISTRY.items():
+        scenes = [p.scene for p in e.build(form)]
+        assert len(set(scenes)) == len(scenes), name
+
+
+def test_inexact_height_ratio_is_refused():
+    from validation.entries import scene
+
+    with pytest.raises(ValueError, match="not a positive integer"):
+        scene(90, 1.25, 0.43)
+    assert scene(90, 1.2, 0.43).fill_height == 108
+
+
+# --- the committed docs are the committed data --------------------------------------------
+COMMITTED = [n for n in REGISTRY if (DOCS_DATA / f"{n}.json").exists()]   # the page's order
+
+
+def test_every_entry_has_committed_claims():
+    assert set(COMMITTED) == set(REGISTRY)
+    for name in REGISTRY:
+        assert (DOCS_DATA / f"{name}.csv").exists() and (DOCS_DATA / f"{name}.png").exists()
+
+
+@pytest.mark.parametrize("name", COMMITTED)
+def test_committed_claims_are_what_the_committed_data_give(name, tmp_path):
+    rec = json.loads((DOCS_DATA / f"{name}.json").read_text())
+    got = regrade(name, rec["form"], src=DOCS_DATA, out=None)
+    _same_claims(got["claims"], rec["claims"])
+    # and docs/validation.md prints exactly these rows
+    page = (ROOT / "docs" / "validation.md").read_text()
+    for row in claim_rows(got):
+        assert row in page, f"docs/validation.md lacks or changed the row:\n{row}"
+
+
+def test_docs_table_has_no_stale_rows():
+    page = (ROOT / "docs" / "validation.md").read_text()
+    table = [ln for ln in page.splitlines() if re.match(r"\| (Fig|Refresh|Variant|↳)", ln)]
+    want = [r for n in COMMITTED for r in claim_rows(json.loads((DOCS_DATA / f"{n}.json").read_text()))]
+    assert table == want
+
+
+# --- calibration -----------------------------------------------------------------------------
+@pytest.mark.slow
+def test_replica_error_bars_cover(full, tmp_path):
+    """Scatter of independent replica means against their reported errors: ratio ~ 1.
+
+    The tolerance is 3 standard errors of the ratio, 3 / sqrt(2 (K - 1)) (a 0.3% false
+    alarm per observable at these fixed seeds).
+    """
+    form = "full" if full else "quick"
+    runs, tab = calibration.study(form, tmp_path, log=lambda s: None)
+    rep = tab[tab["estimator"] == "replicas"]
+    assert len(rep) == sum(len(cs.observables) for cs in calibration.SCENES[form])
+    for r in rep.itertuples():
+        tol = 3 / math.sqrt(2 * (r.runs - 1))
+        assert abs(r.ratio - 1) <= tol, (r.split_radius, r.fill_height, r.observable, r.ratio, tol)
+
+
+def test_accuracy_page_shows_the_committed_calibration():
+    d = ROOT / "docs" / "figures" / "accuracy"
+    tab = pd.read_csv(d / "calibration.csv")
+    runs = pd.read_csv(d / "calibration_runs.csv")
+    scenes = calibration.SCENES[json.loads((d / "calibration.json").read_text())["form"]]
+    again = calibration.table(runs, scenes)
+    assert np.allclose(again["ratio"], tab["ratio"], rtol=1e-9, equal_nan=True)
+    assert calibration.markdown(tab) in (ROOT / "docs" / "accuracy.md").read_text()
+
+
+def test_committed_continuum_table_is_the_continuum():
+    """validation/unger_curves.csv holds what the continuum solver gives (two rows re-solved)."""
+    from shearzone_graph.continuum import unger_curves
+    from validation import continuum_table
+
+    t = continuum_table.curves()
+    again = unger_curves([0.3, 1.0])
+    for col in ("Rc_over_Rs", "htop_over_Rs"):
+        for x, v in zip(again["H_over_Rs"], again[col]):
+            if np.isfinite(v):
+                assert math.isclose(continuum_table.at(x, col), v, rel_tol=1e-6), (x, col)
+    assert len(t) == len(continuum_table.grid())
+    tr = continuum_table.transition()
+    assert tr.closed_appears < tr.switch < tr.open_vanishes

@@ -33,54 +33,145 @@ import pandas as pd
 
 import shearzone_graph as szg
 from shearzone_graph import Scene
+from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
 from shearzone_graph.sweep import LocalExecutor, RunSpec, run_sweep, scene_word
 
 ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validation runs
 
 
+# Every claim is graded by one rule: our number reproduces the paper's if it lies within
+# K_SIGMA total errors of it, where the total error combines the statistical error with the
+# systematic errors measured for that claim (finite size, fit range, scaling exponent, ...).
+K_SIGMA = 2.0
+GRADES = ("reproduced", "differs", "not tested")
+
+
+def total_error(stat: float, systematics: dict | None = None) -> float:
+    """Quadrature sum of the statistical error and every measured systematic error.
+
+    A non-finite systematic is left out (it shows in the claim's detail as ``nan``); a
+    non-finite statistical error makes the total non-finite.
+    """
+    parts = [stat] + [abs(v) for v in (systematics or {}).values() if np.isfinite(v)]
+    return float(np.sqrt(np.sum(np.square(parts))))
+
+
 @dataclass
 class Claim:
-    """One published number against ours."""
+    """One published statement against our number, graded by :func:`grade`.
+
+    ``difference`` is ours minus the reference (for a one-sided claim: the distance
+    from the threshold, positive on the claimed side) and ``significance`` is that
+    difference in units of ``total_err``.
+    """
 
     claim: str
     paper: float | str
     ours: float
     ours_err: float
     tolerance: str
-    verdict: str            # "reproduced", "partly reproduced", "not reproduced"
+    verdict: str
     variant: str = "free, midpoint, stencil 8, refresh nn"
     detail: str = ""
+    systematics: dict = field(default_factory=dict)
+    total_err: float = float("nan")
+    difference: float = float("nan")
+    significance: float = float("nan")
 
     def to_dict(self):
-        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
-                for k, v in self.__dict__.items()}
+        def clean(v):
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (float, np.floating)):
+                return float(v) if np.isfinite(v) else None
+            return v
+        return {k: clean(v) for k, v in self.__dict__.items()}
 
 
-def within(ours, err, paper, tol_abs=0.0, k=2.0):
-    """Verdict: |ours - paper| <= k*err + tol_abs -> reproduced; <= 2x that -> partly."""
-    if not np.isfinite(ours):
-        return "not reproduced"
-    err = err if np.isfinite(err) else 0.0
-    d = abs(ours - paper)
-    lim = k * err + tol_abs
-    if d <= lim:
-        return "reproduced"
-    if d <= 2 * lim:
-        return "partly reproduced"
-    return "not reproduced"
+def _syst_text(systematics: dict) -> str:
+    return "".join(f", {k} {v:.2g}" for k, v in systematics.items())
+
+
+def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict | None = None,
+          detail: str = "", paper_label=None, **kw) -> Claim:
+    """Grade ``ours`` against the published ``paper`` value.
+
+    ``reproduced`` if ``|ours - paper| <= K_SIGMA * total``, ``differs`` otherwise (the
+    detail gives the difference and its significance), ``not tested`` if there is no
+    finite number or no finite error to judge it with.
+    """
+    systematics = dict(systematics or {})
+    tot = total_error(stat, systematics)
+    label = paper if paper_label is None else paper_label
+    tol = f"|ours - paper| <= {K_SIGMA:g} x total error"
+    if not (np.isfinite(ours) and np.isfinite(tot)):
+        return Claim(claim, label, float(ours), float(stat), tol, "not tested", detail=detail,
+                     systematics=systematics, **kw)
+    d = float(ours - paper)
+    sig = abs(d) / tot if tot > 0 else (0.0 if d == 0 else float("inf"))
+    verdict = "reproduced" if sig <= K_SIGMA else "differs"
+    text = (f"difference {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat {stat:.2g}"
+            f"{_syst_text(systematics)})")
+    return Claim(claim, label, float(ours), float(stat), tol, verdict,
+                 detail="; ".join(t for t in (text, detail) if t), systematics=systematics,
+                 total_err=tot, difference=d, significance=sig, **kw)
+
+
+def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
+                  systematics: dict | None = None, detail: str = "", below: bool = False,
+                  paper_label=None, **kw) -> Claim:
+    """Grade a one-sided claim: ``ours > threshold`` (``below``: ``ours < threshold``).
+
+    ``reproduced`` only if ours lies more than ``K_SIGMA`` total errors on the claimed
+    side; an effect that is not resolved, or has the wrong sign, ``differs``.
+    """
+    systematics = dict(systematics or {})
+    tot = total_error(stat, systematics)
+    label = paper_label if paper_label is not None else f"{'<' if below else '>'} {threshold:g}"
+    tol = (f"ours {'below' if below else 'above'} {threshold:g} by more than {K_SIGMA:g} x "
+           "total error")
+    if not (np.isfinite(ours) and np.isfinite(tot)):
+        return Claim(claim, label, float(ours), float(stat), tol, "not tested", detail=detail,
+                     systematics=systematics, **kw)
+    d = float(threshold - ours) if below else float(ours - threshold)
+    sig = d / tot if tot > 0 else (0.0 if d == 0 else float("inf") * np.sign(d))
+    verdict = "reproduced" if sig > K_SIGMA else "differs"
+    text = (f"{'below' if below else 'above'} the threshold by {d:+.3g} = {sig:+.1f} total "
+            f"errors (total {tot:.2g}: stat {stat:.2g}{_syst_text(systematics)})")
+    return Claim(claim, label, float(ours), float(stat), tol, verdict,
+                 detail="; ".join(t for t in (text, detail) if t), systematics=systematics,
+                 total_err=tot, difference=d, significance=sig, **kw)
+
+
+def not_tested(claim: str, paper, why: str, **kw) -> Claim:
+    """A claim of the paper that this validation does not measure, and why."""
+    return Claim(claim, paper, float("nan"), float("nan"), "", "not tested", detail=why, **kw)
 
 
 @dataclass
 class Point:
+    """A scene run as ``replicas`` independent runs of ``bands`` bands each.
+
+    The point's numbers are the replica means; their errors are the replicas' spread
+    (``shearzone_graph.stats.replica_estimate``), the estimator whose calibration
+    ``validation/calibration.py`` measures. With ``replicas = 1`` the errors are the
+    single run's block jackknife.
+    """
+
     scene: Scene
     bands: int
     observe: tuple = ("omega", "occurrence", "ends", "costs")
+    replicas: int = 1
 
 
-def _spec(p: Point) -> RunSpec:
+def _specs(p: Point) -> list[RunSpec]:
     engine = szg.fastest_engine(p.scene)
-    return RunSpec(p.scene, int(p.bands), engine, ROOT_SEED, (scene_word(p.scene), 0))
+    w = scene_word(p.scene)
+    return [RunSpec(p.scene, int(p.bands), engine, ROOT_SEED, (w, r), r) for r in range(p.replicas)]
+
+
+HEADLINE = ("R_c", "W", "h_top", "W_c", "m")
 
 
 def _record(got: dict) -> tuple[dict, dict]:
@@ -95,7 +186,38 @@ def _record(got: dict) -> tuple[dict, dict]:
                 "block_len": res["block_len"], "seed_entropy": res["seed"]["entropy"],
                 "seed_spawn_key": res["seed"]["spawn_key"], "version": res["version"],
                 "bands_used": res.get("bands_used"), "notes": "; ".join(res["notes"])})
+    if got["arrays"].get("mean_xi") is not None:   # the per-band mean strength
+        rec["mean_xi"] = np.asarray(got["arrays"]["mean_xi"], dtype=float)
     return rec, {k: v for k, v in got["arrays"].items() if k in ("omega", "occurrence")}
+
+
+def _combine(recs: list[dict], arrs: list[dict]) -> tuple[dict, dict]:
+    """One point from its replicas: means and spreads of the headline numbers."""
+    if len(recs) == 1:
+        return recs[0], arrs[0]
+    out = dict(recs[0])
+    for k in HEADLINE:
+        mean, err, n = replica_estimate([r[k] for r in recs])
+        out[k], out[f"{k}_err"], out[f"{k}_n"] = mean, err, n
+        within = np.array([np.nan if r[f"{k}_err"] is None else r[f"{k}_err"] for r in recs],
+                          dtype=float)
+        out[f"{k}_within_err"] = float(np.sqrt(np.nansum(within ** 2)) / max(n, 1))
+    for k in ("surface_status", "axis_status"):
+        st = sorted({r[k] for r in recs})
+        out[k] = st[0] if len(st) == 1 else "+".join(st)
+    out["stationary"] = all(r["stationary"] for r in recs)
+    for k in ("bands", "burn_in", "bands_used", "wall_s"):
+        out[k] = float(np.nansum([r[k] if r[k] is not None else np.nan for r in recs]))
+    for k in ("bands", "burn_in", "bands_used"):
+        out[k] = int(out[k])
+    out["wall_fraction"] = float(np.nanmean([r["wall_fraction"] for r in recs]))
+    for k in ("tau_open", "tau_end_r", "tau_cost"):
+        out[k] = float(np.nanmean([np.nan if r[k] is None else r[k] for r in recs]))
+    out["replicas"] = len(recs)
+    out["notes"] = " | ".join(r["notes"] for r in recs if r["notes"])
+    w = np.array([r["bands_used"] or 1 for r in recs], dtype=float)
+    arr = {k: sum(wi * a[k] for wi, a in zip(w, arrs)) / w.sum() for k in arrs[0]}
+    return out, arr
 
 
 def acquire(points: list[Point], store: ResultStore, jobs: int = 1,
@@ -104,20 +226,27 @@ def acquire(points: list[Point], store: ResultStore, jobs: int = 1,
 
     Each finished run is committed to the SQLite store in one transaction as it
     arrives, so an interrupted validation resumes where it stopped. Returns
-    ``(table, arrays)``: a DataFrame with one row per point, in order, and a
-    list of dicts of arrays.
+    ``(table, arrays)``: a DataFrame with one row per point, in order (replicas
+    combined), and a list of dicts of arrays (replica averages weighted by bands).
     """
-    specs = [_spec(p) for p in points]
+    scenes = [p.scene for p in points]
+    if len(set(scenes)) != len(scenes):
+        dup = next(s for s in scenes if scenes.count(s) > 1)
+        raise ValueError(f"the grid lists the scene R_s={dup.split_radius}, H={dup.fill_height}, "
+                         f"alpha={dup.disorder} twice")
+    per_point = [_specs(p) for p in points]
+    specs = [s for ss in per_point for s in ss]
     t0 = time.time()
     rep = run_sweep(specs, store, LocalExecutor(jobs), progress=False, source="validation")
     if rep.done:
-        log(f"  ran {rep.done} of {rep.planned} points ({rep.skipped} stored) "
+        log(f"  ran {rep.done} of {rep.planned} runs ({rep.skipped} stored) "
             f"in {time.time() - t0:.0f} s, jobs={jobs}")
     if rep.failed:
         raise RuntimeError(f"{len(rep.failed)} validation runs failed: {rep.failed[0]}")
     recs, arrs = [], []
-    for sp in specs:
-        rec, arr = _record(store.get(sp.key))
+    for ss in per_point:
+        got = [_record(store.get(sp.key)) for sp in ss]
+        rec, arr = _combine([g[0] for g in got], [g[1] for g in got])
         recs.append(rec)
         arrs.append(arr)
     return pd.DataFrame(recs), arrs
@@ -152,7 +281,8 @@ def run_entry(e: Entry, form: str, outdir: Path, jobs: int, store: ResultStore, 
     csv_df.to_csv(outdir / f"{e.name}.csv", index=False)
     record = {"entry": e.name, "title": e.title, "caption": e.caption, "form": form,
               "version": szg.__version__, "root_seed": ROOT_SEED,
-              "points": len(points), "bands_total": int(sum(p.bands for p in points)),
+              "points": len(points), "runs": int(sum(p.replicas for p in points)),
+              "bands_total": int(sum(p.bands * p.replicas for p in points)),
               "compute_s": float(table["wall_s"].sum()) if "wall_s" in table else 0.0,
               "wall_s": time.time() - t0, "parameters": params,
               "claims": [c.to_dict() for c in claims]}

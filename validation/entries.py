@@ -1,8 +1,13 @@
 """The paper's figures and claims, one entry each (see common.py for the machinery).
 
 Each entry states its grid for the ``quick`` form (CI) and the ``full`` form
-(the paper's sizes, as far as this machine allows), and the tolerance of each
-comparison next to the claim.
+(the paper's sizes, as far as this machine allows). Every claim is graded by one
+rule (``common.grade``): ours reproduces the paper's number if it lies within
+``K_SIGMA`` total errors of it; the total error combines the statistical error
+with the systematic errors that the entry measures for that claim. Each
+``analyse`` works from the table it writes as CSV (plus, optionally, the
+ensemble arrays for maps), so the committed CSV regrades every claim
+(``python -m validation.regrade``) and a test recomputes the published table.
 """
 
 from __future__ import annotations
@@ -16,12 +21,18 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from scipy.stats import norm  # noqa: E402
 
-from shearzone_graph import Scene, unger_curves, unger_transition  # noqa: E402
+from shearzone_graph import Scene  # noqa: E402
 
-from .common import Claim, Point, entry, within  # noqa: E402
+from . import continuum_table  # noqa: E402
+from .common import K_SIGMA, Claim, Point, entry, grade, grade_exceeds, not_tested  # noqa: E402
 
 DEFAULT = dict(stencil=8, paths="free", cost_rule="midpoint", refresh="nn")
+# Resampling: fixed generator seeds per entry, so a regrade reproduces every number.
+N_BOOT = 1000
+# A resampling confidence that corresponds to K_SIGMA one-sided standard errors.
+CONFIDENCE = float(norm.cdf(K_SIGMA))
 
 
 def full_bands(rs):
@@ -31,10 +42,35 @@ def full_bands(rs):
 
 
 def scene(rs, ratio, alpha, **kw):
+    """The scene at ``H = ratio * R_s`` exactly: a grid whose H/R_s is not an integer H refuses.
+
+    (Rounding H gave a different H/R_s at each R_s, so claims grouped by H/R_s lost sizes.)
+    """
+    H = ratio * rs
+    if abs(H - round(H)) > 1e-9 or round(H) < 1:
+        raise ValueError(f"H/R_s = {ratio:g} at R_s = {rs} gives H = {H:g}, not a positive "
+                         "integer: choose sizes for which every H/R_s of the grid is exact")
+    d = dict(DEFAULT)
+    d.update(kw)
+    return Scene(split_radius=int(rs), fill_height=int(round(H)), disorder=float(alpha), **d)
+
+
+def rounded_scene(rs, ratio, alpha, **kw):
+    """The scene at ``H = round(ratio * R_s)`` (Fig. 5, whose sizes are fitted one by one)."""
     d = dict(DEFAULT)
     d.update(kw)
     return Scene(split_radius=int(rs), fill_height=max(1, int(round(ratio * rs))),
                  disorder=float(alpha), **d)
+
+
+def unique_points(points):
+    """Points in order with repeated scenes dropped (rounding can map two H/R_s to one H)."""
+    seen, out = set(), []
+    for p in points:
+        if p.scene not in seen:
+            seen.add(p.scene)
+            out.append(p)
+    return out
 
 
 def _save(fig, outdir, name):
@@ -49,83 +85,214 @@ def _save(fig, outdir, name):
     plt.close(fig)
 
 
-def _nan(x):
+def _f(x):
     return float(x) if x is not None and np.isfinite(x) else float("nan")
 
 
+def _xkey(x):
+    return round(float(x), 6)
+
+
+def _scaled_back(t, col, scaled, by="split_radius"):
+    """Older committed tables hold only ``scaled = col / R_s``: restore ``col`` from it."""
+    if col not in t and scaled in t:
+        t[col] = t[scaled] * t[by]
+
+
+def _present(t, cols):
+    """The columns of ``cols`` that ``t`` has (older committed tables lack some)."""
+    return [c for c in cols if c in t]
+
+
+def _by_x(df):
+    """``df`` indexed by its H/R_s (rounded, so that equal ratios match)."""
+    return df.set_index(df["x"].map(_xkey))
+
+
+def weighted_slope(lx, ly, ey):
+    """Weighted least-squares slope of ``ly`` on ``lx`` (errors ``ey`` of ``ly``) and its error."""
+    lx, ly, ey = (np.asarray(a, dtype=float) for a in (lx, ly, ey))
+    w = 1.0 / np.maximum(ey, 1e-12) ** 2
+    xm = np.sum(w * lx) / w.sum()
+    sxx = np.sum(w * (lx - xm) ** 2)
+    slope = float(np.sum(w * (lx - xm) * ly) / sxx)
+    return slope, float(1.0 / np.sqrt(sxx))
+
+
 # --------------------------------------------------------------------------- Fig. 1
-FIG1 = {"quick": dict(rs=30, H=(20, 30), alpha=0.43, bands=1500),
-        "full": dict(rs=150, H=(100, 150), alpha=0.43, bands=3000)}
+FIG1 = {"quick": dict(rs=30, H=(18, 23, 30), alpha=0.43, bands=800, replicas=1),
+        "full": dict(rs=150, H=(100, 115, 150), alpha=0.43, bands=1000, replicas=4)}
 
 
 def fig1_build(form):
     g = FIG1[form]
-    return [Point(Scene(split_radius=g["rs"], fill_height=H, disorder=g["alpha"]), g["bands"])
-            for H in g["H"]]
+    return [Point(Scene(split_radius=g["rs"], fill_height=H, disorder=g["alpha"]), g["bands"],
+                  replicas=g["replicas"]) for H in g["H"]]
 
 
 def fig1_analyse(form, table, arrays, outdir):
     g = FIG1[form]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    claims = []
-    for ax, (_, row), arr, kind in zip(axes, table.iterrows(), arrays, ["open", "closed"]):
-        P = arr["occurrence"]
-        with np.errstate(divide="ignore"):
-            im = ax.imshow(np.log10(P.T), origin="lower", cmap="gray_r", aspect="equal",
-                           vmin=-4, vmax=0)
-        ax.set_title(f"R_s={g['rs']}, H={row['fill_height']} ({kind}); m={row['m']:.3f}")
-        ax.set_xlabel("r")
-        ax.set_ylabel("h")
-        want = 1.0 if kind == "open" else 0.0
-        claims.append(Claim(f"Fig. 1: H={row['fill_height']} gives a{'n' if kind == 'open' else ''} "
-                            f"{kind} zone (m = {want:.0f})", want, row["m"], row["m_err"],
-                            "|m - paper| <= 0.1",
-                            "reproduced" if abs(row["m"] - want) <= 0.1 else "not reproduced"))
-    fig.colorbar(im, ax=axes, label="log10 P(r, h)")
-    _save(fig, outdir, "fig1")
-    return claims, table[["split_radius", "fill_height", "disorder", "m", "m_err", "bands",
-                          "burn_in"]], g
+    t = table.sort_values("fill_height").reset_index(drop=True)
+    lo, mid, hi = t.iloc[0], t.iloc[len(t) // 2], t.iloc[-1]
+    claims = [grade(f"Fig. 1: H = {int(lo['fill_height'])} gives an open zone (m = 1)", lo["m"],
+                    lo["m_err"], 1.0),
+              grade(f"Fig. 1: H = {int(hi['fill_height'])} gives a closed zone (m = 0)", hi["m"],
+                    hi["m_err"], 0.0)]
+    if len(t) > 2:
+        claims.append(grade_exceeds(
+            f"Fig. 1: H = {int(mid['fill_height'])} (H/R_s = {mid['fill_height'] / g['rs']:.2f}) lies "
+            "in the transition: open and closed bands both occur", min(mid["m"], 1 - mid["m"]),
+            mid["m_err"], 0.0, paper_label="0 < m < 1",
+            detail=f"m = {mid['m']:.3f}; ours is min(m, 1 - m)"))
+    else:
+        claims.append(not_tested("Fig. 1: the middle panel (H = 115 at R_s = 150) lies in the "
+                                 "transition", "0 < m < 1", "the table has no middle height"))
+    if arrays is not None:
+        fig, axes = plt.subplots(1, len(t), figsize=(5 * len(t), 4))
+        order = np.argsort(table["fill_height"].to_numpy())
+        for ax, i in zip(np.atleast_1d(axes), order):
+            row, P = table.iloc[i], arrays[i]["occurrence"]
+            with np.errstate(divide="ignore"):
+                im = ax.imshow(np.log10(P.T), origin="lower", cmap="gray_r", aspect="equal",
+                               vmin=-4, vmax=0)
+            ax.set_title(f"R_s={g['rs']}, H={int(row['fill_height'])}; m={row['m']:.3f}")
+            ax.set_xlabel("r")
+            ax.set_ylabel("h")
+        fig.colorbar(im, ax=axes, label="log10 P(r, h)")
+        _save(fig, outdir, "fig1")
+    cols = ["split_radius", "fill_height", "disorder", "m", "m_err", "bands", "burn_in",
+            "wall_fraction"]
+    return claims, t[_present(t, cols)], g
 
 
 # --------------------------------------------------------------------------- Fig. 2
-FIG2 = {"quick": dict(rs=30, ratios=(0.2, 0.4, 0.6), alphas=(0.0, 0.43, 0.5, 0.6), bands=1500),
+FIG2 = {"quick": dict(rs=30, ratios=(0.2, 0.4, 0.6), alphas=(0.0, 0.43, 0.5, 0.6), bands=600,
+                      size_check=dict(rs=60, alpha=0.5), replicas=1),
         "full": dict(rs=90, ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7),
-                     alphas=(0.0, 0.43, 0.5, 0.6), bands=6000)}
+                     alphas=(0.0, 0.43, 0.5, 0.6), bands=1500,
+                     size_check=dict(rs=300, alpha=0.5, bands=3000), replicas=4)}
 
 
 def fig2_build(form):
     g = FIG2[form]
-    return [Point(scene(g["rs"], x, a), g["bands"]) for a in g["alphas"] for x in g["ratios"]]
+    pts = [Point(scene(g["rs"], x, a), g["bands"], replicas=g["replicas"])
+           for a in g["alphas"] for x in g["ratios"]]
+    c = g["size_check"]
+    pts += [Point(scene(c["rs"], x, c["alpha"]), c.get("bands", g["bands"]), replicas=g["replicas"])
+            for x in g["ratios"]]
+    return pts
 
 
 def empirical_rc(x):
     return 1.0 - np.asarray(x) ** 2.5
 
 
+def _rms_scores(t, rc):
+    """RMS deviation from the empirical law over H/R_s <= 0.6, per alpha.
+
+    ``rc``: R_c/R_s of the rows of ``t``, shape ``(n,)`` or ``(resamples, n)``.
+    """
+    rc = np.atleast_2d(rc)
+    ok = ((t["surface_status"] == "ok") & (t["x"] <= 0.6 + 1e-9)).to_numpy()
+    dev = rc - empirical_rc(t["x"].to_numpy())
+    out = {}
+    for a in sorted(t["disorder"].unique()):
+        sel = ok & (t["disorder"] == a).to_numpy()
+        out[a] = (np.sqrt(np.mean(dev[:, sel] ** 2, axis=1)) if sel.any()
+                  else np.full(len(rc), np.nan))
+    return out
+
+
 def fig2_analyse(form, table, arrays, outdir):
     g = FIG2[form]
     rs = g["rs"]
     t = table.copy()
-    t["x"] = t["fill_height"] / rs
-    t["Rc_over_Rs"] = t["R_c"] / rs
-    t["Rc_err"] = t["R_c_err"] / rs
-    xs = np.linspace(0.02, 0.74, 80)
-    cont = unger_curves(xs)
+    t["x"] = t["fill_height"] / t["split_radius"]
+    _scaled_back(t, "R_c", "Rc_over_Rs")
+    _scaled_back(t, "R_c_err", "Rc_err")
+    t["Rc_over_Rs"] = t["R_c"] / t["split_radius"]
+    t["Rc_err"] = t["R_c_err"] / t["split_radius"]
+    main = t[t["split_radius"] == rs].reset_index(drop=True)
+    big = _by_x(t[t["split_radius"] == g["size_check"]["rs"]])
+    ref = _by_x(main[main["disorder"] == g["size_check"]["alpha"]])
+    claims = []
+    # R_s has no effect once R_s >> 10: R_c/R_s at the larger size minus at R_s, per H/R_s
+    shift = {}
+    for x in ref.index:
+        if x in big.index:
+            d = float(big.loc[x, "Rc_over_Rs"] - ref.loc[x, "Rc_over_Rs"])
+            e = float(np.hypot(big.loc[x, "Rc_err"], ref.loc[x, "Rc_err"]))
+            shift[x] = d
+            claims.append(grade(f"Fig. 2: R_s does not matter: R_c/R_s(R_s={g['size_check']['rs']}) "
+                                f"- R_c/R_s(R_s={rs}) at H/R_s={x:g}, alpha={g['size_check']['alpha']:g}",
+                                d, e, 0.0))
+    if not shift:
+        claims.append(not_tested(f"Fig. 2: R_s does not matter (R_s = {g['size_check']['rs']} "
+                                 f"against {rs})", 0.0, "the table has no larger size"))
+    # the best alpha, with a resampling confidence: each R_c/R_s drawn within its error,
+    # plus the finite-size shift measured above (coherent over alphas and H/R_s)
+    rc0 = main["Rc_over_Rs"].to_numpy()
+    er0 = main["Rc_err"].fillna(0.0).to_numpy()
+    fs = np.array([shift.get(_xkey(x), 0.0) for x in main["x"]])
+    scores = {a: float(v[0]) for a, v in _rms_scores(main, rc0).items()}
+    rng = np.random.default_rng(2)
+    rc = (rc0 + rng.normal(0.0, 1.0, (N_BOOT, len(rc0))) * er0
+          + rng.normal(0.0, 1.0, (N_BOOT, 1)) * fs)
+    res = _rms_scores(main, rc)
+    alphas = list(res)
+    S = np.column_stack([np.where(np.isfinite(res[a]), res[a], np.inf) for a in alphas])
+    best = np.array(alphas)[np.argmin(S, axis=1)]
+    wins = {a: int(np.sum(best == a)) for a in alphas}
+    pair = int(np.sum(np.isin(best, (0.43, 0.5))))
+    conf = {a: w / N_BOOT for a, w in wins.items()}
+    detail = ("RMS deviation of R_c/R_s from the law, H/R_s <= 0.6: " + ", ".join(
+        f"alpha={a:g}: {v:.4f}" for a, v in scores.items()) + "; fraction of resamples in which "
+        "each alpha is best: " + ", ".join(f"{a:g}: {c:.2f}" for a, c in conf.items()) +
+        f" (R_c/R_s resampled within its error and the finite-size shift to R_s = "
+        f"{g['size_check']['rs']})")
+    tol = f"best in at least {CONFIDENCE:.3f} of resamples ({K_SIGMA:g} one-sided sigma)"
+    p05 = conf.get(0.5, 0.0)
+    claims.append(Claim("Fig. 2: alpha = 0.5 matches 1 - R_c/R_s = (H/R_s)^2.5 best (of 0, 0.43, "
+                        "0.5, 0.6)", 0.5, p05, float("nan"), tol,
+                        "reproduced" if p05 >= CONFIDENCE else "differs", detail=detail))
+    pc = pair / N_BOOT
+    claims.append(Claim("Fig. 2: alpha ~ 0.5 (0.43 or 0.5) matches the law better than 0 and 0.6",
+                        "0.43-0.5", pc, float("nan"), tol,
+                        "reproduced" if pc >= CONFIDENCE else "differs",
+                        detail="ours: fraction of resamples in which 0.43 or 0.5 is best"))
+    # more disorder lowers R_c, per H/R_s
+    a0 = _by_x(main[main["disorder"] == 0.0])
+    a6 = _by_x(main[main["disorder"] == 0.6])
+    for x in a0.index.intersection(a6.index):
+        d = float(a6.loc[x, "Rc_over_Rs"] - a0.loc[x, "Rc_over_Rs"])
+        e = float(np.hypot(a6.loc[x, "Rc_err"], a0.loc[x, "Rc_err"]))
+        claims.append(grade_exceeds(f"Fig. 2: more disorder lowers R_c: R_c/R_s(alpha=0.6) - "
+                                    f"R_c/R_s(alpha=0) at H/R_s={x:g}", d, e, 0.0))
+    # log-log slope at the two smallest H/R_s against 2.5 (the paper: deviates slightly)
+    sub = main[main["disorder"] == 0.5].sort_values("x")
+    y = 1 - sub["Rc_over_Rs"].to_numpy()
+    ey = sub["Rc_err"].to_numpy()
+    x = sub["x"].to_numpy()
+    if len(sub) >= 2 and y[0] > 0 and y[1] > 0:
+        dl = np.log(x[1] / x[0])
+        sl = float(np.log(y[1] / y[0]) / dl)
+        se = float(np.hypot(ey[0] / y[0], ey[1] / y[1]) / dl)
+        claims.append(grade_exceeds(f"Fig. 2 inset: log-log slope of 1 - R_c/R_s at H/R_s = "
+                                    f"{x[0]:g}, {x[1]:g}, alpha = 0.5, lies below 2.5 (the paper: "
+                                    "deviates slightly from the power law)", sl, se, 2.5,
+                                    below=True,
+                                    detail="continuum small-H law: 1 - R_c/R_s = x^2/2 + x^4/4"))
+    cont = continuum_table.curves()
+    cont = cont[cont["H_over_Rs"] <= 0.74]
+    xs = cont["H_over_Rs"].to_numpy()
     fig, (ax, ins) = plt.subplots(1, 2, figsize=(11, 4.2))
     ax.plot(cont["H_over_Rs"], cont["Rc_over_Rs"], "k-", label="continuum (alpha = 1)")
     ax.plot(xs, empirical_rc(xs), "k--", label="1 - (H/R_s)^2.5")
-    chi = {}
-    for a, sub in t.groupby("disorder"):
-        ax.errorbar(sub["x"], sub["Rc_over_Rs"], sub["Rc_err"], fmt="o", ms=4, capsize=2,
-                    label=f"alpha = {a:g}")
-        # The empirical law is a fit to experiments over H/R_s <~ 0.6 with its own
-        # scatter; our error bars (~1e-3) are far smaller, so shapes are compared
-        # by the RMS deviation over that range, not by a chi2 in our errors.
-        ok = (sub["surface_status"] == "ok") & (sub["x"] <= 0.6 + 1e-9)
-        res = (sub["Rc_over_Rs"] - empirical_rc(sub["x"]))[ok]
-        chi[a] = float(np.sqrt(np.mean(res ** 2))) if ok.sum() else float("nan")
-        y = 1 - sub["Rc_over_Rs"]
-        ins.errorbar(sub["x"], y, sub["Rc_err"], fmt="o", ms=4, capsize=2, label=f"alpha = {a:g}")
+    for (a, r), sub in t.groupby(["disorder", "split_radius"]):
+        lab = f"alpha = {a:g}" + ("" if r == rs else f", R_s = {r}")
+        mk = "o" if r == rs else "s"
+        ax.errorbar(sub["x"], sub["Rc_over_Rs"], sub["Rc_err"], fmt=mk, ms=4, capsize=2, label=lab)
+        ins.errorbar(sub["x"], 1 - sub["Rc_over_Rs"], sub["Rc_err"], fmt=mk, ms=4, capsize=2)
     ins.plot(cont["H_over_Rs"], 1 - cont["Rc_over_Rs"], "k-")
     ins.plot(xs, xs ** 2.5, "k--")
     ins.set_xscale("log")
@@ -135,56 +302,47 @@ def fig2_analyse(form, table, arrays, outdir):
     ax.set_xlabel("H/R_s")
     ax.set_ylabel("R_c/R_s")
     ax.set_title(f"surface position, R_s = {rs}")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     _save(fig, outdir, "fig2")
-    graded = {k: v for k, v in chi.items() if np.isfinite(v)}
-    best = min(graded, key=graded.get) if graded else float("nan")
-    claims = [Claim("Fig. 2: the alpha that best matches 1 - R_c/R_s = (H/R_s)^2.5", 0.5, best,
-                    float("nan"), "best of {0, 0.43, 0.5, 0.6} by RMS deviation: 0.5 reproduced; 0.43 or 0.6 partly",
-                    "reproduced" if best == 0.5 else ("partly reproduced" if best in (0.43, 0.6)
-                                                      else "not reproduced"),
-                    detail="RMS deviation of R_c/R_s from the empirical law, H/R_s <= 0.6: " + ", ".join(
-                        f"alpha={k:g}: {v:.4f}" for k, v in chi.items()))]
-    # more disorder lowers R_c: mean difference alpha=0.6 minus alpha=0 over common H
-    a0 = t[t["disorder"] == 0.0].set_index("x")
-    a6 = t[t["disorder"] == 0.6].set_index("x")
-    common = a0.index.intersection(a6.index)
-    d = (a6.loc[common, "Rc_over_Rs"] - a0.loc[common, "Rc_over_Rs"])
-    de = np.sqrt(a6.loc[common, "Rc_err"] ** 2 + a0.loc[common, "Rc_err"] ** 2)
-    dm, dme = float(d.mean()), float(np.sqrt((de ** 2).sum()) / len(d))
-    claims.append(Claim("Fig. 2: more disorder lowers R_c (R_c(0.6) - R_c(0) averaged over H, /R_s)",
-                        "> 0", dm, dme, "reproduced if > 2 sigma above 0",
-                        "reproduced" if dm > 2 * dme else ("partly reproduced" if dm > 0
-                                                            else "not reproduced")))
-    # log-log slope at the smallest H/R_s against 2.5 (the paper: deviates slightly)
-    sub = t[t["disorder"] == 0.5].sort_values("x")
-    if len(sub) >= 2:
-        y = 1 - sub["Rc_over_Rs"].to_numpy()
-        x = sub["x"].to_numpy()
-        ok = y > 0
-        if ok.sum() >= 2:
-            sl = np.diff(np.log(y[ok]))[0] / np.diff(np.log(x[ok]))[0]
-            claims.append(Claim("Fig. 2 inset: log-log slope of 1 - R_c/R_s at the two smallest "
-                                "H/R_s, alpha = 0.5 (paper: deviates slightly from 2.5)", 2.5,
-                                float(sl), float("nan"), "reproduced if below 2.4 (towards the "
-                                "continuum's small-H exponent 2)",
-                                "reproduced" if sl < 2.4 else "not reproduced",
-                                detail="continuum small-H law: 1 - R_c/R_s = x^2/2 + x^4/4"))
-    cols = ["disorder", "split_radius", "fill_height", "x", "Rc_over_Rs", "Rc_err", "W", "W_err",
-            "surface_status", "m", "bands", "burn_in", "tau_end_r"]
-    return claims, t[cols], dict(g, rms_deviation=chi)
+    cols = ["disorder", "split_radius", "fill_height", "x", "R_c", "R_c_err", "Rc_over_Rs",
+            "Rc_err", "W", "W_err", "surface_status", "m", "bands", "burn_in", "tau_end_r",
+            "wall_fraction"]
+    return claims, t[_present(t, cols)], dict(g, rms_deviation=scores, best_alpha_confidence=conf)
 
 
 # --------------------------------------------------------------------------- Fig. 3
-FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=1500),
+FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=800,
+                      replicas=1),
         "full": dict(sets=((0.43, (90, 150, 300, 600)), (0.0, (150, 300))),
-                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None)}
+                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None, replicas=1)}
+# Fit ranges of the exponent beta (W ~ H^beta): the claim's range and the two alternatives
+# whose spread is the fit-range systematic.
+BETA_RANGE = (0.0, 0.5)
+BETA_ALTERNATIVES = ((0.0, 0.4), (0.2, 0.5))
 
 
 def fig3_build(form):
     g = FIG3[form]
-    return [Point(scene(rs, x, a), g["bands"] or full_bands(rs)) for a, rss in g["sets"]
-            for rs in rss for x in g["ratios"]]
+    return [Point(scene(rs, x, a), g["bands"] or full_bands(rs), replicas=g["replicas"])
+            for a, rss in g["sets"] for rs in rss for x in g["ratios"]]
+
+
+def _beta(sub, lo, hi):
+    ok = ((sub["surface_status"] == "ok") & (sub["x"] >= lo - 1e-9) & (sub["x"] <= hi + 1e-9)
+          & np.isfinite(sub["W"]) & np.isfinite(sub["W_err"]))
+    if ok.sum() < 3:
+        return float("nan"), float("nan")
+    return weighted_slope(np.log(sub["fill_height"][ok]), np.log(sub["W"][ok]),
+                          (sub["W_err"] / sub["W"])[ok])
+
+
+def size_exponent(sub, value, err):
+    """Exponent k of ``value ~ R_s^k`` over the sizes in ``sub`` (weighted), and its error."""
+    ok = np.isfinite(sub[value]) & np.isfinite(sub[err]) & (sub[err] > 0)
+    if ok.sum() < 2:
+        return float("nan"), float("nan")
+    return weighted_slope(np.log(sub["split_radius"][ok]), np.log(sub[value][ok]),
+                          (sub[err] / sub[value])[ok])
 
 
 def fig3_analyse(form, table, arrays, outdir):
@@ -193,85 +351,145 @@ def fig3_analyse(form, table, arrays, outdir):
     t["x"] = t["fill_height"] / t["split_radius"]
     t["W_scaled"] = t["W"] / t["split_radius"] ** (2 / 3)
     t["W_scaled_err"] = t["W_err"] / t["split_radius"] ** (2 / 3)
+    claims, expo = [], []
+    for (a, rs), sub in t.groupby(["disorder", "split_radius"]):
+        b, be = _beta(sub, *BETA_RANGE)
+        alt = [_beta(sub, *r)[0] for r in BETA_ALTERNATIVES]
+        syst = float(np.nanmax(np.abs(np.array(alt) - b))) if np.isfinite(alt).any() else np.nan
+        expo.append(dict(disorder=a, split_radius=rs, beta=b, beta_err=be, fit_range=syst))
+        claims.append(grade(f"Fig. 3: W ~ H^beta, beta close to 2/3 (alpha={a:g}, R_s={rs}, "
+                            f"H/R_s <= {BETA_RANGE[1]:g})", b, be, 2 / 3,
+                            {"fit range": syst}))
+    # collapse of W/R_s^(2/3) at alpha = 0.43: W ~ R_s^k at fixed H/R_s, k = 2/3 if it collapses
+    col = t[(t["disorder"] == 0.43) & (t["surface_status"] == "ok")]
+    ks = []
+    for x, sub in col.groupby(col["x"].map(_xkey)):
+        if sub["split_radius"].nunique() < 3:
+            continue
+        k, ke = size_exponent(sub, "W", "W_err")
+        big = sub[sub["split_radius"] > sub["split_radius"].min()]
+        k2 = size_exponent(big, "W", "W_err")[0]
+        ks.append(dict(x=x, k=k, k_err=ke, fit_range=abs(k2 - k) if np.isfinite(k2) else np.nan,
+                       sizes=",".join(str(int(r)) for r in sorted(sub["split_radius"]))))
+    K = pd.DataFrame(ks)
+    if len(K):
+        inner = K[K["x"] <= 0.5 + 1e-9]
+        w = 1 / inner["k_err"] ** 2
+        kbar = float(np.sum(w * inner["k"]) / w.sum())
+        kerr = float(1 / np.sqrt(w.sum()))
+        chi2 = float(np.sum(w * (inner["k"] - kbar) ** 2) / max(len(inner) - 1, 1))
+        fr = float(np.nanmean(inner["fit_range"]))
+        claims.append(grade("Fig. 3: W/R_s^(2/3) collapses over R_s at alpha = 0.43: W ~ R_s^k "
+                            "with k = 2/3 at fixed H/R_s <= 0.5", kbar, kerr, 2 / 3,
+                            {"size range": fr},
+                            detail=f"weighted mean of k over H/R_s; chi2/dof of k about it "
+                            f"{chi2:.1f}; per H/R_s: " + ", ".join(
+                                f"{r.x:g}: {r.k:.3f}+-{r.k_err:.3f}" for r in K.itertuples())
+                            + f"; size range: k without the smallest R_s"))
+        for r in K[K["x"] > 0.6 + 1e-9].itertuples():
+            claims.append(grade_exceeds(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
+                                        f"H/R_s={r.x:g} differs from 2/3", abs(r.k - 2 / 3),
+                                        r.k_err, 0.0, {"size range": r.fit_range},
+                                        detail=f"k = {r.k:.3f}; ours is |k - 2/3|"))
+    # alpha = 0 wider than alpha = 0.43 at the same R_s
+    for rs in sorted(set(t[t["disorder"] == 0.0]["split_radius"])
+                     & set(t[t["disorder"] == 0.43]["split_radius"])):
+        a0 = t[(t["disorder"] == 0.0) & (t["split_radius"] == rs)].set_index("fill_height")
+        a4 = t[(t["disorder"] == 0.43) & (t["split_radius"] == rs)].set_index("fill_height")
+        c = a0.index.intersection(a4.index)
+        q = (a0.loc[c, "W"] / a4.loc[c, "W"]).to_numpy()
+        qe = q * np.hypot(a0.loc[c, "W_err"] / a0.loc[c, "W"], a4.loc[c, "W_err"] / a4.loc[c, "W"])
+        ok = np.isfinite(q) & np.isfinite(qe)
+        r = float(np.mean(q[ok]))
+        re = float(np.sqrt(np.sum(qe[ok] ** 2)) / ok.sum())
+        claims.append(grade_exceeds(f"Fig. 3: smaller alpha gives wider zones: W(alpha=0)/"
+                                    f"W(alpha=0.43), R_s={rs}, mean over H/R_s", r, re, 1.0))
     fig, ax = plt.subplots(figsize=(6, 4.5))
     xs = np.linspace(0.05, 0.75, 50)
     ax.plot(xs, xs ** (2 / 3), "k-", label="(H/R_s)^(2/3)")
-    claims = []
-    expo = []
     for (a, rs), sub in t.groupby(["disorder", "split_radius"]):
         ax.errorbar(sub["x"], sub["W_scaled"], sub["W_scaled_err"], fmt="o-", ms=4, capsize=2,
                     label=f"alpha={a:g}, R_s={rs}")
-        ok = (sub["surface_status"] == "ok") & (sub["x"] <= 0.5) & np.isfinite(sub["W"])
-        if ok.sum() >= 3:
-            lx, ly = np.log(sub["fill_height"][ok]), np.log(sub["W"][ok])
-            w = 1 / np.maximum(sub["W_err"][ok] / sub["W"][ok], 1e-3) ** 2
-            p, cov = np.polyfit(lx, ly, 1, w=np.sqrt(w), cov="unscaled")
-            expo.append((a, rs, p[0], float(np.sqrt(cov[0, 0]))))
     ax.set_xlabel("H/R_s")
     ax.set_ylabel("W / R_s^(2/3)")
     ax.set_yscale("log")
     ax.set_xscale("log")
     ax.legend(fontsize=7)
     _save(fig, outdir, "fig3")
-    for a, rs, e, ee in expo:
-        claims.append(Claim(f"Fig. 3: W ~ H^beta, beta close to 2/3 (alpha={a:g}, R_s={rs}, "
-                            "H/R_s <= 0.5)", 2 / 3, e, ee, "reproduced if |beta - 2/3| <= 2 err + 0.05",
-                            within(e, ee, 2 / 3, 0.05)))
-    # collapse: spread of W/R_s^(2/3) among R_s at alpha = 0.43
-    sub = t[(t["disorder"] == 0.43) & (t["surface_status"] == "ok") & (t["x"] <= 0.5)]
-    chis = []
-    for x, grp in sub.groupby("x"):
-        if len(grp) >= 2:
-            v, e = grp["W_scaled"].to_numpy(), np.maximum(grp["W_scaled_err"].to_numpy(), 1e-6)
-            mu = np.sum(v / e ** 2) / np.sum(1 / e ** 2)
-            chis.append(float(np.sum(((v - mu) / e) ** 2) / (len(v) - 1)))
-    if chis:
-        c = float(np.mean(chis))
-        claims.append(Claim("Fig. 3: W/R_s^(2/3) collapses over R_s at alpha = 0.43 (H/R_s <= 0.5)",
-                            "collapse", c, float("nan"), "collapse quality chi2/dof <= 3 reproduced, "
-                            "<= 10 partly", "reproduced" if c <= 3 else
-                            ("partly reproduced" if c <= 10 else "not reproduced"),
-                            detail="chi2/dof of W/R_s^(2/3) about its weighted mean at each H/R_s"))
-    # alpha = 0 wider than alpha = 0.43 at the same R_s
-    rs_common = set(t[t["disorder"] == 0.0]["split_radius"]) & set(t[t["disorder"] == 0.43]["split_radius"])
-    for rs in sorted(rs_common):
-        a0 = t[(t["disorder"] == 0.0) & (t["split_radius"] == rs)].set_index("x")["W"]
-        a4 = t[(t["disorder"] == 0.43) & (t["split_radius"] == rs)].set_index("x")["W"]
-        r = float(np.nanmean(a0 / a4))
-        claims.append(Claim(f"Fig. 3: smaller alpha gives wider zones (W(0)/W(0.43), R_s={rs})", "> 1",
-                            r, float("nan"), "reproduced if > 1", "reproduced" if r > 1 else
-                            "not reproduced"))
-    cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled", "W_scaled_err",
-            "surface_status", "R_c", "bands", "burn_in", "tau_end_r"]
-    return claims, t[cols], dict(g, exponents=expo)
+    cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled",
+            "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r"]
+    return claims, t[cols], dict(g, exponents=expo, size_exponents=K.to_dict("records"))
 
 
 # --------------------------------------------------------------------------- Fig. 4
-FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=1500),
-        "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.25, 1.5, 2.0), alpha=0.43, bands=None,
-                     extra=((600, (1.0, 1.5)),))}
+FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=800, replicas=1),
+        "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.2, 1.5, 2.0), alpha=0.43,
+                     bands=None, extra=((90, (2.5,)), (150, (2.5,))), replicas=1)}
+# beyond this H/R_s the paper says h_top lies above the continuum (zones touch the bottom)
+FIG4_ABOVE = 2.0
 
 
 def fig4_build(form):
     g = FIG4[form]
     pts = [(rs, x) for rs in g["rss"] for x in g["ratios"]]
     pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
-    return [Point(scene(rs, x, g["alpha"]), g["bands"] or full_bands(rs)) for rs, x in pts]
+    return [Point(scene(rs, x, g["alpha"]), g["bands"] or full_bands(rs), replicas=g["replicas"])
+            for rs, x in pts]
 
 
 def fig4_analyse(form, table, arrays, outdir):
     g = FIG4[form]
     t = table.copy()
     t["x"] = t["fill_height"] / t["split_radius"]
+    _scaled_back(t, "h_top", "htop_over_Rs")
+    _scaled_back(t, "h_top_err", "htop_err")
     t["htop_over_Rs"] = t["h_top"] / t["split_radius"]
     t["htop_err"] = t["h_top_err"] / t["split_radius"]
     t["Wc_scaled"] = t["W_c"] / t["split_radius"] ** (2 / 3)
     t["Wc_scaled_err"] = t["W_c_err"] / t["split_radius"] ** (2 / 3)
-    xs = np.linspace(0.75, 2.2, 40)
-    cont = unger_curves(xs)
+    # rows of older tables whose H was rounded (H/R_s not one of the grid's exact ratios)
+    exact = t["x"].map(lambda x: any(abs(x - c) < 1e-9 for c in continuum_table.CLAIM_X))
+    dropped = [f"R_s={int(r.split_radius)}, H={int(r.fill_height)}" for r in t[~exact].itertuples()]
+    t = t[exact].reset_index(drop=True)
+    g = dict(g, dropped_inexact_H=dropped) if dropped else g
+    claims = []
+    for x, sub in t.groupby(t["x"].map(_xkey)):
+        sub = sub.sort_values("split_radius")
+        row = sub.iloc[-1]
+        c = continuum_table.at(x, "htop_over_Rs")
+        fs = (abs(row["htop_over_Rs"] - sub.iloc[-2]["htop_over_Rs"]) if len(sub) > 1
+              else float("nan"))
+        syst = {f"finite size (R_s {int(sub.iloc[-2]['split_radius'])} -> "
+                f"{int(row['split_radius'])})": fs} if len(sub) > 1 else {}
+        detail = f"axis fit status {row['axis_status']}; continuum {c:.4f}"
+        if x > FIG4_ABOVE:
+            claims.append(grade_exceeds(f"Fig. 4: h_top/R_s lies above the continuum at "
+                                        f"H/R_s={x:g} (R_s={int(row['split_radius'])})",
+                                        _f(row["htop_over_Rs"]) - c, _f(row["htop_err"]), 0.0,
+                                        syst, detail=detail + "; ours is h_top/R_s - continuum"))
+        else:
+            claims.append(grade(f"Fig. 4: h_top/R_s follows the continuum at H/R_s={x:g} "
+                                f"(R_s={int(row['split_radius'])})", _f(row["htop_over_Rs"]),
+                                _f(row["htop_err"]), c, syst, detail=detail))
+    # W_c ~ R_s^(2/3): exponent of W_c vs R_s at each H/R_s (weighted by the W_c errors)
+    wc = []
+    for x, sub in t.groupby(t["x"].map(_xkey)):
+        sub = sub[(sub["axis_status"] == "ok")]
+        if sub["split_radius"].nunique() < 2:
+            continue
+        k, ke = size_exponent(sub, "W_c", "W_c_err")
+        big = sub[sub["split_radius"] > sub["split_radius"].min()]
+        k2 = size_exponent(big, "W_c", "W_c_err")[0]
+        sizes = ", ".join(str(int(r)) for r in sorted(sub["split_radius"]))
+        wc.append(dict(x=x, k=k, k_err=ke))
+        claims.append(grade(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:g} (R_s = {sizes})", k, ke,
+                            2 / 3, {"size range": abs(k2 - k) if np.isfinite(k2) else np.nan},
+                            detail="weighted fit of ln W_c on ln R_s; size range: without the "
+                            "smallest R_s"))
+    cont = continuum_table.curves()
+    cont = cont[cont["H_over_Rs"] >= 0.75]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     a1.plot(cont["H_over_Rs"], cont["htop_over_Rs"], "k-", label="continuum")
-    claims = []
     for rs, sub in t.groupby("split_radius"):
         a1.errorbar(sub["x"], sub["htop_over_Rs"], sub["htop_err"], fmt="o--", ms=4, capsize=2,
                     label=f"R_s={rs}")
@@ -284,104 +502,148 @@ def fig4_analyse(form, table, arrays, outdir):
     a1.legend(fontsize=8)
     a2.legend(fontsize=8)
     _save(fig, outdir, "fig4")
-    big = t[t["split_radius"] == max(g["rss"])]
-    cmap = dict(zip(np.round(cont["H_over_Rs"], 6), cont["htop_over_Rs"]))
-    for _, row in big.iterrows():
-        c = float(unger_curves([row["x"]])["htop_over_Rs"].iloc[0])
-        claims.append(Claim(f"Fig. 4: h_top/R_s follows the continuum at H/R_s={row['x']:.2f} "
-                            f"(R_s={row['split_radius']})", c, _nan(row["htop_over_Rs"]),
-                            _nan(row["htop_err"]), "reproduced if within 2 err + 0.03",
-                            within(_nan(row["htop_over_Rs"]), _nan(row["htop_err"]), c, 0.03),
-                            detail=f"axis fit status {row['axis_status']}"))
-    # W_c ~ R_s^(2/3): exponent of W_c vs R_s at each H/R_s
-    for x, sub in t.groupby("x"):
-        ok = (sub["axis_status"] == "ok") & np.isfinite(sub["W_c"])
-        if ok.sum() >= 2:
-            lx, ly = np.log(sub["split_radius"][ok]), np.log(sub["W_c"][ok])
-            if ok.sum() > 2:
-                p, cov = np.polyfit(lx, ly, 1, cov=True)
-                err = float(np.sqrt(cov[0, 0]))
-            else:   # two sizes: the slope, its error from the two W_c errors
-                p = np.polyfit(lx, ly, 1)
-                rel = (sub["W_c_err"][ok] / sub["W_c"][ok]).to_numpy()
-                err = float(np.sqrt(np.sum(rel ** 2)) / abs(np.diff(lx.to_numpy())[0]))
-            claims.append(Claim(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:.2f}", 2 / 3, float(p[0]), err,
-                                "reproduced if within 2 err + 0.1", within(float(p[0]), err, 2 / 3, 0.1)))
-    del cmap
-    cols = ["split_radius", "fill_height", "x", "htop_over_Rs", "htop_err", "W_c", "W_c_err",
-            "Wc_scaled", "axis_status", "m", "bands", "burn_in"]
-    return claims, t[cols], g
+    cols = ["split_radius", "fill_height", "x", "h_top", "h_top_err", "htop_over_Rs", "htop_err",
+            "W_c", "W_c_err", "Wc_scaled", "axis_status", "m", "bands", "burn_in",
+            "wall_fraction"]
+    return claims, t[_present(t, cols)], dict(g, size_exponents=wc)
 
 
 # --------------------------------------------------------------------------- Fig. 5
-FIG5 = {"quick": dict(rss=(15, 30), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1), bands=1500),
+FIG5 = {"quick": dict(rss=(10, 15, 20), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0), bands=400,
+                      replicas=1),
         "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
                                                     0.9, 0.95, 1.0, 1.1), bands=None,
-                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),))}
+                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),), replicas=1)}
+# the finite-size fit uses sizes from this R_s on as its alternative (size-range systematic)
+FIG5_MIN_RS_ALT = 75
+# bootstrap replicates of the per-size fits (each replicate refits every size)
+FIG5_BOOT = {"quick": 100, "full": 200}
 
 
 def fig5_build(form):
     g = FIG5[form]
     pts = [(rs, x) for rs in g["rss"] for x in g["ratios"]]
     pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
-    return [Point(scene(rs, x, 0.0), g["bands"] or full_bands(rs), observe=("omega",))
-            for rs, x in pts]
+    return unique_points([Point(rounded_scene(rs, x, 0.0), g["bands"] or full_bands(rs),
+                                observe=("omega",), replicas=g["replicas"]) for rs, x in pts])
 
 
 def _mstep(x, xc, d):
     return 0.5 * (1 - erf((x - xc) / d))
 
 
-def _fit_m(x, m, e):
+def _fit_m(x, m, e, p0=(0.75, 0.1)):
     e = np.maximum(e, 0.01)
-    p, cov = curve_fit(_mstep, x, m, p0=(0.75, 0.1), sigma=e, bounds=([0.2, 1e-3], [2.0, 2.0]))
-    return p, np.sqrt(np.diag(cov))
+    p, cov = curve_fit(_mstep, x, m, p0=p0, sigma=e, bounds=([0.2, 1e-3], [2.0, 2.0]))
+    return p
 
 
-def fig5_analyse(form, table, arrays, outdir, n_boot=200):
+def _x_inf(rsv, xc, nu_inv):
+    A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
+    coef = np.linalg.lstsq(A, xc, rcond=None)[0]
+    return float(coef[0]), A @ coef
+
+
+def fig5_analyse(form, table, arrays, outdir):
     g = FIG5[form]
-    t = table.copy()
+    n_boot = FIG5_BOOT[form]
+    t = table.drop_duplicates(["split_radius", "fill_height"]).copy()
     t["x"] = t["fill_height"] / t["split_radius"]
-    rng = np.random.default_rng(5)
-    fits = []
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    xs = np.linspace(0.4, 1.2, 200)
-    for rs, sub in t.groupby("split_radius"):
-        sub = sub.sort_values("x")
-        x, m, e = sub["x"].to_numpy(), sub["m"].to_numpy(), sub["m_err"].fillna(0).to_numpy()
-        a1.errorbar(x, m, e, fmt="o", ms=4, capsize=2, label=f"R_s={rs}")
+    sizes = sorted(t["split_radius"].unique())
+    data = {}
+    for rs in sizes:
+        sub = t[t["split_radius"] == rs].sort_values("x")
+        data[rs] = (sub["x"].to_numpy(), sub["m"].to_numpy(), sub["m_err"].fillna(0).to_numpy())
+    fits = {}
+    for rs, (x, m, e) in data.items():
         try:
-            p, pe = _fit_m(x, m, e)
+            fits[rs] = _fit_m(x, m, e)
         except (RuntimeError, ValueError):
-            continue
-        boots = []
-        for _ in range(n_boot):
+            pass
+    sizes = [rs for rs in sizes if rs in fits]
+    # parametric bootstrap: replicate b redraws m at every size; a replicate in which any
+    # size's fit fails is dropped as a whole and counted (no wrap-around, no silent loss)
+    rng = np.random.default_rng(5)
+    boots, failed = [], 0
+    for _ in range(n_boot):
+        row = []
+        for rs in sizes:
+            x, m, e = data[rs]
             mb = np.clip(m + rng.normal(0, np.maximum(e, 0.01)), 0, 1)
             try:
-                boots.append(_fit_m(x, mb, e)[0])
+                row.append(_fit_m(x, mb, e, p0=fits[rs]))
             except (RuntimeError, ValueError):
-                pass
-        boots = np.array(boots)
-        fits.append(dict(split_radius=rs, x_c=p[0], width=p[1], x_c_err=boots[:, 0].std(),
-                         width_err=boots[:, 1].std(), boots=boots))
-        a1.plot(xs, _mstep(xs, *p), "-", lw=1)
-    t_tr = unger_transition()
+                row = None
+                break
+        if row is None:
+            failed += 1
+        else:
+            boots.append(row)
+    B = np.array(boots)            # (replicates, sizes, 2)
+    claims = []
+    F = pd.DataFrame([dict(split_radius=rs, x_c=fits[rs][0], width=fits[rs][1],
+                           x_c_err=float(B[:, i, 0].std()) if len(B) else np.nan,
+                           width_err=float(B[:, i, 1].std()) if len(B) else np.nan)
+                      for i, rs in enumerate(sizes)])
+    boot_note = f"{len(B)} bootstrap replicates, {failed} with a failed fit dropped"
+    params = dict(g, fits=F.to_dict("records"), bootstrap=dict(replicates=len(B), failed=failed))
+    if len(F) >= 3 and len(B):
+        rsv = F["split_radius"].to_numpy(float)
+        lr = np.log(rsv)
+        slope = float(np.polyfit(lr, np.log(F["width"]), 1)[0])
+        sl_b = np.array([np.polyfit(lr, np.log(b[:, 1]), 1)[0] for b in B])
+        slope_err = float(sl_b.std())
+        big = rsv >= FIG5_MIN_RS_ALT
+        slope_big = float(np.polyfit(lr[big], np.log(F["width"][big]), 1)[0]) if big.sum() >= 2 \
+            else float("nan")
+        claims.append(grade("Fig. 5: transition width ~ R_s^(-1/2)", slope, slope_err, -0.5,
+                            {f"size range (R_s >= {FIG5_MIN_RS_ALT})": abs(slope_big - slope)},
+                            detail=boot_note))
+        # finite-size scaling: x_c(R) = x_inf + a R^(-1/nu), 1/nu = -slope (the width law)
+        nu_inv = max(-slope, 0.1)
+        xc = F["x_c"].to_numpy()
+        xinf, pred = _x_inf(rsv, xc, nu_inv)
+        resid = (xc - pred) / np.maximum(F["x_c_err"].to_numpy(), 1e-4)
+        fss_chi2 = float(np.sum(resid ** 2) / max(len(rsv) - 2, 1))
+        xb = np.array([_x_inf(rsv, b[:, 0], nu_inv)[0] for b in B])
+        xinf_err = float(xb.std())
+        lo = _x_inf(rsv, xc, max(nu_inv - K_SIGMA * slope_err, 0.1))[0]
+        hi = _x_inf(rsv, xc, nu_inv + K_SIGMA * slope_err)[0]
+        s_exp = max(abs(lo - xinf), abs(hi - xinf)) / K_SIGMA
+        x_big = _x_inf(rsv[big], xc[big], nu_inv)[0] if big.sum() >= 3 else float("nan")
+        x_one = _x_inf(rsv, xc, 1.0)[0]
+        syst = {"shift exponent": s_exp,
+                f"size range (R_s >= {FIG5_MIN_RS_ALT})": abs(x_big - xinf)}
+        tr = continuum_table.transition()
+        c = grade("Fig. 5: transition point (H/R_s)_c from finite-size scaling", xinf, xinf_err,
+                  0.735, syst, detail="")
+        tot = c.total_err
+        c.detail += (f"; x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), chi2/dof = {fss_chi2:.2f}; "
+                     f"exponent 1/nu +- {K_SIGMA:g} sigma gives {min(lo, hi):.4f} to "
+                     f"{max(lo, hi):.4f} (systematic: that half-range / {K_SIGMA:g}); exponent 1 "
+                     f"gives {x_one:.4f}; R_s >= {FIG5_MIN_RS_ALT} only gives {x_big:.4f}; "
+                     f"against the continuum: open family vanishes {tr.open_vanishes:.4f} "
+                     f"({abs(xinf - tr.open_vanishes) / tot:.1f} total errors), switch "
+                     f"{tr.switch:.4f} ({abs(xinf - tr.switch) / tot:.1f}); per size: " +
+                     ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" for r, a, b in
+                               zip(F["split_radius"], F["x_c"], F["x_c_err"])) + "; " + boot_note)
+        claims.append(c)
+        params.update(fss=dict(nu_inv=nu_inv, x_inf=xinf, x_inf_err=xinf_err, chi2_dof=fss_chi2,
+                               exponent_range=[lo, hi], exponent_one=x_one, large_sizes=x_big))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    xs = np.linspace(0.4, 1.2, 200)
+    for rs, (x, m, e) in data.items():
+        a1.errorbar(x, m, e, fmt="o", ms=4, capsize=2, label=f"R_s={rs}")
+        if rs in fits:
+            a1.plot(xs, _mstep(xs, *fits[rs]), "-", lw=1)
+    t_tr = continuum_table.transition()
     for v, ls in ((t_tr.switch, "-"), (t_tr.closed_appears, ":"), (t_tr.open_vanishes, ":")):
         a1.axvline(v, color="k", ls=ls, lw=0.8)
     a1.set_xlabel("H/R_s")
     a1.set_ylabel("m = omega(0, H)/Omega")
     a1.legend(fontsize=8)
-    claims = []
-    F = pd.DataFrame([{k: v for k, v in f.items() if k != "boots"} for f in fits])
-    if len(F) >= 2:
+    if len(F):
         rsv = F["split_radius"].to_numpy(float)
-        # width exponent: bootstrap the log-log slope
-        sl = []
-        for b in range(n_boot):
-            wb = np.array([f["boots"][b % len(f["boots"]), 1] for f in fits])
-            sl.append(np.polyfit(np.log(rsv), np.log(wb), 1)[0])
-        slope = float(np.polyfit(np.log(rsv), np.log(F["width"]), 1)[0])
-        slope_err = float(np.std(sl))
         a2.errorbar(rsv, F["width"], F["width_err"], fmt="o", label="transition width")
         a2.plot(rsv, F["width"].iloc[0] * (rsv / rsv[0]) ** -0.5, "k--", label="slope -1/2")
         a2.set_xscale("log")
@@ -389,39 +651,15 @@ def fig5_analyse(form, table, arrays, outdir, n_boot=200):
         a2.set_xlabel("R_s")
         a2.set_ylabel("width of m(H/R_s)")
         a2.legend(fontsize=8)
-        claims.append(Claim("Fig. 5: transition width ~ R_s^(-1/2)", -0.5, slope, slope_err,
-                            "reproduced if within 2 err + 0.1", within(slope, slope_err, -0.5, 0.1)))
-        # finite-size scaling: x_c(R) = x_inf + a R^(-1/nu) with 1/nu = -slope (the width law);
-        # bootstrap over the per-size fits.
-        nu_inv = max(-slope, 0.1)
-        def xinf_of(xc):
-            A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
-            return np.linalg.lstsq(A, xc, rcond=None)[0][0]
-        xinf = float(xinf_of(F["x_c"].to_numpy()))
-        A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
-        coef = np.linalg.lstsq(A, F["x_c"].to_numpy(), rcond=None)[0]
-        resid = (F["x_c"].to_numpy() - A @ coef) / np.maximum(F["x_c_err"].to_numpy(), 1e-4)
-        fss_chi2 = float(np.sum(resid ** 2) / max(len(rsv) - 2, 1))
-        xb = [xinf_of(np.array([f["boots"][b % len(f["boots"]), 0] for f in fits]))
-              for b in range(n_boot)]
-        xinf_err = float(np.std(xb))
-        claims.append(Claim("Fig. 5: transition point (H/R_s)_c from finite-size scaling", 0.735,
-                            xinf, xinf_err, "reproduced if within 2 err + 0.02",
-                            within(xinf, xinf_err, 0.735, 0.02),
-                            detail=f"x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), quality chi2/dof = "
-                            f"{fss_chi2:.2f} (bootstrap errors of x_c); per size: " + ", ".join(
-                                f"R_s={int(r)}: {xc:.3f}+-{xe:.3f}" for r, xc, xe in
-                                zip(F["split_radius"], F["x_c"], F["x_c_err"])) +
-                            f"; continuum switch {t_tr.switch:.4f}, open vanishes {t_tr.open_vanishes:.4f}"))
     _save(fig, outdir, "fig5")
     cols = ["split_radius", "fill_height", "x", "m", "m_err", "tau_open", "bands", "burn_in"]
-    return claims, t[cols], dict(g, fits=F.to_dict("records") if len(F) else [])
+    return claims, t[cols], params
 
 
 # --------------------------------------------------------------------------- refresh `path`
-# Power of the drift test, measured (R_s = 20, H = 13, 15000 bands, 5 seeds): nn stationary 5/5
-# (z <= 3.1), path flagged 4/5 (z = 2.4, 10.0, 12.9, 15.1, 16.2).
-PATHREF = {"quick": dict(rs=20, H=13, bands=15000), "full": dict(rs=30, H=20, bands=40000)}
+PATHREF = {"quick": dict(rs=12, H=8, bands=6000), "full": dict(rs=30, H=20, bands=40000)}
+# the mean strength is written (and judged) as means over blocks of this many bands
+PATH_BLOCK = 20
 
 
 def path_build(form):
@@ -430,47 +668,105 @@ def path_build(form):
     return [Point(s, g["bands"], ("costs",)), Point(s.replace(refresh="path"), g["bands"], ("costs",))]
 
 
+def _creep(y, start):
+    """Slope of ``y`` against ln(t) from ``start`` on, and its error (residuals' tau_int)."""
+    from shearzone_graph.stats import log_drift_z
+
+    t = np.arange(1, len(y) + 1, dtype=float)
+    A = np.column_stack([np.ones(len(y) - start), np.log(t[start:])])
+    coef = np.linalg.lstsq(A, y[start:], rcond=None)[0]
+    z, tau = log_drift_z(y, start)
+    return float(coef[1]), float(abs(coef[1] / z)) if z else float("nan"), tau
+
+
 def path_analyse(form, table, arrays, outdir):
     g = PATHREF[form]
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.bar(["nn", "path"], table["stationary"].astype(int))
-    ax.set_ylabel("reported stationary (1) / not (0)")
+    if "mean_xi" in table:   # from the runs: block means of the mean strength per band
+        n = min(len(v) for v in table["mean_xi"]) // PATH_BLOCK * PATH_BLOCK
+        series = pd.DataFrame({"band": np.arange(n // PATH_BLOCK) * PATH_BLOCK + PATH_BLOCK / 2})
+        for rule, v in zip(table["refresh"], table["mean_xi"]):
+            series[f"mean_xi_{rule}"] = np.asarray(v[:n], float).reshape(-1, PATH_BLOCK).mean(1)
+    else:                    # from the committed CSV
+        series = table
+    if "mean_xi_nn" not in series:   # an older table without the creep series
+        why = "the committed table holds no mean-strength series; rerun the entry"
+        return ([not_tested("Refresh 'nn': the mean strength reaches a steady state (no creep)",
+                            "slope 0", why),
+                 not_tested("Refresh 'path': the mean strength creeps up (no steady state)",
+                            "> 0", why)], series, g)
+    claims = []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for rule in ("nn", "path"):
+        y = series[f"mean_xi_{rule}"].to_numpy()
+        start = len(y) // 10
+        s, se, tau = _creep(y, start)
+        ax.plot(series["band"], y, lw=0.8, label=f"refresh {rule}")
+        detail = (f"slope of the mean strength against ln(band) over bands "
+                  f"{int(series['band'].iloc[start])}-{int(series['band'].iloc[-1])} (means over "
+                  f"{PATH_BLOCK} bands); residual tau_int {tau:.0f} blocks")
+        if rule == "path":
+            claims.append(grade_exceeds("Refresh 'path': the mean strength creeps up (no steady "
+                                        "state)", s, se, 0.0, detail=detail))
+        else:
+            claims.append(grade("Refresh 'nn': the mean strength reaches a steady state (no creep)",
+                                s, se, 0.0, detail=detail))
+    ax.set_xscale("log")
+    ax.set_xlabel("band")
+    ax.set_ylabel("mean strength variable xi")
+    ax.legend(fontsize=8)
     _save(fig, outdir, "claim_path_refresh")
-    nn_ok = bool(table["stationary"].iloc[0])
-    path_bad = not bool(table["stationary"].iloc[1])
-    claims = [Claim("Refresh 'path' reaches no steady state; 'nn' does", "path: no; nn: yes",
-                    float(path_bad and nn_ok), float("nan"),
-                    "reproduced if nn is reported stationary and path is not",
-                    "reproduced" if (nn_ok and path_bad) else "not reproduced",
-                    detail="; ".join(f"{r}: {n}" for r, n in zip(["nn", "path"], table["notes"])))]
-    return claims, table[["refresh", "stationary", "burn_in", "bands", "notes"]], g
+    return claims, series, g
 
 
 # --------------------------------------------------------------------------- variants
-VARIANTS = {"quick": dict(rs=30, bands=1500), "full": dict(rs=90, bands=3000)}
+VARIANTS = {"quick": dict(rs=30, bands=600, replicas=1), "full": dict(rs=90, bands=1500, replicas=4)}
 VARIANT_GRID = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
                 for c in ("midpoint", "arrival") for s in (8, 16)]
+PAPER_VARIANT = "free/midpoint/8"
 
 
 def variants_build(form):
     g = VARIANTS[form]
     pts = []
     for v in VARIANT_GRID:
-        pts.append(Point(scene(g["rs"], 0.5, 0.5, **v), g["bands"]))
-        pts.append(Point(scene(g["rs"], 0.25, 0.5, **v), g["bands"]))
+        # one R_s, nothing grouped across sizes: the rounded H (and its exact H/R_s) will do
+        pts.append(Point(rounded_scene(g["rs"], 0.5, 0.5, **v), g["bands"], replicas=g["replicas"]))
+        pts.append(Point(rounded_scene(g["rs"], 0.25, 0.5, **v), g["bands"],
+                         replicas=g["replicas"]))
     return pts
 
 
 def variants_analyse(form, table, arrays, outdir):
     g = VARIANTS[form]
     t = table.copy()
-    t["x"] = t["fill_height"] / t["split_radius"]
-    t["Rc_over_Rs"] = t["R_c"] / t["split_radius"]
-    t["Rc_err"] = t["R_c_err"] / t["split_radius"]
+    if "variant" not in t:
+        t["x"] = t["fill_height"] / t["split_radius"]
+        t["Rc_over_Rs"] = t["R_c"] / t["split_radius"]
+        t["Rc_err"] = t["R_c_err"] / t["split_radius"]
+        t["variant"] = t["paths"] + "/" + t["cost_rule"] + "/" + t["stencil"].astype(str)
     t["empirical"] = empirical_rc(t["x"])
     t["dev"] = t["Rc_over_Rs"] - t["empirical"]
-    t["variant"] = t["paths"] + "/" + t["cost_rule"] + "/" + t["stencil"].astype(str)
-    score = t.groupby("variant")["dev"].apply(lambda d: float(np.sqrt(np.mean(d ** 2))))
+
+    def scores(dev):
+        return {v: float(np.sqrt(np.mean(dev[idx] ** 2)))
+                for v, idx in t.groupby("variant").groups.items()}
+    score = scores(t["dev"].to_numpy())
+    rng = np.random.default_rng(7)
+    wins = dict.fromkeys(score, 0)
+    err = t["Rc_err"].fillna(0.0).to_numpy()
+    for _ in range(N_BOOT):
+        s = scores(t["dev"].to_numpy() + rng.normal(0, 1, len(t)) * err)
+        wins[min(s, key=s.get)] += 1
+    conf = {v: w / N_BOOT for v, w in wins.items()}
+    p = conf[PAPER_VARIANT]
+    ranked = sorted(score, key=score.get)
+    claims = [Claim("Variant study: the paper's variant (free paths, midpoint rule, stencil 8) "
+                    "reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best", PAPER_VARIANT, p,
+                    float("nan"), f"best in at least {CONFIDENCE:.3f} of resamples",
+                    "reproduced" if p >= CONFIDENCE else "differs", variant=ranked[0],
+                    detail="ours: fraction of resamples (R_c/R_s within its error) in which it is "
+                    "best; RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5: " +
+                    "; ".join(f"{v}: {score[v]:.4f} (best in {conf[v]:.2f})" for v in ranked))]
     fig, ax = plt.subplots(figsize=(8, 4))
     for x, sub in t.groupby("x"):
         ax.errorbar(sub["variant"], sub["Rc_over_Rs"], sub["Rc_err"], fmt="o", label=f"H/R_s={x:g}")
@@ -479,21 +775,8 @@ def variants_analyse(form, table, arrays, outdir):
     ax.tick_params(axis="x", rotation=45)
     ax.legend(fontsize=8)
     _save(fig, outdir, "variants")
-    best = score.idxmin()
-    paper = "free/midpoint/8"
-    # Two independent full runs of the paper's variant at R_s = 90 differed by 0.004 in R_c/R_s:
-    # variants closer than that to the best score are not distinguished.
-    tol = 0.004
-    tied = sorted(k for k, v in score.items() if v - score.min() <= tol)
-    claims = [Claim("Variant study: which variant reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best",
-                    "free/midpoint/8 (the paper's)", float(score[paper]), float("nan"),
-                    f"reproduced if the paper's variant is within {tol} (run-to-run spread) of the "
-                    "best RMS deviation", "reproduced" if paper in tied else "not reproduced",
-                    variant=best, detail="RMS deviation of R_c/R_s from the law at H/R_s = 0.25, "
-                    "0.5: " + "; ".join(f"{k}: {v:.4f}" for k, v in score.sort_values().items())
-                    + f"; indistinguishable from the best: {', '.join(tied)}")]
     cols = ["variant", "x", "Rc_over_Rs", "Rc_err", "empirical", "dev", "W", "W_err", "bands"]
-    return claims, t[cols], dict(g, scores=score.to_dict())
+    return claims, t[cols], dict(g, scores=score, best_confidence=conf)
 
 
 entry("fig1", "Fig. 1: log occurrence maps",

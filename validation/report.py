@@ -1,10 +1,13 @@
 """Build docs/validation.md from the JSON, CSV and PNG that the entries wrote.
 
-    python -m validation.report --src out/validation/full --docs docs
+    python -m validation.report [--src DIR] [--docs docs] [--preamble FILE]
 
-Copies each entry's PNG and CSV to docs/figures/validation/ and writes one
-table row per claim (claim, paper, ours with error, variant, verdict, the
-command that reproduces it), then each figure beside the paper's caption.
+``--src`` holds each entry's ``NAME.json``, ``NAME.csv`` and ``NAME.png`` (by
+default the committed ``docs/figures/validation``; from another folder they are
+copied there first, so the JSON stays beside its CSV). Writes one table row per
+claim (claim, paper, ours with its statistical error, total error, verdict, the
+command that reproduces it), the runs behind each entry, and each figure beside
+the paper's caption with its parameters as a table.
 """
 
 from __future__ import annotations
@@ -14,22 +17,74 @@ import json
 import shutil
 from pathlib import Path
 
-from .common import REGISTRY
+from .common import K_SIGMA, REGISTRY
 from . import entries  # noqa: F401
+
+DOCS_DATA = Path("docs") / "figures" / "validation"
 
 
 def fmt(v, e=None):
+    """A number as the table prints it (4 significant digits; error with 2)."""
     if v is None:
         return "n/a"
     if isinstance(v, str):
         return v
+    if isinstance(v, bool):
+        return str(v)
     s = f"{v:.4g}"
     if e is not None and isinstance(e, (int, float)):
         s += f" ± {e:.2g}"
     return s
 
 
-def build(src: Path, docs: Path, form: str) -> str:
+def command(rec: dict) -> str:
+    """How the entry's committed numbers are reproduced."""
+    name, form = rec["entry"], rec["form"]
+    if rec.get("regraded_from"):
+        return (f"`python -m validation run {name} --form {form}`, then "
+                f"`python -m validation.regrade {name} --form {form}`")
+    return f"`python -m validation run {name} --form {form}`"
+
+
+def claim_rows(rec: dict) -> list[str]:
+    """The table rows of one entry's claims (a detail row under each claim that has one)."""
+    rows = []
+    cmd = command(rec)
+    for c in rec["claims"]:
+        tot = fmt(c.get("total_err")) if c.get("total_err") is not None else ""
+        rows.append(f"| {c['claim']} | {fmt(c['paper'])} | {fmt(c['ours'], c['ours_err'])} | "
+                    f"{tot} | **{c['verdict']}** | {cmd} |")
+        if c.get("detail"):
+            rows.append(f"| ↳ {c['detail']} | | | | | |")
+    return rows
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return fmt(v)
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_cell(x) for x in v)
+    if isinstance(v, dict):
+        return "; ".join(f"{k}: {_cell(x)}" for k, x in v.items())
+    return "" if v is None else str(v)
+
+
+def parameter_tables(params: dict) -> str:
+    """Parameters as markdown: scalars in one key/value table, lists of records as tables."""
+    simple, tables = [], []
+    for k, v in params.items():
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            cols = list(dict.fromkeys(c for x in v for c in x))
+            tables.append(f"*{k}*\n\n| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+                          + "\n".join("| " + " | ".join(_cell(x.get(c)) for c in cols) + " |"
+                                      for x in v) + "\n")
+        else:
+            simple.append(f"| {k} | {_cell(v)} |")
+    out = "| parameter | value |\n|---|---|\n" + "\n".join(simple) + "\n"
+    return out + ("\n" + "\n".join(tables) if tables else "")
+
+
+def build(src: Path, docs: Path) -> str:
     figs = docs / "figures" / "validation"
     figs.mkdir(parents=True, exist_ok=True)
     rows, sections, runs = [], [], []
@@ -37,48 +92,48 @@ def build(src: Path, docs: Path, form: str) -> str:
         js = src / f"{name}.json"
         if not js.exists():
             continue
+        if src.resolve() != figs.resolve():
+            for ext in ("png", "csv", "json"):
+                f = src / f"{name}.{ext}"
+                if f.exists():
+                    shutil.copy(f, figs / f"{name}.{ext}")
         rec = json.loads(js.read_text())
-        for ext in ("png", "csv"):
-            f = src / f"{name}.{ext}"
-            if f.exists():
-                shutil.copy(f, figs / f"{name}.{ext}")
-        cmd = f"`python -m validation run {name} --form {form}`"
-        for c in rec["claims"]:
-            rows.append(f"| {c['claim']} | {fmt(c['paper'])} | {fmt(c['ours'], c['ours_err'])} | "
-                        f"{c['variant']} | **{c['verdict']}** | {cmd} |")
-            if c.get("detail"):
-                rows.append(f"| ↳ {c['detail']} | | | | | |")
-        runs.append(f"| {name} | {rec['points']} | {rec['bands_total']} | {rec['compute_s']:.0f} | "
-                    f"{rec['version']} | {rec['root_seed']} |")
+        rows += claim_rows(rec)
+        how = "regraded from the committed CSV" if rec.get("regraded_from") else "run"
+        runs.append(f"| {name} | {rec['form']} ({how}) | {rec['points']} | {rec.get('runs', rec['points'])} | "
+                    f"{rec['bands_total']} | {rec['compute_s']:.0f} | {rec['version']} | "
+                    f"{rec['root_seed']} |")
         sections.append(f"### {e.title}\n\n*Paper's caption:* {e.caption}\n\n"
                         f"![{name}](figures/validation/{name}.png)\n\n"
-                        f"Data: [figures/validation/{name}.csv](figures/validation/{name}.csv). "
-                        f"Parameters: `{json.dumps(rec['parameters'], default=str)[:600]}`\n")
-    head = (f"# Validation against the paper\n\nGenerated by `python -m validation.report --src "
-            f"{src} --docs {docs}` from the `{form}` form of every entry "
-            f"(`python -m validation run --form {form}`). Each verdict compares our number with "
-            f"the published one under the tolerance stated in `validation/entries.py`.\n\n")
-    table = ("| claim | paper | ours | variant | verdict | reproduce with |\n|---|---|---|---|---|---|\n"
-             + "\n".join(rows) + "\n")
-    runtab = ("\n## Runs\n\n| entry | points | bands | compute (s, summed over points) | version | root seed |\n"
-              "|---|---|---|---|---|---|\n" + "\n".join(runs) + "\n")
+                        f"Data: [figures/validation/{name}.csv](figures/validation/{name}.csv), "
+                        f"claims: [figures/validation/{name}.json](figures/validation/{name}.json)."
+                        f"\n\n{parameter_tables(rec['parameters'])}")
+    head = (f"Generated by `python -m validation.report` from the JSON beside each entry's CSV in "
+            f"`docs/figures/validation/`. Every claim is graded by one rule: **reproduced** if our "
+            f"number lies within {K_SIGMA:g} total errors of the paper's (for a one-sided claim: "
+            f"more than {K_SIGMA:g} total errors on the claimed side), **differs** otherwise (the "
+            f"row below gives the difference and its significance), **not tested** where we have "
+            "no number. The total error combines the statistical error (±) with the systematic "
+            "errors measured for that claim, named in the row below it. "
+            "`tests/test_validation.py` recomputes every row from the committed CSVs.\n\n")
+    table = ("| claim | paper | ours (± stat) | total error | verdict | reproduce with |\n"
+             "|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+    runtab = ("\n## Runs\n\n| entry | form | points | runs | bands | compute (s, summed over runs) "
+              "| version | root seed |\n|---|---|---|---|---|---|---|---|\n" + "\n".join(runs) + "\n")
     return head + table + runtab + "\n## Figures\n\n" + "\n".join(sections)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m validation.report")
-    p.add_argument("--src", default="out/validation/full")
+    p.add_argument("--src", default=str(DOCS_DATA))
     p.add_argument("--docs", default="docs")
-    p.add_argument("--form", default=None)
-    p.add_argument("--preamble", default=None, help="markdown file inserted after the title")
+    p.add_argument("--preamble", default="validation/preamble.md",
+                   help="markdown file inserted after the title")
     a = p.parse_args(argv)
-    src = Path(a.src)
-    form = a.form or src.name
-    text = build(src, Path(a.docs), form)
-    if a.preamble:
-        pre = Path(a.preamble).read_text()
-        title, rest = text.split("\n", 1)
-        text = title + "\n\n" + pre + "\n" + rest
+    text = "# Validation against the paper\n\n"
+    if a.preamble and Path(a.preamble).exists():
+        text += Path(a.preamble).read_text() + "\n"
+    text += build(Path(a.src), Path(a.docs))
     (Path(a.docs) / "validation.md").write_text(text)
     print(f"wrote {Path(a.docs) / 'validation.md'}")
 
