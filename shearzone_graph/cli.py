@@ -352,10 +352,19 @@ def cmd_run(args) -> int:
     cfg = run_config(args.config, flags, defaults=DEFAULT_SCENE,
                      default_height_ratio=DEFAULT_HEIGHT_RATIO)
     _refuse_unused_lattice_flags(cfg)
+    replicas = args.replicas if args.replicas is not None else (1 if args.checkpoint else
+                                                                 DEFAULT_REPLICAS)
+    if replicas > 1 and args.checkpoint:
+        raise InputError("--checkpoint: a checkpoint holds one run; use it with --replicas 1")
+    if replicas > 1 and cfg.bands // replicas < 2:
+        raise InputError(f"--bands: {cfg.bands} bands cannot be split into {replicas} replicas "
+                         "of at least 2 bands; give more bands or fewer --replicas")
     json_path = writable_file(args.json, "--json") if args.json else None
     ckpt = writable_file(args.checkpoint, "--checkpoint") if args.checkpoint else None
     made_out = not Path(args.out).exists()
     out = writable_folder(args.out, "--out")
+    if replicas > 1:
+        return _run_replicas(args, cfg, replicas, out, made_out, json_path)
     try:
         sim = None
         if ckpt is not None and ckpt.exists():
@@ -399,6 +408,90 @@ def cmd_run(args) -> int:
     return 0
 
 
+DEFAULT_REPLICAS = 4
+
+
+def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path) -> int:
+    """``shearzone run`` with independent replicas: means and the replicas' spread.
+
+    The ``--bands`` are split evenly among the replicas (each with its own burn-in);
+    replica ``i`` runs from the ``i``-th spawned child of the seed and writes the usual
+    files into ``OUT/replica_i``; ``OUT/result.json`` holds the combined numbers.
+    """
+    from .dynamics import run_replicas
+    from .persist import json_value as _jsonable
+
+    per = cfg.bands // replicas
+    log.info("running %d replicas of %d bands on %s, %d jobs", replicas, per, cfg.engine,
+             args.jobs)
+    t0 = time.perf_counter()
+    try:
+        comb, results = run_replicas(cfg.scene, bands=per, replicas=replicas, engine=cfg.engine,
+                                     rng=cfg.seed, jobs=args.jobs)
+    except BaseException:
+        if made_out and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    wall = time.perf_counter() - t0
+    written = []
+    for i, res in enumerate(results):
+        sub = out / f"replica_{i}"
+        sub.mkdir(exist_ok=True)
+        written += _write_run_outputs(sub, res, cfg, wall, figure=not args.no_figure and i == 0)
+    numbers = {"scene": cfg.scene.to_dict(), **{k: comb[k] for k in NUMBER_KEYS},
+               "error": f"spread of {replicas} independent replicas (std / sqrt(n))",
+               "replicas": replicas, "bands_per_replica": per,
+               "bands": int(sum(r.bands for r in results)),
+               "burn_in": [int(r.burn_in) for r in results],
+               "stationary": all(r.stationary for r in results),
+               "engine": results[0].engine, "seed": results[0].seed, "version": results[0].version}
+    numbers.update({f"{k}_n": comb[f"{k}_n"] for k in ("R_c", "W", "h_top", "W_c", "m")})
+    doc = {"config": cfg.to_dict(), "wall_seconds": wall, "combined": numbers,
+           "replicas": [r.summary() for r in results]}
+    p = out / "result.json"
+    _atomic_write(p, json.dumps(_jsonable(doc), indent=1, allow_nan=False) + "\n")
+    written.insert(0, p)
+    if json_path is not None:
+        _atomic_write(json_path, json.dumps(_jsonable(numbers), indent=1, allow_nan=False) + "\n")
+        written.append(json_path)
+    if args.verbosity >= 0:
+        print(format_replicas(cfg.scene, comb, results, wall))
+        for i, res in enumerate(results):
+            for note in res.notes:
+                print(f"note     replica {i}: {note}")
+        print(f"wrote    {out / 'result.json'}, {out}/replica_0..{replicas - 1}/"
+              + (f", {json_path}" if json_path is not None else ""))
+    return 0
+
+
+def format_replicas(scene, comb: dict, results, wall: float) -> str:
+    """The lines ``shearzone run --replicas N`` prints (errors: the replicas' spread)."""
+    n = len(results)
+
+    def fits(attr):
+        got = [getattr(r, attr) for r in results]
+        ok = sum(f.status == "ok" for f in got)
+        bad = next((f for f in got if f.status != "ok"), None)
+        why = "" if bad is None else f"; replica {got.index(bad)}: {bad.status}"
+        return f"[{ok} of {n} replicas fit ok{why}]"
+
+    burn = sorted(int(r.burn_in) for r in results)
+    unst = sum(not r.stationary for r in results)
+    return "\n".join([
+        f"scene    {scene.describe()}",
+        f"surface  R_c = {_pm(comb['R_c'], comb['R_c_err'])}   W = {_pm(comb['W'], comb['W_err'])}"
+        f"   {fits('surface')}",
+        f"axis     h_top = {_pm(comb['h_top'], comb['h_top_err'])}   W_c = "
+        f"{_pm(comb['W_c'], comb['W_c_err'])}   {fits('axis')}",
+        f"order    m = {_pm(comb['m'], comb['m_err'], 3)} (fraction of open bands)",
+        f"run      {n} replicas x {results[0].bands} bands, burn-in {burn[0]}-{burn[-1]} "
+        f"({'stationary' if not unst else f'{unst} NOT stationary'}), {wall:.1f} s; "
+        f"engine {results[0].engine}, seed {results[0].seed['entropy']}",
+        f"errors   +- is the spread of {n} independent replicas, std/sqrt({n}) (calibrated: "
+        "docs/accuracy.md)",
+    ])
+
+
 def _add_run(sub, common) -> None:
     r = sub.add_parser("run", parents=[common], help="run one scene",
                        description="Run one scene, print its numbers, write result.json, CSV "
@@ -416,8 +509,16 @@ def _add_run(sub, common) -> None:
     g.add_argument("--seed", type=int, metavar="N", help="root seed (default 2007)")
     g.add_argument("--engine", metavar="NAME",
                    help="scipy (default), networkx, dag, incremental, dag-numba or auto")
+    g.add_argument("--replicas", type=int_at_least(1), metavar="N",
+                   help=f"independent replicas sharing --bands (default {DEFAULT_REPLICAS}; 1 "
+                        "with --checkpoint); +- is their spread, a calibrated error. With 1, "
+                        "+- is the run's block jackknife, which can understate the scatter of "
+                        "short runs (up to ~1.5x, docs/accuracy.md)")
+    g.add_argument("--jobs", type=int_at_least(1), default=1, metavar="J",
+                   help="worker processes for the replicas (default 1)")
     g.add_argument("--checkpoint", metavar="PATH",
-                   help="checkpoint file: written during the run, continued if it exists")
+                   help="checkpoint file: written during the run, continued if it exists "
+                        "(one run: --replicas 1)")
     o = r.add_argument_group("files")
     o.add_argument("--out", default="out/run", metavar="DIR",
                    help="output folder (default out/run)")

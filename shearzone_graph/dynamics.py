@@ -333,7 +333,10 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
     Returns
     -------
     SimulationResult
-        The fields, fits and errors of the bands after the burn-in.
+        The fields, fits and errors of the bands after the burn-in. The errors are
+        this one run's block jackknife: they understate the scatter of repeated short
+        runs at large R_s (by up to ~1.5x, docs/accuracy.md). For calibrated error
+        bars use :func:`run_replicas` (what ``shearzone run`` does by default).
 
     Examples
     --------

@@ -18,7 +18,7 @@ from shearzone_graph.config import DEFAULT_SEED, run_config
 
 REPO = Path(shearzone_graph.__file__).resolve().parents[1]
 SMALL = ["--split-radius", "12", "--fill-height", "6", "--disorder", "0.5", "--bands", "200",
-         "--seed", "3"]
+         "--seed", "3", "--replicas", "1"]   # one run, compared with simulate() (replicas: test_stats_cli.py)
 
 
 def _same(a, b):
@@ -82,7 +82,8 @@ def test_flags_override_the_scene_file(tmp_path, capsys):
     f.write_text('[scene]\nR_s = 12\nH = 6\nalpha = 0.3\npaths = "directed"\n\n'
                  '[run]\nbands = 50\nseed = 9\nengine = "dag"\n')
     out = tmp_path / "o"
-    assert main(["run", "-c", str(f), "--disorder", "0.6", "--out", str(out), "--no-figure"]) == 0
+    assert main(["run", "-c", str(f), "--disorder", "0.6", "--out", str(out), "--no-figure",
+                 "--replicas", "1"]) == 0
     printed = capsys.readouterr().out
     assert "alpha = 0.6" in printed and "burn-in" in printed and "bands/s" in printed
     cfg = json.loads((out / "result.json").read_text())["config"]
@@ -107,7 +108,8 @@ def test_checkpoint_resume_equals_straight_run(tmp_path):
                  "--out", str(tmp_path / "a")]) == 0
     assert main(["run", *base, "--bands", "300", "--checkpoint", str(ck),
                  "--out", str(tmp_path / "a")]) == 0
-    assert main(["run", *base, "--bands", "300", "--out", str(tmp_path / "b")]) == 0
+    assert main(["run", *base, "--bands", "300", "--out", str(tmp_path / "b"),
+                 "--replicas", "1"]) == 0
     a = json.loads((tmp_path / "a" / "result.json").read_text())
     b = json.loads((tmp_path / "b" / "result.json").read_text())
     assert a["bands"] == 300 and a["omega"] == b["omega"]
@@ -347,7 +349,7 @@ def test_an_impossible_fit_is_printed_as_no_number_with_its_reason(tmp_path, cap
     """A directed alpha = 0 scene whose axis profile never crosses 1/2: the erf's centre
     would lie above the surface. It is printed as '-' with the reason, and is null in JSON."""
     rc = main(["run", "--split-radius", "30", "--fill-height", "20", "--disorder", "0",
-               "--paths", "directed", "--bands", "300", "--seed", "1", "--out",
+               "--paths", "directed", "--bands", "300", "--seed", "1", "--replicas", "1", "--out",
                str(tmp_path / "o"), "--json", str(tmp_path / "n.json")])
     assert rc == 0
     axis = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("axis ")][0]
