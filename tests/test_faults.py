@@ -281,7 +281,7 @@ def test_full_store_raises_and_keeps_what_it_had(tmp_path, small_result):
         st.put("a" * 64, small_result, {"bands": 120})
         pages = st.conn.execute("PRAGMA page_count").fetchone()[0]
         st.conn.execute(f"PRAGMA max_page_count = {pages}")
-        # the error is raised (its message is wrong today: see the xfail below)
+        # the error is raised (as a StoreError: test_full_store_is_a_store_error below)
         with pytest.raises((sqlite3.OperationalError, ValueError)):
             st.put("b" * 64, small_result, {"bands": 120})
         assert st.keys() == {"a" * 64}

@@ -52,11 +52,18 @@ def test_knight_gap_does_not_leak():
     assert band_omega2_flood(s, cl).max() == 1
 
 
+# |fit - truth| / (jackknife error over 16 blocks) is Student-t with 15 degrees of freedom,
+# not normal: P(|t| > 5) = 1.6e-4, so 200 checks per run failed ~3% of runs. The bound is
+# the t quantile for a 1e-6 two-sided false alarm per check.
+T15_BOUND = 7.90
+
+
+@settings(derandomize=True)   # a fixed set of examples: the same verdict on every run
 @given(st.floats(1.0, 25.0), st.floats(1.2, 6.0), st.integers(0, 2**31))
 def test_fit_recovers_synthetic_erf(offset, width, seed):
     """Blocks of step profiles whose steps are N(center, width/sqrt2): the mean is the erf.
 
-    The jackknife error must cover the truth: |fit - truth| < 5 err (+ a
+    The jackknife error must cover the truth: |fit - truth| < T15_BOUND err (+ a
     small model allowance for the lattice sampling of the step).
     """
     center = 3 * width + offset          # clear of the axis: a zone at x = 0 is "at_boundary"
@@ -66,8 +73,8 @@ def test_fit_recovers_synthetic_erf(offset, width, seed):
     blocks = (x[None, None, :] < ends[:, :, None]).mean(axis=1)
     f = fit_profile_blocks(x, blocks)
     assert f.status == "ok", f
-    assert abs(f.position - center) < 5 * f.position_err + 0.02
-    assert abs(f.width - width) < 5 * f.width_err + 0.02
+    assert abs(f.position - center) < T15_BOUND * f.position_err + 0.02
+    assert abs(f.width - width) < T15_BOUND * f.width_err + 0.02
 
 
 def test_fit_statuses():
