@@ -265,7 +265,7 @@ class SimulationResult:
 
 
 
-def analyse(state, notes=()) -> SimulationResult:
+def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     """Analyse what has run: burn-in, ensemble fields, fits, errors.
 
     Parameters
@@ -274,6 +274,11 @@ def analyse(state, notes=()) -> SimulationResult:
         The run.
     notes : sequence of str
         Messages to add to the result's notes (e.g. about a resumed checkpoint).
+    min_burn_in : int
+        Discard at least this many bands (the burn-in is the larger of it and the
+        MSER verdicts; rounded up to a block boundary as usual). Used to test
+        whether discarding more of a run changes the numbers
+        (``validation/stationarity.py``).
 
     Returns
     -------
@@ -302,7 +307,7 @@ def analyse(state, notes=()) -> SimulationResult:
         verdicts = {"mean_xi": stationarity(mean_xi, upward_only=True),
                     "cost": stationarity(costs)}
     stationary = all(v.stationary for v in verdicts.values())
-    want = max(v.burn_in for v in verdicts.values())
+    want = max(max(v.burn_in for v in verdicts.values()), int(min_burn_in))
     if not stationary:
         notes.append("not stationary: " + "; ".join(
             f"{k}: {v.reason}" for k, v in verdicts.items() if not v.stationary))

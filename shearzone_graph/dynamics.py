@@ -288,15 +288,20 @@ class Simulation:
         return sim
 
     # --- analysis -----------------------------------------------------------------
-    def result(self) -> SimulationResult:
+    def result(self, min_burn_in: int = 0) -> SimulationResult:
         """Analyse what has run (:func:`shearzone_graph.analysis.analyse`).
+
+        Parameters
+        ----------
+        min_burn_in : int
+            Discard at least this many bands (default: the MSER burn-in alone).
 
         Returns
         -------
         SimulationResult
             The fields, fits and errors of the bands after the burn-in.
         """
-        return analyse(self.state, notes=self.notes)
+        return analyse(self.state, notes=self.notes, min_burn_in=min_burn_in)
 
 
 def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng: SeedLike = None,

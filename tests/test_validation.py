@@ -181,13 +181,16 @@ def test_committed_claims_are_what_the_committed_data_give(name, tmp_path):
     _same_claims(got["claims"], rec["claims"])
     # and docs/validation.md prints exactly these rows
     page = (ROOT / "docs" / "validation.md").read_text()
-    for row in claim_rows(got):
+    for row in claim_rows(dict(rec, claims=got["claims"])):   # the committed run's provenance
         assert row in page, f"docs/validation.md lacks or changed the row:\n{row}"
 
 
 def test_docs_table_has_no_stale_rows():
     page = (ROOT / "docs" / "validation.md").read_text()
-    table = [ln for ln in page.splitlines() if re.match(r"\| (Fig|Refresh|Variant|↳)", ln)]
+    lines = page.splitlines()
+    start = lines.index("| claim | paper | ours (± stat) | total error | verdict | reproduce with |")
+    end = lines.index("", start)
+    table = lines[start + 2:end]   # the claims table, header and rule left out
     want = [r for n in COMMITTED for r in claim_rows(json.loads((DOCS_DATA / f"{n}.json").read_text()))]
     assert table == want
 
@@ -201,7 +204,7 @@ def test_replica_error_bars_cover(full, tmp_path):
     alarm per observable at these fixed seeds).
     """
     form = "full" if full else "quick"
-    runs, tab = calibration.study(form, tmp_path, log=lambda s: None)
+    runs, tab = calibration.study(form, tmp_path, estimators=("replicas",), log=lambda s: None)
     rep = tab[tab["estimator"] == "replicas"]
     assert len(rep) == sum(len(cs.observables) for cs in calibration.SCENES[form])
     for r in rep.itertuples():
@@ -233,3 +236,23 @@ def test_committed_continuum_table_is_the_continuum():
     assert len(t) == len(continuum_table.grid())
     tr = continuum_table.transition()
     assert tr.closed_appears < tr.switch < tr.open_vanishes
+
+
+def test_accuracy_page_shows_the_committed_stationarity_study():
+    from validation import stationarity
+
+    d = ROOT / "docs" / "figures" / "accuracy"
+    runs = pd.read_csv(d / "stationarity_runs.csv")
+    tab = pd.read_csv(d / "stationarity.csv")
+    again = stationarity.table(runs)
+    assert np.allclose(again["shift"], tab["shift"], rtol=1e-9)
+    assert stationarity.markdown(tab) in (ROOT / "docs" / "accuracy.md").read_text()
+
+
+def test_stationarity_study_runs(tmp_path):
+    """The quick study: every discard analysed, shifts finite, the MSER burn-in the smallest."""
+    from validation import stationarity
+
+    runs, tab = stationarity.study("quick", tmp_path)
+    assert len(tab) == 2 * len(stationarity.OBS) and np.isfinite(tab["shift"]).all()
+    assert (tab["burn_in"] >= tab["burn_in_mser"]).all()

@@ -719,10 +719,12 @@ def path_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- variants
-VARIANTS = {"quick": dict(rs=30, bands=600, replicas=1), "full": dict(rs=90, bands=1500, replicas=4)}
+VARIANTS = {"quick": dict(rs=20, bands=400, replicas=1, ratios=(0.5,)),
+            "full": dict(rs=90, bands=1500, replicas=4, ratios=(0.5, 0.25))}
 VARIANT_GRID = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
                 for c in ("midpoint", "arrival") for s in (8, 16)]
-PAPER_VARIANT = "free/midpoint/8"
+PAPER_VARIANT = "free/midpoint/8"     # the package's default
+LITERAL_VARIANT = "directed/arrival/8"   # the paper's text read literally (docs/model.md)
 
 
 def variants_build(form):
@@ -730,9 +732,8 @@ def variants_build(form):
     pts = []
     for v in VARIANT_GRID:
         # one R_s, nothing grouped across sizes: the rounded H (and its exact H/R_s) will do
-        pts.append(Point(rounded_scene(g["rs"], 0.5, 0.5, **v), g["bands"], replicas=g["replicas"]))
-        pts.append(Point(rounded_scene(g["rs"], 0.25, 0.5, **v), g["bands"],
-                         replicas=g["replicas"]))
+        pts += [Point(rounded_scene(g["rs"], x, 0.5, **v), g["bands"], replicas=g["replicas"])
+                for x in g["ratios"]]
     return pts
 
 
@@ -751,22 +752,40 @@ def variants_analyse(form, table, arrays, outdir):
         return {v: float(np.sqrt(np.mean(dev[idx] ** 2)))
                 for v, idx in t.groupby("variant").groups.items()}
     score = scores(t["dev"].to_numpy())
+    # resamples: each R_c/R_s drawn within its error (the replicas' spread in the full form)
     rng = np.random.default_rng(7)
     wins = dict.fromkeys(score, 0)
     err = t["Rc_err"].fillna(0.0).to_numpy()
+    draws = {v: [] for v in score}
     for _ in range(N_BOOT):
         s = scores(t["dev"].to_numpy() + rng.normal(0, 1, len(t)) * err)
         wins[min(s, key=s.get)] += 1
+        for v in s:
+            draws[v].append(s[v])
+    draws = {v: np.array(d) for v, d in draws.items()}
     conf = {v: w / N_BOOT for v, w in wins.items()}
+    spread = {v: float(d.std()) for v, d in draws.items()}
     p = conf[PAPER_VARIANT]
     ranked = sorted(score, key=score.get)
-    claims = [Claim("Variant study: the paper's variant (free paths, midpoint rule, stencil 8) "
+    listing = "; ".join(f"{v}: {score[v]:.4f} +- {spread[v]:.4f} (best in {conf[v]:.2f})"
+                        for v in ranked)
+    claims = [Claim("Variant study: the default variant (free paths, midpoint rule, stencil 8) "
                     "reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best", PAPER_VARIANT, p,
                     float("nan"), f"best in at least {CONFIDENCE:.3f} of resamples",
                     "reproduced" if p >= CONFIDENCE else "differs", variant=ranked[0],
                     detail="ours: fraction of resamples (R_c/R_s within its error) in which it is "
-                    "best; RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5: " +
-                    "; ".join(f"{v}: {score[v]:.4f} (best in {conf[v]:.2f})" for v in ranked))]
+                    "best; RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5 (+- its "
+                    "spread over resamples): " + listing)]
+    # the paper's text read literally: nearest and next-nearest neighbours (stencil 8),
+    # S = sum u_i dl_i (the arrival rule) and "the directed path" (directed paths)
+    if LITERAL_VARIANT in score:
+        d = draws[LITERAL_VARIANT] - draws[PAPER_VARIANT]
+        claims.append(grade(f"Variant study: the paper's text read literally ({LITERAL_VARIANT}: "
+                            "'directed path', S = sum u_i dl_i, nearest and next-nearest "
+                            "neighbours) fits the law as well as the default: RMS(literal) - "
+                            f"RMS({PAPER_VARIANT})", score[LITERAL_VARIANT] - score[PAPER_VARIANT],
+                            float(d.std()), 0.0, variant=LITERAL_VARIANT,
+                            detail="error: spread of the difference over the resamples"))
     fig, ax = plt.subplots(figsize=(8, 4))
     for x, sub in t.groupby("x"):
         ax.errorbar(sub["variant"], sub["Rc_over_Rs"], sub["Rc_err"], fmt="o", label=f"H/R_s={x:g}")
@@ -776,7 +795,7 @@ def variants_analyse(form, table, arrays, outdir):
     ax.legend(fontsize=8)
     _save(fig, outdir, "variants")
     cols = ["variant", "x", "Rc_over_Rs", "Rc_err", "empirical", "dev", "W", "W_err", "bands"]
-    return claims, t[cols], dict(g, scores=score, best_confidence=conf)
+    return claims, t[cols], dict(g, scores=score, score_spread=spread, best_confidence=conf)
 
 
 entry("fig1", "Fig. 1: log occurrence maps",
