@@ -3,7 +3,8 @@
 Subcommands: ``run`` (one scene: summary, JSON, CSV profiles, figure),
 ``sweep`` (a TOML grid into the result store, on a process pool or a Dask
 cluster), ``export`` (the store as CSV or Parquet), ``continuum`` (the
-alpha = 1 Unger curves), ``validate`` (the paper's figures, ``python -m
+alpha = 1 Unger curves), ``conformance`` (the corpus of cases for engines written
+elsewhere, and its checker), ``validate`` (the paper's figures, ``python -m
 validation`` of a checkout) and ``bench`` (the engine benchmarks, ``python -m
 benchmarks`` of a checkout).
 
@@ -729,6 +730,96 @@ def _add_continuum(sub, common) -> None:
     c.set_defaults(func=cmd_continuum)
 
 
+# --- conformance --------------------------------------------------------------------------
+def _export_conformance(args) -> int:
+    """The corpus into a fresh folder beside ``FOLDER``, renamed into place when complete."""
+    import shutil
+
+    from .conformance import export_corpus
+
+    target = Path(args.folder)
+    if target.exists():
+        if not target.is_dir():
+            raise InputError(f"FOLDER: {str(target)!r} exists and is not a folder")
+        if any(target.iterdir()) and not (target / "corpus.json").is_file():
+            raise InputError(f"FOLDER: {str(target)!r} is not empty and holds no corpus; "
+                             "give a new or empty folder (an existing corpus is replaced)")
+    parent = writable_folder(target.parent if str(target.parent) else Path("."), "FOLDER")
+    work = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=parent))
+    try:
+        n = export_corpus(work, quick=args.quick, progress=_show_progress(args))
+        old = None
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
+            target.rename(old / "corpus")
+        work.rename(target)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:   # nothing half-written: the partial corpus goes
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    if args.verbosity >= 0:
+        print(f"wrote {n} cases to {target}")
+    return 0
+
+
+def _check_conformance(args) -> int:
+    import shlex
+    import shutil
+
+    from . import conformance
+
+    folder = Path(args.folder)
+    if not folder.is_dir():
+        raise InputError(f"FOLDER: {str(folder)!r} is not a folder (write one with "
+                         "'shearzone conformance export FOLDER')")
+    if not (folder / "corpus.json").is_file():
+        raise InputError(f"FOLDER: {str(folder)!r} holds no corpus.json (write one with "
+                         "'shearzone conformance export FOLDER')")
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise InputError(f"--timeout must be a number of seconds > 0, got {args.timeout:g}")
+    try:
+        argv = shlex.split(args.command)
+    except ValueError as exc:
+        raise InputError(f"--command {args.command!r}: {exc}") from None
+    if not argv:
+        raise InputError("--command is empty")
+    if shutil.which(argv[0]) is None:
+        raise InputError(f"--command: {argv[0]!r} is not an executable program "
+                         "(give a path or a command on PATH)")
+    try:
+        return conformance.run(args)
+    except ValueError as exc:   # a corpus this version cannot read
+        raise InputError(f"FOLDER: {exc}") from None
+
+
+def cmd_conformance(args) -> int:
+    """``shearzone conformance export|check``: the corpus for engines written elsewhere."""
+    if args.conformance_command == "export":
+        return _export_conformance(args)
+    return _check_conformance(args)
+
+
+def _add_conformance(sub, common) -> None:
+    from .conformance import add_arguments
+
+    c = sub.add_parser("conformance", parents=[common],
+                       help="a corpus of cases for engines in other languages, and its checker",
+                       description="export FOLDER writes the oracle's bands for every variant "
+                                   "and extreme; check FOLDER --command CMD runs CMD CASE_DIR "
+                                   "on each case and compares its band (docs/conformance.md).")
+    add_arguments(c)
+    # -v/-q after the action too (`conformance export DIR -q`), on top of the shared ones
+    for action in c._subparsers._group_actions:
+        for p in action.choices.values():
+            g = p.add_argument_group("messages")
+            g.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                           help="more messages (-vv for debugging)")
+            g.add_argument("-q", "--quiet", action="count", default=argparse.SUPPRESS,
+                           help="only errors; no summary, no progress bar")
+    c.set_defaults(func=cmd_conformance)
+
+
 # --- tools of the checkout: validate, bench -----------------------------------------------
 def _checkout(tool: str) -> Path | None:
     """The source tree holding ``tool/__main__.py`` beside this package, if there is one."""
@@ -811,7 +902,8 @@ def _add_tools(sub, common) -> None:
 
 
 #: The subcommands, in the order ``shearzone --help`` lists them.
-_COMMANDS = (_add_run, _add_sweep, _add_export, _add_continuum, _add_tools)
+_COMMANDS = (_add_run, _add_sweep, _add_export, _add_continuum, _add_conformance,
+             _add_tools)
 #: Subcommands whose arguments belong to a tool run in a subprocess.
 _PASSTHROUGH = {"validate": cmd_validate, "bench": cmd_bench}
 
@@ -824,11 +916,11 @@ def _version() -> str:
 
 
 class _CommandListFormatter(argparse.HelpFormatter):
-    """Keeps every command's help on its own line (``continuum`` is the longest name)."""
+    """Keeps every command's help on its own line (``conformance`` is the longest name)."""
 
     def __init__(self, prog, **kw):
         super().__init__(prog, **kw)
-        self._action_max_length = max(self._action_max_length, 4 + len("continuum"))
+        self._action_max_length = max(self._action_max_length, 4 + len("conformance"))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -340,7 +340,7 @@ def test_usage_lines_say_what_the_user_types(capsys):
     assert main(["--help"]) == 0
     helptext = capsys.readouterr().out
     assert helptext.startswith("usage: shearzone ")
-    for cmd in ("run", "sweep", "export", "continuum", "validate", "bench"):
+    for cmd in ("run", "sweep", "export", "continuum", "conformance", "validate", "bench"):
         assert re.search(rf"^    {cmd} +\S", helptext, re.M), cmd
 
 
@@ -406,3 +406,124 @@ def test_export_refuses_what_it_cannot_write(tmp_path, capsys):
     assert main(["export", str(store), "--out", str(tmp_path / "t.txt"), "--format", "csv",
                  "-q"]) == 0
     assert (tmp_path / "t.txt").read_text().startswith("key,")
+
+
+# --- conformance --------------------------------------------------------------------------------
+ENGINE = REPO / "examples" / "conformance" / "reference_engine.py"
+
+
+def _keep_cases(folder, names):
+    """Cut the corpus at ``folder`` down to ``names`` (the external runs stay short)."""
+    index = json.loads((folder / "corpus.json").read_text())
+    assert set(names) <= set(index["cases"])
+    index["cases"] = names
+    (folder / "corpus.json").write_text(json.dumps(index))
+
+
+def test_conformance_export_and_check(tmp_path, capsys, monkeypatch):
+    corpus = tmp_path / "corpus"
+    assert main(["conformance", "export", str(corpus), "--quick"]) == 0
+    n = len(json.loads((corpus / "corpus.json").read_text())["cases"])
+    assert capsys.readouterr().out == f"wrote {n} cases to {corpus}\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["corpus"]   # no partial folder left over
+    # one case per variant with a three-way tie at the end, and a random field
+    names = [f"{p}-{c}-{s}-{kind}" for p in ("free", "directed") for c in ("midpoint", "arrival")
+             for s in (8, 16) for kind in ("integer-ties", "R12-H8-a0.5")]
+    _keep_cases(corpus, names)
+    assert main(["conformance", "check", str(corpus), "--command",
+                 f"{sys.executable} {ENGINE}"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[-1] == f"{len(names)} of {len(names)} cases pass ({len(names)} with the cost " \
+                      "bit for bit)"
+    # the same engine ending on the other side of every tie is rejected, exit status 1
+    assert main(["conformance", "check", str(corpus), "--command",
+                 f"{sys.executable} {ENGINE} --other-side"]) == 1
+    out = capsys.readouterr().out.splitlines()
+    failed = [ln for ln in out if ln.startswith("FAIL ")]
+    assert failed and all("expected" in ln for ln in failed)
+    assert out[-1].startswith(f"{len(names) - len(failed)} of {len(names)} cases pass")
+    # exporting again replaces the corpus as a whole (here by one of two cases)
+    from shearzone_graph import conformance
+
+    cases = conformance.corpus_cases
+    monkeypatch.setattr(conformance, "corpus_cases", lambda **kw: list(cases(**kw))[:2])
+    assert main(["conformance", "-q", "export", str(corpus), "--quick", "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    assert len(json.loads((corpus / "corpus.json").read_text())["cases"]) == 2
+    kept = [name for name, _, _ in cases(quick=True)][:2]
+    assert sorted(p.name for p in corpus.iterdir()) == sorted(["corpus.json", *kept])
+    assert [p.name for p in tmp_path.iterdir()] == ["corpus"]
+
+
+def test_conformance_bad_paths_and_values(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("keep\n")
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "mine.txt").write_text("mine\n")
+    engine = f"{sys.executable} {ENGINE}"
+    for argv, words in [
+            (["export", str(blocker / "c")], ("FOLDER", "a_file")),
+            (["export", str(blocker)], ("FOLDER", "not a folder")),
+            (["export", str(full)], ("FOLDER", "not empty", "no corpus")),
+            (["check", str(tmp_path / "missing"), "--command", engine], ("FOLDER", "missing")),
+            (["check", str(full), "--command", engine], ("FOLDER", "no corpus.json")),
+            (["check", str(blocker), "--command", engine], ("FOLDER", "not a folder")),
+            (["check", str(tmp_path), "--command", engine, "--timeout", "0"], ("--timeout", "0")),
+            (["check", str(tmp_path), "--command", engine, "--timeout", "soon"],
+             ("--timeout", "soon")),
+            (["check", str(tmp_path), "--command", "no-such-engine-here"],
+             ("--command", "no-such-engine-here")),
+            (["check", str(tmp_path), "--command", ""], ("--command", "empty")),
+            (["check", str(tmp_path), "--command", "'open"], ("--command", "quotation")),
+            (["check", str(tmp_path)], ("--command",)),
+            (["frobnicate"], ("frobnicate",)),
+            ([], ("ACTION",))]:
+        if argv[:1] == ["check"] and argv[1] == str(tmp_path):
+            (tmp_path / "corpus.json").write_text('{"format": 1, "cases": []}')
+        rc = main(["conformance", *argv])
+        _check_refused(rc, capsys.readouterr().err, *words)
+    (tmp_path / "corpus.json").write_text('{"format": 99, "cases": []}')
+    rc = main(["conformance", "check", str(tmp_path), "--command", engine])
+    _check_refused(rc, capsys.readouterr().err, "FOLDER", "format 99")
+    assert blocker.read_text() == "keep\n" and sorted(p.name for p in full.iterdir()) == \
+        ["mine.txt"]
+
+
+def test_the_package_metadata_uses_an_spdx_licence():
+    """setuptools >= 77 reads ``license`` as an SPDX expression; the old table form prints a
+    deprecation warning on every install."""
+    import tomllib
+
+    meta = tomllib.loads((REPO / "pyproject.toml").read_text())
+    assert isinstance(meta["project"]["license"], str)
+    assert "setuptools>=77" in meta["build-system"]["requires"]
+    assert not any(c.startswith("License ::") for c in meta["project"].get("classifiers", []))
+
+
+# --- the docs ------------------------------------------------------------------------------------
+def _fence_problems(text: str) -> list[str]:
+    """Closing code fences with text on them, and fences left open (markdown then runs the rest
+    of the page into the code block)."""
+    problems, opened = [], None
+    for i, line in enumerate(text.splitlines(), 1):
+        t = line.strip()
+        if not t.startswith("```"):
+            continue
+        if opened is None:
+            opened = i
+        else:
+            if t != "```":
+                problems.append(f"line {i}: text on the closing fence of line {opened}: {t!r}")
+            opened = None
+    if opened is not None:
+        problems.append(f"line {opened}: the fence is never closed")
+    return problems
+
+
+def test_code_fences_close_on_a_bare_line():
+    assert _fence_problems("```text\na\n```\n") == []
+    assert _fence_problems("```text\na\n``` b\n") and _fence_problems("```text\na\n")
+    pages = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+    problems = [f"{p.relative_to(REPO)}: {x}" for p in pages for x in _fence_problems(p.read_text())]
+    assert problems == []
