@@ -386,8 +386,9 @@ def cmd_run(args) -> int:
                        checkpoint=str(ckpt) if ckpt else None)
         except KeyboardInterrupt as exc:
             if ckpt is not None and ckpt.exists():
-                exc.shearzone_note = (f"checkpoint {str(ckpt)!r} holds {sim.n} bands; the same "
-                                      "command continues from there")
+                exc.shearzone_note = (f"checkpoint {str(ckpt)!r} holds {sim.n} "
+                                      f"band{'' if sim.n == 1 else 's'}; the same command "
+                                      "continues from there")
             raise
     except BaseException:
         # nothing half-made: an output folder this run created and left empty goes again
@@ -683,11 +684,19 @@ def cmd_continuum(args) -> int:
 
         bar = tqdm(total=len(heights) + 1, desc="heights", unit="H", leave=False)
     rows, transition = {}, None
+    # The transition does not depend on the heights: computed once per process (an API user
+    # calling main() again, or a test, has it already).
+    rays = sys.modules.get("shearzone_graph.continuum.rays")
+    if rays is not None and rays.unger_transition.cache_info().currsize:
+        transition = rays.unger_transition()
+    tasks = heights if transition is not None else [None, *heights]
+    if bar is not None:
+        bar.total = len(tasks)
     # The heights are independent: a pool computes them in parallel (results do not
     # depend on the number of workers), the transition alongside.
     with LocalExecutor(args.jobs, preload=("shearzone_graph.continuum.rays",)) as ex:
         try:
-            for height, value, error in ex.imap_unordered(_continuum_task, [None, *heights]):
+            for height, value, error in ex.imap_unordered(_continuum_task, tasks):
                 if error is not None:
                     raise error
                 if height is None:
@@ -956,6 +965,17 @@ def _terminated(signum, frame):
     raise _Interrupted(signum)
 
 
+#: Set once an interrupt has been reported: the process is on its way out.
+_stopping = False
+#: The exit status of the interrupt reported, for :func:`_leave_after_interrupt`.
+_interrupt_status: int | None = None
+
+
+def _resend(signum: int) -> None:
+    if not _stopping:
+        os.kill(os.getpid(), signum)
+
+
 def _unraisable(hook):
     """``sys.unraisablehook`` that gives a swallowed interrupt a second chance.
 
@@ -965,12 +985,19 @@ def _unraisable(hook):
     """
     def on_unraisable(unraisable):
         exc = unraisable.exc_value
+        if _stopping:
+            # The interrupt has had its one line: what a half-done import or a finaliser
+            # raises while the interpreter winds down is a consequence, not news.
+            return
         if isinstance(exc, KeyboardInterrupt):
             import threading
 
-            # from another thread: the handler then runs in the main thread's own code
-            threading.Timer(0.01, os.kill, (os.getpid(), getattr(exc, "signum",
-                                                                signal.SIGINT))).start()
+            # from another thread: the handler then runs in the main thread's own code;
+            # not once the interrupt has been reported (it would land in the interpreter's
+            # shutdown, where the default action kills the process)
+            t = threading.Timer(0.01, _resend, (getattr(exc, "signum", signal.SIGINT),))
+            t.daemon = True
+            t.start()
             return
         hook(unraisable)
 
@@ -1022,11 +1049,15 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     try:
         return int(fn() or 0)
     except KeyboardInterrupt as exc:
+        global _stopping
+        _stopping = True
         signum = getattr(exc, "signum", signal.SIGINT)
         what = "interrupted" if signum == signal.SIGINT else \
             f"stopped by {signal.Signals(signum).name}"
         note = getattr(exc, "shearzone_note", "")
         print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
+        global _interrupt_status
+        _interrupt_status = 128 + int(signum)
         return 128 + int(signum)
     except BrokenPipeError:  # `shearzone export s.sqlite | head`
         # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.
@@ -1044,8 +1075,36 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         raise
 
 
+def _leave_after_interrupt() -> None:
+    """``atexit``, last: once an interrupt has been reported, leave with its status.
+
+    A ``KeyboardInterrupt`` that passed through some C code on its way (an
+    import, in the first second) leaves a mark in the interpreter, which then
+    kills itself with SIGINT at exit, after the one line: status -2 instead of
+    130. The other exit handlers have run by now; what remains is the
+    interpreter's own teardown, whose finalisers have nothing to say.
+    """
+    if _interrupt_status is not None:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(_interrupt_status)
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``shearzone`` console script; returns the exit status."""
+    """Entry point of the ``shearzone`` console script; returns the exit status.
+
+    With no ``argv`` (the console script, ``python -m shearzone_graph.cli``)
+    this process is the command, and an interrupt ends it with 128 + the signal
+    number whatever the interpreter does at exit.
+    """
+    owns_process = argv is None
+    if owns_process:
+        import atexit
+
+        atexit.register(_leave_after_interrupt)   # first registered, so run last
     _install_signal_handlers()
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and not argv[0].startswith("-") else None
@@ -1066,7 +1125,11 @@ def main(argv=None) -> int:
         _setup_logging(args.verbosity)
         return args.func(args)
 
-    return guarded("shearzone" + (f" {command}" if command else ""), work)
+    status = guarded("shearzone" + (f" {command}" if command else ""), work)
+    if not owns_process:   # called from Python, which carries on after an interrupt
+        global _stopping, _interrupt_status
+        _stopping, _interrupt_status = False, None
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

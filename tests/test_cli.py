@@ -230,8 +230,26 @@ def test_sweep_dry_run_and_rerun(tmp_path, capsys):
     assert "done 0, skipped 4, failed 0" in capsys.readouterr().out
 
 
-def test_continuum_subcommand_equals_the_api(tmp_path, capsys):
-    from shearzone_graph.continuum import unger_curves, unger_transition
+@pytest.fixture(scope="module")
+def transition():
+    """The continuum transition, computed once in this process (the command reuses it)."""
+    from shearzone_graph.continuum import unger_transition
+
+    return unger_transition()
+
+
+def test_continuum_task_computes_the_transition_or_a_height(transition):
+    from shearzone_graph.cli import _continuum_task
+    from shearzone_graph.continuum import unger_curves
+
+    assert _continuum_task(None) == transition
+    got, want = _continuum_task(0.8), tuple(unger_curves([0.8]).iloc[0])
+    assert got[-1] == want[-1] == "closed"
+    np.testing.assert_array_equal(got[:-1], want[:-1])
+
+
+def test_continuum_subcommand_equals_the_api(tmp_path, capsys, transition):
+    from shearzone_graph.continuum import unger_curves
 
     import pandas as pd
 
@@ -242,7 +260,7 @@ def test_continuum_subcommand_equals_the_api(tmp_path, capsys):
     got = pd.read_csv(out)
     pd.testing.assert_frame_equal(got, unger_curves([0.3, 0.6, 0.9]), check_exact=False,
                                   rtol=1e-15)
-    t = unger_transition()
+    t = transition
     assert capsys.readouterr().out.splitlines()[-1] == (
         f"wrote 3 rows to {out}; switch H/R_s = {t.switch:.6f}, hysteresis "
         f"[{t.closed_appears:.6f}, {t.open_vanishes:.6f}]")
@@ -267,7 +285,7 @@ def test_continuum_bad_numbers(tmp_path, capsys, flags, words):
     assert not out.exists()
 
 
-def test_continuum_bad_paths(tmp_path, capsys):
+def test_continuum_bad_paths(tmp_path, capsys, transition):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     rc = main(["continuum", "--out", str(blocker / "c.csv"), "--num", "2"])
@@ -279,7 +297,7 @@ def test_continuum_bad_paths(tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["a_file"]
     # one height is a range too
     assert main(["continuum", "--out", str(tmp_path / "one.csv"), "--min", "0.5", "--max",
-                 "0.5", "--num", "1", "-q"]) == 0
+                 "0.5", "--num", "1", "--jobs", "1", "-q"]) == 0
     assert len((tmp_path / "one.csv").read_text().splitlines()) == 2
 
 
@@ -527,3 +545,103 @@ def test_code_fences_close_on_a_bare_line():
     pages = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
     problems = [f"{p.relative_to(REPO)}: {x}" for p in pages for x in _fence_problems(p.read_text())]
     assert problems == []
+
+
+def _make_cli():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_cli", REPO / "docs" / "make_cli.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["make_cli"] = mod     # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+make_cli = _make_cli()
+
+
+@pytest.fixture(scope="module")
+def doc_session(tmp_path_factory, transition):
+    """The examples of docs/cli.md and README.md, run in page order in one scratch folder."""
+    return make_cli.Session(tmp_path_factory.mktemp("docs"))
+
+
+def test_doc_timings_are_all_that_is_masked():
+    line = "run      3000 bands, burn-in 128 (stationary), 880 bands/s, 3.4 s; engine scipy"
+    assert make_cli.masked(line) == \
+        "run      3000 bands, burn-in 128 (stationary), # bands/s, # s; engine scipy"
+    for same in ("R_c = 49.91 +- 0.13   W = 4.82 +- 0.12", "(H/R_s = 0.5)", "holds 10 runs",
+                 "2 worker(s)", "seed 2007", "R_s = 60, H = 30"):
+        assert make_cli.masked(same) == same
+    assert make_cli.masked("done 10, skipped 0, failed 0 in 26.9 s;") == \
+        "done 10, skipped 0, failed 0 in # s;"
+
+
+def test_every_shell_example_of_the_docs_is_run():
+    names = [b.name for b in make_cli.all_blocks()]
+    commands = [e.command for b in make_cli.all_blocks() for e in b.examples]
+    assert any(n.startswith("README.md:") for n in names)
+    for cmd in ("shearzone run --out out/default", "shearzone sweep fig2.toml --jobs 2",
+                "shearzone export results/fig2.sqlite -o fig2.csv", "cat rs30.json"):
+        assert cmd in commands, cmd
+    assert any(c.startswith("shearzone continuum") for c in commands)
+
+
+@pytest.mark.parametrize("name", [b.name for b in make_cli.all_blocks()])
+def test_doc_example_prints_what_is_pasted(doc_session, name):
+    """docs/cli.md and README.md show what the commands print now (`python docs/make_cli.py`
+    pastes it); only timings may differ."""
+    block = next(b for b in doc_session.order if b.name == name)
+    for example, got in zip(block.examples, doc_session.outputs(name)):
+        assert make_cli.masked(got) == make_cli.masked(example.output), \
+            f"{example.page}:{example.line}: $ {example.command}\n{got}"
+
+
+def test_after_an_interrupt_finalisers_are_quiet(monkeypatch):
+    """Once the interrupt has had its line, what a half-done import's finaliser raises while
+    the interpreter winds down (llvmlite's ObjectRef.__del__, seen at a Ctrl-C during numba's
+    import) is not printed; before that, it is passed on as usual."""
+    import types
+
+    from shearzone_graph import cli
+
+    seen = []
+    hook = cli._unraisable(seen.append)
+    oops = types.SimpleNamespace(exc_value=AttributeError("_as_parameter_"))
+    monkeypatch.setattr(cli, "_stopping", False)
+    monkeypatch.setattr(cli, "_interrupt_status", None)
+    hook(oops)
+    assert seen == [oops]
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    assert cli.guarded("shearzone run", interrupted) == 130
+    assert cli._stopping
+    hook(oops)
+    assert seen == [oops]
+
+
+def test_an_interrupted_command_leaves_with_128_plus_the_signal(monkeypatch):
+    """The console script's last exit handler: after an interrupt it leaves with 130 (or 143)
+    itself, before the interpreter's teardown, which may kill the process with SIGINT
+    (status -2) when the interrupt passed through C code during an import."""
+    from shearzone_graph import cli
+
+    left = []
+    monkeypatch.setattr(cli.os, "_exit", left.append)
+    monkeypatch.setattr(cli, "_interrupt_status", None)
+    monkeypatch.setattr(cli, "_stopping", False)
+    cli._leave_after_interrupt()
+    assert left == []
+
+    def stopped():
+        raise cli._Interrupted(15)
+
+    assert cli.guarded("shearzone sweep", stopped) == 143
+    cli._leave_after_interrupt()
+    assert left == [143]
+    # main() called from Python: the caller carries on, so nothing is left set
+    monkeypatch.setitem(cli._PASSTHROUGH, "validate", lambda args: stopped())
+    assert cli.main(["validate"]) == 143
+    assert not cli._stopping and cli._interrupt_status is None

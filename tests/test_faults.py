@@ -7,6 +7,7 @@ the store of an uninterrupted sweep. Kill times are drawn from a fixed seed;
 """
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -407,18 +408,24 @@ def test_an_interrupted_run_writes_its_checkpoint_and_continues(tmp_path):
     cmd = [sys.executable, "-m", "shearzone_graph.cli", "run", "--split-radius", "12",
            "--fill-height", "6", "--bands", "100000", "--seed", "5", "--checkpoint", str(ck),
            "--out", str(out), "--no-figure"]
-    proc = start(None, tmp_path / "run", cmd=cmd)
+    proc = start(None, tmp_path / "run", cmd=[*cmd, "-v"])
     wait_ready(proc)
+    # into the bands (the first save is after 60 s): -v says when they start, however
+    # loaded the machine; then a few hundred bands
     deadline = time.monotonic() + 60
-    time.sleep(1.5)                      # into the bands (the first save is after 60 s)
-    assert proc.poll() is None and time.monotonic() < deadline
+    while "running 100000 bands" not in Path(proc.err_path).read_text():
+        assert proc.poll() is None and time.monotonic() < deadline, "the bands never started"
+        time.sleep(0.02)
+    time.sleep(0.5)
+    assert proc.poll() is None
     os.killpg(proc.pid, signal.SIGINT)
     reap(proc)
     assert proc.returncode == 130, proc.err
-    assert proc.err.startswith(f"shearzone run: interrupted; checkpoint '{ck}' holds ")
-    assert proc.err.endswith(" bands; the same command continues from there\n")
-    assert proc.err.count("\n") == 1
-    held = int(proc.err.split(" holds ")[1].split()[0])
+    last = proc.err.splitlines()[-1]
+    assert last.startswith(f"shearzone run: interrupted; checkpoint '{ck}' holds "), proc.err
+    assert re.search(r" bands?; the same command continues from there$", last), last
+    assert "Traceback" not in proc.err and proc.err.count("shearzone run: interrupted") == 1
+    held = int(last.split(" holds ")[1].split()[0])
     assert held > 0 and ck.exists()
     assert not out.exists()              # nothing half-made
     # the same command, asking for a few more bands, continues from there
