@@ -471,6 +471,14 @@ def fig4_analyse(form, table, arrays, outdir):
             claims.append(grade(f"Fig. 4: h_top/R_s follows the continuum at H/R_s={x:g} "
                                 f"(R_s={int(row['split_radius'])})", _f(row["htop_over_Rs"]),
                                 _f(row["htop_err"]), c, syst, detail=detail))
+    if not (t["x"] > FIG4_ABOVE + 1e-9).any():
+        claims.append(not_tested(f"Fig. 4: h_top/R_s lies above the continuum for H/R_s > "
+                                 f"{FIG4_ABOVE:g} (zones touch the bottom)", "> continuum",
+                                 f"the table has no H/R_s above {FIG4_ABOVE:g}"))
+    claims.append(not_tested("Fig. 4: W_c and h_top deviate from the expected behaviour for "
+                             "H/R_s between 0.7 and 0.8", "deviation",
+                             "the grid has no closed-zone point below H/R_s = 0.8 (closed zones "
+                             "are rare there at these sizes)"))
     # W_c ~ R_s^(2/3): exponent of W_c vs R_s at each H/R_s (weighted by the W_c errors)
     wc = []
     for x, sub in t.groupby(t["x"].map(_xkey)):
