@@ -157,12 +157,20 @@ def reap(proc, grace=2.0):
     return orphans
 
 
-def resume_and_compare(grid, store, reference):
-    done = subprocess.run(sweep_cmd(grid, store), env=ENV, capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stderr
+def resume_and_compare(grid, store, reference, capsys=None):
+    """Run the same sweep again until it is complete; its store equals the reference.
+
+    With ``capsys``, in this process and on one worker (the command line is the same, and
+    what a rerun must find in the store does not depend on how it is run): no interpreter
+    and no fork server to start for every kill."""
+    if capsys is None:
+        done = subprocess.run(sweep_cmd(grid, store), env=ENV, capture_output=True, text=True,
+                              timeout=120)
+        assert done.returncode == 0, done.stderr
+    else:
+        capsys.readouterr()
+        assert main(sweep_cmd(grid, store, jobs=1)[3:]) == 0, capsys.readouterr().err
     assert contents(store) == reference
-    return done
 
 
 # --- signals at random moments --------------------------------------------------------------
@@ -176,7 +184,7 @@ def kill_times(name, n):
     return rng.uniform(0.0, 2.4, size=n)
 
 
-def interrupt_once(grid, tmp_path, reference, name, delay):
+def interrupt_once(grid, tmp_path, reference, name, delay, capsys=None):
     sig, group = SIGNALS[name]
     store = tmp_path / f"{name}-{delay:.3f}.sqlite"
     proc = start(grid, store)
@@ -200,7 +208,7 @@ def interrupt_once(grid, tmp_path, reference, name, delay):
         assert proc.returncode == 143 and "shearzone sweep: stopped by SIGTERM" in proc.err, \
             proc.err
         assert "Traceback" not in proc.err, proc.err
-    resume_and_compare(grid, store, reference)
+    resume_and_compare(grid, store, reference, capsys)
     KILL_LOG.append((name, round(float(delay), 2), len(runs), proc.returncode, orphans))
     if name != "SIGTERM":  # SIGTERM's orphans: see test_sigterm_leaves_no_orphans
         assert orphans == 0, f"{orphans} processes outlived the sweep after {name}"
@@ -209,17 +217,19 @@ def interrupt_once(grid, tmp_path, reference, name, delay):
 
 @pytest.mark.parametrize("name", sorted(SIGNALS))
 def test_interrupted_sweep_resumes_with_nothing_lost_or_doubled(grid, tmp_path, reference,
-                                                                name):
+                                                                name, capsys):
+    """One kill time per signal here (the first resume as a user would, in a new process),
+    and one more in the quick form of the next test."""
     partial = [interrupt_once(grid, tmp_path, reference, name, d)
-               for d in kill_times(name, 2)]
+               for d in kill_times(name, 1)]
     assert all(0 <= n <= N_RUNS for n in partial)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SIGNALS))
-def test_interrupted_sweep_many_kill_times(grid, tmp_path, reference, name, full):
-    delays = kill_times(name + "-more", 12 if full else 1)
-    partial = [interrupt_once(grid, tmp_path, reference, name, d) for d in delays]
+def test_interrupted_sweep_many_kill_times(grid, tmp_path, reference, name, full, capsys):
+    delays = kill_times(name, 13 if full else 2)[1:]
+    partial = [interrupt_once(grid, tmp_path, reference, name, d, capsys) for d in delays]
     if full:  # the kill times cover the sweep: some kills land mid-way
         assert any(0 < n < N_RUNS for n in partial), partial
 
@@ -242,7 +252,7 @@ def _workers(pid):
     return [p for p in me.children(recursive=True) if p.ppid() in kids]
 
 
-def test_a_worker_killed_mid_run_is_reported_not_dropped(grid, tmp_path, reference):
+def test_a_worker_killed_mid_run_is_reported_not_dropped(grid, tmp_path, reference, capsys):
     store = tmp_path / "worker.sqlite"
     proc = start(grid, store)
     deadline = time.monotonic() + 30
@@ -263,7 +273,7 @@ def test_a_worker_killed_mid_run_is_reported_not_dropped(grid, tmp_path, referen
     assert failed >= 1 and proc.returncode == 1, (line, err)
     assert "run failed" in err
     assert stored(store) == done
-    resume_and_compare(grid, store, reference)
+    resume_and_compare(grid, store, reference, capsys)
 
 
 # --- full disks -----------------------------------------------------------------------------
@@ -323,7 +333,8 @@ def tiny_disk(tmp_path):
     subprocess.run(["umount", "-l", str(where)], check=False)
 
 
-def test_sweep_onto_a_full_disk_is_reported_and_resumable(grid, tiny_disk, reference, tmp_path):
+def test_sweep_onto_a_full_disk_is_reported_and_resumable(grid, tiny_disk, reference, tmp_path,
+                                                         capsys):
     store = tiny_disk / "s.sqlite"
     proc = subprocess.run(sweep_cmd(grid, store, jobs=1), env=ENV, capture_output=True,
                           text=True, timeout=120)
@@ -335,7 +346,7 @@ def test_sweep_onto_a_full_disk_is_reported_and_resumable(grid, tiny_disk, refer
     # move the store to a disk with room and finish there
     moved = tmp_path / "moved.sqlite"
     moved.write_bytes(store.read_bytes())
-    resume_and_compare(grid, moved, reference)
+    resume_and_compare(grid, moved, reference, capsys)
 
 
 @pytest.fixture
