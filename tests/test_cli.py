@@ -645,3 +645,38 @@ def test_an_interrupted_command_leaves_with_128_plus_the_signal(monkeypatch):
     monkeypatch.setitem(cli._PASSTHROUGH, "validate", lambda args: stopped())
     assert cli.main(["validate"]) == 143
     assert not cli._stopping and cli._interrupt_status is None
+
+
+# --- read-only folders -------------------------------------------------------------------------
+@pytest.fixture
+def readonly_dir(tmp_path):
+    """A folder nothing can be written into, for root too (a read-only tmpfs)."""
+    where = tmp_path / "ro"
+    where.mkdir()
+    if os.geteuid() != 0:
+        where.chmod(0o500)
+        yield where
+        where.chmod(0o700)
+        return
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(where)],
+                        capture_output=True).returncode == 0
+    if not ok:
+        pytest.skip("cannot make a read-only folder here")
+    yield where
+    subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+def test_a_read_only_output_folder_is_refused_before_any_work(readonly_dir, capfd):
+    """Every subcommand that writes: one line naming the flag and the folder, status 2,
+    nothing written (the issue: validate and bench failed with OSError after computing)."""
+    ro = str(readonly_dir)
+    for argv, flag in [(["run", *SMALL, "--out", ro], "--out"),
+                       (["run", *SMALL, "--out", f"{ro}/sub"], "--out"),
+                       (["run", *SMALL, "--out", f"{ro}/../o", "--json", f"{ro}/n.json"], "--json"),
+                       (["continuum", "--out", f"{ro}/c.csv", "--num", "2"], "--out"),
+                       (["conformance", "export", f"{ro}/corpus", "--quick"], "FOLDER"),
+                       (["validate", "run", "fig1", "--form", "quick", "--out", ro], "--out"),
+                       (["bench", "--quick", "--out", ro], "--out")]:
+        rc = main(argv)
+        _check_refused(rc, capfd.readouterr().err, flag, ro)
+    assert list(readonly_dir.iterdir()) == []
