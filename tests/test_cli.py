@@ -301,9 +301,14 @@ def test_continuum_bad_paths(tmp_path, capsys, transition):
     assert len((tmp_path / "one.csv").read_text().splitlines()) == 2
 
 
-def test_bench_subcommand_passes_through(tmp_path):
-    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "bench_engines.json").stat().st_size > 0
+def test_bench_subcommand_passes_through(tmp_path, capfd):
+    """The arguments, the program name and the exit status go through (the benchmark itself
+    runs in tests/test_benchmarks.py)."""
+    assert main(["bench", "--help"]) == 0
+    assert capfd.readouterr().out.startswith("usage: shearzone bench ")
+    rc = main(["bench", "--sizes", "0", "--out", str(tmp_path / "b")])
+    _check_refused(rc, capfd.readouterr().err, "shearzone bench: error:", "--sizes", "0")
+    assert not (tmp_path / "b").exists()
 
 
 def test_help_and_version(capsys):
