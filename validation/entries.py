@@ -424,7 +424,7 @@ def fig3_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 4
 FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=800, replicas=1),
         "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.2, 1.5, 2.0), alpha=0.43,
-                     bands=None, extra=((90, (2.5,)), (150, (2.5,))), replicas=1)}
+                     bands=None, extra=((90, (2.5,)), (150, (2.5,)), (600, (1.0, 1.5))), replicas=1)}
 # beyond this H/R_s the paper says h_top lies above the continuum (zones touch the bottom)
 FIG4_ABOVE = 2.0
 
