@@ -19,11 +19,14 @@ venv: $(STAMP)
 run: $(STAMP)
 	$(BIN)/shearzone run --out out/default
 
+# Two workers, one per core, each taking whole test files (--dist loadfile): a file's
+# module fixtures (the fault tests' reference store, the figures' runs, the docs' examples)
+# are computed once. Plain `pytest` runs the same tests in one process.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 test-full: $(STAMP)
-	$(BIN)/python -m pytest --full
+	$(BIN)/python -m pytest -n 2 --dist loadfile --full
 
 clean:
 	rm -rf $(VENV) out
