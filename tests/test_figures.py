@@ -121,3 +121,13 @@ def test_a_fit_off_the_lattice_is_no_fit_and_moves_nothing(results, name):
 def test_the_at_boundary_scene_is_at_the_boundary(results):
     assert "at_boundary" in (results["at_boundary"].surface.status,
                              results["at_boundary"].axis.status)
+
+
+def test_each_case_is_the_zone_it_is_named_after(results):
+    """The layout checks above cover what they claim: an open zone, a closed one, a directed
+    scene, and one whose fit lies at the boundary."""
+    o, c, d = results["open"], results["closed"], results["directed"]
+    assert o.surface.status == "ok" and o.summary()["m"] > 0.9
+    assert c.summary()["m"] < 0.1 and c.surface.status == "no_open_bands"
+    assert c.axis.status in ("ok", "at_boundary") and c.axis.position == c.axis.position
+    assert d.scene.paths == "directed" and o.scene.paths == "free"
