@@ -289,6 +289,38 @@ def band_omega2(scene: Scene, sites: np.ndarray) -> np.ndarray:
     return _dense_from_updates(scene, *up).astype(np.int8)
 
 
+class _Sparse:
+    """A block held as its updates (flat positions and int64 values) until it is dense.
+
+    Adding to it is ``O(updates)``; :meth:`dense` sums the updates into a new
+    array once (integers: the order of the additions does not matter).
+    """
+
+    __slots__ = ("pos", "val", "count")
+
+    def __init__(self):
+        self.pos, self.val, self.count = [], [], 0
+
+    def add(self, pos, val) -> None:
+        self.pos.append(pos)
+        self.val.append(val)
+        self.count += len(pos)
+
+    def extend(self, other: "_Sparse") -> None:
+        self.pos += other.pos
+        self.val += other.val
+        self.count += other.count
+
+    def into(self, arr: np.ndarray) -> np.ndarray:
+        """Add the updates into ``arr`` (in place) and return it."""
+        if self.count:
+            np.add.at(arr.reshape(-1), np.concatenate(self.pos), np.concatenate(self.val))
+        return arr
+
+    def dense(self, shape) -> np.ndarray:
+        return self.into(np.zeros(shape, dtype=np.int64))
+
+
 class BlockAccumulator:
     """Exact integer sums of per-band fields, in blocks of consecutive bands.
 
@@ -329,7 +361,11 @@ class BlockAccumulator:
 
     Internally omega is kept as a difference array along ``r`` (the band's
     row crossings) and summed once per block read; :meth:`state` writes plain
-    fields, so checkpoints do not depend on the representation.
+    fields, so checkpoints do not depend on the representation. A block is
+    held as its list of updates until they number a quarter of the lattice's
+    sites, and only then as a lattice-sized array: short blocks (the first
+    bands of a run, when blocks are one band long) cost ``O(band length)``
+    too, and merging blocks is ``O(band length)`` per band amortised.
     """
 
     def __init__(self, scene, fields: Iterable[str], max_blocks: int = 16, band_weight: int = 1):
@@ -351,8 +387,10 @@ class BlockAccumulator:
         self._store_shape = {f: ((n_r + 1, n_h) if f == "omega" else (n_r, n_h))
                              for f in self.fields}
         self.block_len = 1
+        # a block held as updates becomes dense beyond this many of them
+        self._dense_at = max(64, (n_r + 1) * n_h // 4)
         self.done = {f: [] for f in self.fields}   # complete blocks (internal form)
-        self.cur = {f: self._zeros(f) for f in self.fields}
+        self.cur = {f: _Sparse() for f in self.fields}
         self.cur_n = 0
         self.n_done = 0                             # bands in complete blocks
         self._cur_weight = 0                        # add_band weight since the last close
@@ -360,6 +398,36 @@ class BlockAccumulator:
 
     def _zeros(self, f):
         return np.zeros(self._store_shape[f], dtype=np.int64)
+
+    def _dense(self, f, block) -> np.ndarray:
+        """A block as its (internal) array: a dense block itself, a sparse one summed."""
+        return block.dense(self._store_shape[f]) if isinstance(block, _Sparse) else block
+
+    def _cur_dense(self, f) -> np.ndarray:
+        """The current block of ``f``, made dense (for whole-field additions)."""
+        self.cur[f] = self._dense(f, self.cur[f])
+        return self.cur[f]
+
+    def _add_updates(self, f, pos, val) -> None:
+        b = self.cur[f]
+        if isinstance(b, _Sparse):
+            b.add(pos, val)
+            if b.count > self._dense_at:
+                self._cur_dense(f)
+        else:
+            np.add.at(b.reshape(-1), pos, val)
+
+    def _merge(self, f, a, b):
+        """The sum of two blocks (in place in one of them when it is dense)."""
+        if isinstance(a, _Sparse) and isinstance(b, _Sparse):
+            a.extend(b)
+            return self._dense(f, a) if a.count > self._dense_at else a
+        if isinstance(a, _Sparse):
+            return a.into(b)
+        if isinstance(b, _Sparse):
+            return b.into(a)
+        a += b
+        return a
 
     # --- adding ---------------------------------------------------------------------
     def add_band(self, sites: np.ndarray, weight: int = 1) -> None:
@@ -381,21 +449,20 @@ class BlockAccumulator:
         sites = np.asarray(sites, dtype=np.int64)
         n_h = self.shape[1]
         if "omega" in self.cur:
-            D = self.cur["omega"].reshape(-1)
             up = self._geom.omega2_updates(sites)
             if up is None:          # the band touches itself: the flood fill decides
                 f = band_omega2_flood(self.scene, sites).astype(np.int64)
                 self._add_dense_omega(w * f)
             else:
                 pos, val = up
-                np.add.at(D, pos, w * val)
+                self._add_updates("omega", pos, w * val)
         if "occurrence" in self.cur:
-            occ = self.cur["occurrence"].reshape(-1)
-            np.add.at(occ, sites[:, 0] * n_h + sites[:, 1], w)
+            self._add_updates("occurrence", sites[:, 0] * n_h + sites[:, 1],
+                              np.full(len(sites), w, dtype=np.int64))
         self._cur_weight += w
 
     def _add_dense_omega(self, arr) -> None:
-        D = self.cur["omega"]
+        D = self._cur_dense("omega")
         D[:-1] += arr
         D[1:] -= arr
 
@@ -403,7 +470,7 @@ class BlockAccumulator:
         """Add ``value`` at ``where`` (an index expression) to the occurrence field (dense)."""
         if name == "omega":
             raise ValueError("omega is added per band (add_band) or as a whole field (add_field)")
-        self.cur[name][where] += value
+        self._cur_dense(name)[where] += value
 
     def add_field(self, name: str, arr) -> None:
         """Add a whole field (``O(lattice)``; :meth:`add_band` is the fast way)."""
@@ -411,7 +478,7 @@ class BlockAccumulator:
         if name == "omega":
             self._add_dense_omega(arr)
         else:
-            self.cur[name] += arr
+            self._cur_dense(name)[...] += arr
 
     def close_band(self) -> None:
         """End the current band (after its :meth:`add_band` calls)."""
@@ -423,19 +490,20 @@ class BlockAccumulator:
         if self.cur_n == self.block_len:
             for f in self.fields:
                 self.done[f].append(self.cur[f])
-                self.cur[f] = self._zeros(f)
+                self.cur[f] = _Sparse()
             self.n_done += self.cur_n
             self.cur_n = 0
             if self.fields and len(self.done[self.fields[0]]) == 2 * self.max_blocks:
                 for f in self.fields:
                     b = self.done[f]
-                    for i in range(self.max_blocks):
-                        b[2 * i] += b[2 * i + 1]      # in place: no new lattice-sized arrays
-                    self.done[f] = b[::2]
+                    # in place where dense: no new lattice-sized arrays
+                    self.done[f] = [self._merge(f, b[2 * i], b[2 * i + 1])
+                                    for i in range(self.max_blocks)]
                 self.block_len *= 2
 
     # --- reading --------------------------------------------------------------------
     def _field(self, f, block) -> np.ndarray:
+        block = self._dense(f, block)
         if f == "omega":
             return np.cumsum(block, axis=0)[:-1]
         return block

@@ -154,7 +154,13 @@ class RefreshRule:
                 if len(self.offsets) else band_sites)
         n_r, n_h = scene.shape
         ok = (allp[:, 0] >= 0) & (allp[:, 0] < n_r) & (allp[:, 1] >= 0) & (allp[:, 1] < n_h)
-        return np.unique(allp[ok, 0] * n_h + allp[ok, 1])
+        flat = np.sort(allp[ok, 0] * n_h + allp[ok, 1])   # np.unique's result, without its hash
+        if flat.size < 2:
+            return flat
+        keep = np.empty(flat.size, dtype=bool)
+        keep[0] = True
+        np.not_equal(flat[1:], flat[:-1], out=keep[1:])
+        return flat[keep]
 
 
 def _offsets(rows) -> np.ndarray:

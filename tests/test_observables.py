@@ -320,3 +320,36 @@ def test_simulation_fields_equal_the_flood_fill_sum(paths):
     ref = fit_profile_blocks(np.arange(s.shape[0], dtype=float), np.array(ref_blocks), fl,
                              kind="surface")
     assert (res.surface.position, res.surface.width) == (ref.position, ref.width)
+
+
+@pytest.mark.parametrize("max_blocks, dense_at", [(1, None), (2, 600), (2, 10**9), (16, 1500)])
+def test_blocks_held_as_updates_equal_dense_blocks(max_blocks, dense_at):
+    """Blocks kept as their updates (then dense beyond a quarter of the lattice) hold the
+    same integers as blocks built from dense per-band fields, through every merge."""
+    s = Scene(split_radius=14, fill_height=10, disorder=0.5)
+    rng = np.random.default_rng(3)
+    fast = BlockAccumulator(s, ("omega", "occurrence"), max_blocks=max_blocks, band_weight=6)
+    dense = BlockAccumulator(s, ("omega", "occurrence"), max_blocks=max_blocks, band_weight=6)
+    if dense_at is not None:     # sparse blocks merged with sparse and dense ones
+        fast._dense_at = dense_at
+    for i in range(70):
+        b = minimal_band(s, strength_field(s, rng), "scipy")
+        fast.add_band(b.sites, 2)
+        fast.add_band(b.sites, 4)
+        dense.add_field("omega", 6 * band_omega2_flood(s, b.sites).astype(np.int64))
+        occ = np.zeros(s.shape, dtype=np.int64)
+        occ[b.sites[:, 0], b.sites[:, 1]] = 6
+        dense.add_field("occurrence", occ)
+        fast.close_band()
+        dense.close_band()
+        if i in (0, 5, 33, 69):
+            for f in ("omega", "occurrence"):
+                for skip in (0, 7):
+                    a, la, fa = fast.blocks(f, skip)
+                    d, ld, fd = dense.blocks(f, skip)
+                    assert (la, fa) == (ld, fd)
+                    for x, y in zip(a, d):
+                        np.testing.assert_array_equal(x, y)
+    m1, a1 = fast.state()
+    m2, a2 = dense.state()
+    assert m1 == m2 and all(np.array_equal(a1[k], a2[k]) for k in a2)
