@@ -9,7 +9,8 @@ and arc counts (both exact, computed without building anything):
   int64 per arc more;
 * the engine's own arrays (``scipy``: distances, predecessors and csgraph's
   heap nodes; ``incremental``: the reversed graph, costs-to-go and its heap;
-  ``dag-numba``: one cost array; ``dag``: the skewed sweep arrays;
+  ``dag-numba``: one cost array, and in the band loop the costs to the targets,
+  successors, queue flags, its heap and the path; ``dag``: the skewed sweep arrays;
   ``networkx``: Python objects, about 1 KiB per arc);
 * a run of the dynamics (:class:`~shearzone_graph.Simulation`): the variates,
   ``u_max`` and the block accumulators, ``2 max_blocks + 1`` int64 fields of
@@ -40,7 +41,7 @@ ENGINE_BYTES = {
     "scipy": lambda idx: (8 + 4 + 64 + 8, 0),
     "networkx": lambda idx: (600, 1000),
     "dag": None,              # depends on the skewed layout, see _dag_bytes
-    "dag-numba": lambda idx: (8 + 8, 0),
+    "dag-numba": lambda idx: (8 + 8 + 8 + idx + 1 + 8 + 8, 0),
     "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + 8 + idx,
                                 8 + idx + idx + 8 + 8 + idx),
 }
