@@ -10,10 +10,12 @@ directed paths. Per scene and engine:
   once per scene and cached; each call builds the weights and solves). Timed
   alternately with a bare solve (paired): ``one-shot / bare``.
 * ``step``: ``Simulation.step`` in steady state after ``--burn`` bands (solve,
-  observables, refresh), each timed step followed by a bare solve of the same
-  matrix (paired); the split into solve / observables / refresh comes from the
-  step's own timings. ``bare / step`` is the speed-up. Each band's cost is
-  checked against the bare solve.
+  observables, refresh), in ``--bands`` pairs of (one bare solve of the same
+  matrix, a block of band steps lasting about as long), so both halves of a
+  pair see the same load; the split into solve / observables / refresh comes
+  from the step's own timings. ``bare / step`` is the speed-up (wall clock;
+  the CPU-time ratio is recorded too). The band's cost is checked against the
+  bare solve.
 
 Targets are defined at R_s = 600, H = 450 (issue: speed and scale): a free
 ``incremental`` band step >= 25x a bare solve, a directed ``dag-numba`` band
@@ -74,12 +76,19 @@ def engines_for_scene(scene, networkx_max: int):
 
 
 def one_shot(scene, engine, fields, repeats):
-    """Paired one-shot calls: ``minimal_band`` on a field, then a bare solve of its graph."""
+    """Paired one-shot calls: a bare solve of a field's graph, then ``minimal_band`` calls on
+    the field lasting about as long (a block of ``k`` calls, as for the band step)."""
     from shearzone_graph import minimal_band
     from shearzone_graph.graph import RadialCutGraph
 
     g = RadialCutGraph(scene, fields[0])
     minimal_band(scene, fields[0], engine)          # compile / cache outside the timing
+    t = time.perf_counter()
+    _bare(g)()
+    tb0 = time.perf_counter() - t
+    t = time.perf_counter()
+    minimal_band(scene, fields[0], engine)
+    k = int(max(1, min(50, round(tb0 / max(time.perf_counter() - t, 1e-9)))))
     ts, tb = [], []
     for i in range(repeats):
         u = fields[i % len(fields)]
@@ -88,8 +97,9 @@ def one_shot(scene, engine, fields, repeats):
         _bare(g)()
         tb.append(time.perf_counter() - t)
         t = time.perf_counter()
-        minimal_band(scene, u, engine)
-        ts.append(time.perf_counter() - t)
+        for _ in range(k):
+            minimal_band(scene, u, engine)
+        ts.append((time.perf_counter() - t) / k)
     tracemalloc.start()
     try:
         minimal_band(scene, fields[-1], engine)
@@ -97,12 +107,21 @@ def one_shot(scene, engine, fields, repeats):
     finally:
         tracemalloc.stop()
     return {"median_s": _med(ts), "min_s": float(np.min(ts)), "n": repeats,
-            "paired_bare_s": _med(tb), "oneshot_over_bare": _med(ts) / _med(tb),
-            "peak_MiB": peak / 2**20}
+            "calls_per_block": k, "paired_bare_s": _med(tb),
+            "oneshot_over_bare": _med(ts) / _med(tb), "peak_MiB": peak / 2**20}
 
 
-def band_steps(scene, engine, seed, burn, bands):
-    """Steady-state ``Simulation.step``, each paired with a bare solve of the same matrix."""
+def band_steps(scene, engine, seed, burn, pairs):
+    """Steady-state ``Simulation.step`` against bare solves of the same matrix, paired.
+
+    Each pair is one bare solve, then a block of ``k`` band steps lasting about as long
+    (``k`` = bare time / step time, measured once after the burn-in): both halves of a
+    pair span the same stretch of wall time, so on a shared machine both see the same
+    load, however short one step is (a step much shorter than the scheduler's time
+    slice is otherwise hit harder by preemption than a long solve). ``speedup`` is
+    ``median(bare) / median(block / k)``; ``cpu_speedup`` is the same with process CPU
+    time.
+    """
     from shearzone_graph import Simulation
 
     sim = Simulation(scene, engine=engine, seed=seed)
@@ -112,27 +131,44 @@ def band_steps(scene, engine, seed, burn, bands):
     for _ in range(burn):
         sim.step()
     g = sim.graph
-    steps, bare = [], []
-    before = dict(sim.timings)
-    for _ in range(bands):
-        t = time.perf_counter()
+    bare_fn = _bare(g)
+    t = time.perf_counter()
+    bare_fn()
+    tb0 = time.perf_counter() - t
+    t = time.perf_counter()
+    for _ in range(3):
         sim.step()
-        steps.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        _bare(g)()
+    ts0 = (time.perf_counter() - t) / 3
+    k = int(max(1, min(200, round(tb0 / max(ts0, 1e-9)))))
+    blocks, bare, cblocks, cbare, single = [], [], [], [], []
+    before = dict(sim.timings)
+    for _ in range(pairs):
+        t, c = time.perf_counter(), time.process_time()
+        bare_fn()
         bare.append(time.perf_counter() - t)
-    parts = {k: (sim.timings[k] - before[k]) / bands for k in ("solve", "observe", "refresh")}
+        cbare.append(time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
+        for _ in range(k):
+            t1 = time.perf_counter()
+            sim.step()
+            single.append(time.perf_counter() - t1)
+        blocks.append((time.perf_counter() - t) / k)
+        cblocks.append((time.process_time() - c) / k)
+    n = pairs * k
+    parts = {key: (sim.timings[key] - before[key]) / n for key in ("solve", "observe", "refresh")}
     # exactness: the next band's cost equals the oracle's on the current field
-    d = _bare(g)()
+    d = bare_fn()
     nxt = sim.engine.solve(g)
     worst = abs(nxt.cost - d[g.sink]) / max(abs(d[g.sink]), np.finfo(float).tiny)
     tot = sum(parts.values())
-    return {"median_s": _med(steps), "min_s": float(np.min(steps)), "n": bands,
-            "burn_in": burn, "first_call_s": first, "paired_bare_s": _med(bare),
-            "speedup": _med(bare) / _med(steps),
+    return {"median_s": _med(blocks), "min_s": float(np.min(blocks)),
+            "single_step_median_s": _med(single), "n": n, "pairs": pairs,
+            "steps_per_block": k, "burn_in": burn, "first_call_s": first,
+            "paired_bare_s": _med(bare), "speedup": _med(bare) / _med(blocks),
+            "cpu_speedup": _med(cbare) / max(_med(cblocks), 1e-12),
             "solve_s": parts["solve"], "observe_s": parts["observe"],
             "refresh_s": parts["refresh"],
-            "shares": {k: v / tot for k, v in parts.items()} if tot > 0 else {},
+            "shares": {key: v / tot for key, v in parts.items()} if tot > 0 else {},
             "rel_cost_vs_oracle": float(worst),
             "omega_fallback_fraction": float(sim.acc.fallback_fraction)}
 
@@ -174,6 +210,7 @@ def assess(results, sizes):
 def build_parser(prog: str | None = None):
     """The engines suite's parser (``python -m benchmarks [engines]``)."""
     from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks"),
                 description=__doc__.split("\n\n")[0] + " Subcommands: scale, run, replicas "
@@ -186,8 +223,11 @@ def build_parser(prog: str | None = None):
                     help="one-shot calls per engine")
     ap.add_argument("--burn", type=int_at_least(0), default=64, metavar="N",
                     help="bands before the timed steps")
-    ap.add_argument("--bands", type=int_at_least(1), default=30, metavar="N",
-                    help="timed band steps per engine")
+    ap.add_argument("--bands", type=int_at_least(1), default=15, metavar="N",
+                    help="timed pairs per engine: a bare solve, then a block of band steps "
+                    "lasting about as long")
+    ap.add_argument("--engines", nargs="+", default=None, choices=registered(), metavar="NAME",
+                    help=f"default: every engine that serves the scene; of {', '.join(registered())}")
     ap.add_argument("--networkx-max", type=int_at_least(0), default=90, metavar="R_S",
                     help="largest R_s for networkx")
     ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
@@ -218,11 +258,14 @@ def run(args, prog: str, argv) -> int:
     print(f"machine: {describe(info)}", flush=True)
     results = []
     print(f"{'R_s':>5} {'paths':>8} {'engine':<12} {'bare ms':>9} {'one-shot ms':>11} "
-          f"{'1shot/bare':>10} {'step ms':>9} {'bare/step':>9}  solve/observe/refresh shares")
+          f"{'1shot/bare':>10} {'step ms':>9} {'bare/step':>9} {'(cpu)':>7}  "
+          "solve/observe/refresh shares")
     for i, (R, paths, scene) in enumerate(scenes, 1):
         H = scene.fill_height
         fields = [strength_field(scene, args.seed + i) for i in range(3)]
         for eng in engines_for_scene(scene, args.networkx_max):
+            if args.engines and eng not in args.engines:
+                continue
             progress(prog, f"scene {i} of {len(scenes)} (R_s = {R}, {paths}): {eng}")
             r = {"R_s": R, "H": H, "paths": paths, "engine": eng, "alpha": args.alpha,
                  "n_sites": scene.n_sites}
@@ -238,7 +281,8 @@ def run(args, prog: str, argv) -> int:
             sh = st["shares"] if st else {}
             print(f"{R:>5} {paths:>8} {eng:<12} {1e3 * r['bare_s']:>9.2f} "
                   f"{1e3 * r['oneshot_s']:>11.2f} {r['oneshot']['oneshot_over_bare']:>10.2f} "
-                  + (f"{1e3 * st['median_s']:>9.2f} {st['speedup']:>9.2f}  "
+                  + (f"{1e3 * st['median_s']:>9.2f} {st['speedup']:>9.2f} "
+                     f"{st['cpu_speedup']:>7.2f}  "
                      f"{sh.get('solve', 0):.2f}/{sh.get('observe', 0):.2f}/"
                      f"{sh.get('refresh', 0):.2f}" if st else f"{'-':>9} {'-':>9}"),
                   flush=True)
@@ -272,8 +316,9 @@ def print_summary(summary, sizes):
     print(f"\ntargets (defined at R_s = {TARGET_SIZE}, H = {round(0.75 * TARGET_SIZE)}):")
     for t in summary["targets"]:
         if t["met"] is None:
-            print(f"  {t['name']:<64s} not assessed (this run has no R_s = {TARGET_SIZE}; "
-                  f"sizes {' '.join(map(str, sizes))})")
+            why = (f"this run has no R_s = {TARGET_SIZE}; sizes {' '.join(map(str, sizes))}"
+                   if TARGET_SIZE not in sizes else "this run did not measure it")
+            print(f"  {t['name']:<64s} not assessed ({why})")
         else:
             print(f"  {t['name']:<64s} {t['value']:8.2f}  target {t['target']:<7s} "
                   f"{'met' if t['met'] else 'NOT met'}")

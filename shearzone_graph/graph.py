@@ -223,6 +223,7 @@ class RadialCutGraph:
         self.is_sink_arc, self.is_target = topo.is_sink_arc, topo.is_target
         self._rule = _cost_rule(scene.cost_rule)
         self._k = _kernels() if (numba_available() if compiled is None else compiled) else None
+        self._mark = None       # redrawn-site marks of the compiled update
         self._nx = None
         self.strength = validate_strength(scene, strength)
         if np.shares_memory(self.strength, np.asarray(strength)):
@@ -298,7 +299,8 @@ class RadialCutGraph:
         Returns
         -------
         ndarray of int64
-            The CSR positions that were rewritten (as :meth:`arcs_touching`).
+            The CSR positions that were rewritten: the out-arcs of each node in turn,
+            then the in-arcs from sites not redrawn (each arc once unless a node repeats).
         """
         nodes = np.asarray(sites_or_nodes)
         if nodes.ndim == 2:
@@ -319,10 +321,16 @@ class RadialCutGraph:
         t, r = self.topology, self._rule
         in_pos, in_ptr = t.in_arcs()
         if self._k is not None:
+            if self._mark is None:
+                self._mark = np.zeros(self.n_nodes, dtype=np.uint8)
             pos = self._k.update(nodes, t.indptr, t.head, t.tail, t.move, t.steps, in_pos,
-                                 in_ptr, self._u_ext, r.tail_factor, r.head_factor, self.weight)
+                                 in_ptr, self._u_ext, r.tail_factor, r.head_factor, self.weight,
+                                 self._mark)
         else:
-            pos = self.arcs_touching(nodes)
+            in_arcs = in_pos[_ranges(in_ptr, nodes)].astype(np.int64)
+            redrawn = np.zeros(self.n_nodes, dtype=bool)
+            redrawn[nodes] = True
+            pos = np.concatenate([_ranges(self.indptr, nodes), in_arcs[~redrawn[t.tail[in_arcs]]]])
             u = self._u_ext
             self.weight[pos] = r.weights(u[t.tail[pos]], u[t.head[pos]], t.steps[t.move[pos]])
         if self._nx is not None:
@@ -417,11 +425,18 @@ def _kernels():
                 w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
 
     @jit
-    def update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w):
+    def update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w, mark):
+        # an arc between two redrawn sites is one of the first site's out-arcs: listed
+        # (and computed) once, so the positions repeat only for repeated nodes
+        for i in range(nodes.size):
+            mark[nodes[i]] = 1
         total = 0
         for i in range(nodes.size):
             v = nodes[i]
-            total += (indptr[v + 1] - indptr[v]) + (in_ptr[v + 1] - in_ptr[v])
+            total += indptr[v + 1] - indptr[v]
+            for k in range(in_ptr[v], in_ptr[v + 1]):
+                if mark[tail[in_pos[k]]] == 0:
+                    total += 1
         pos = np.empty(total, dtype=np.int64)
         m = 0
         for i in range(nodes.size):          # out-arcs, node by node
@@ -431,14 +446,17 @@ def _kernels():
                 w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
                 pos[m] = q
                 m += 1
-        for i in range(nodes.size):          # then in-arcs, node by node
+        for i in range(nodes.size):          # then in-arcs from sites not redrawn
             v = nodes[i]
             uv = u[v]
             for k in range(in_ptr[v], in_ptr[v + 1]):
                 q = in_pos[k]
-                w[q] = weight(tf, hf, u[tail[q]], uv, steps[move[q]])
-                pos[m] = q
-                m += 1
+                if mark[tail[q]] == 0:
+                    w[q] = weight(tf, hf, u[tail[q]], uv, steps[move[q]])
+                    pos[m] = q
+                    m += 1
+        for i in range(nodes.size):
+            mark[nodes[i]] = 0
         return pos
 
     class K:

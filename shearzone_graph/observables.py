@@ -49,6 +49,8 @@ are exact and a resumed run reproduces an uninterrupted one bit for bit.
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 from typing import Iterable
 
 import numpy as np
@@ -180,6 +182,9 @@ class _BandGeometry:
 
     def touches_itself(self, wall: np.ndarray) -> bool:
         """Whether two wall sites 3 or more steps apart are equal or 8-adjacent."""
+        k = _kernels()
+        if k is not None:
+            return bool(k(self.stamp, wall))
         st = self.stamp
         r = wall[:, 0] + 1
         h = wall[:, 1] + 1
@@ -258,6 +263,46 @@ class _BandGeometry:
                               (pts[:, 0] + 1) * n_h + pts[:, 1]])
         val = np.concatenate([2 * sign, corr, -corr])
         return pos, val
+
+
+@functools.lru_cache(maxsize=None)
+def _kernels():
+    """The compiled :meth:`_BandGeometry.touches_itself` (numba), or None without numba."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from numba import njit
+
+    @njit(cache=True, nogil=True, boundscheck=False)
+    def touches_itself(st, wall):
+        n = wall.shape[0]
+        hit = False
+        for i in range(n):
+            r = wall[i, 0] + 1
+            h = wall[i, 1] + 1
+            if st[r, h] >= 0:
+                hit = True               # a site visited twice
+            st[r, h] = i
+        if not hit:
+            for i in range(n):
+                r = wall[i, 0] + 1
+                h = wall[i, 1] + 1
+                for dr in range(-1, 2):
+                    for dh in range(-1, 2):
+                        if dr == 0 and dh == 0:
+                            continue
+                        j = st[r + dr, h + dh]
+                        if j >= 0 and abs(j - i) >= 3:
+                            hit = True
+                            break
+                    if hit:
+                        break
+                if hit:
+                    break
+        for i in range(n):
+            st[wall[i, 0] + 1, wall[i, 1] + 1] = -1
+        return hit
+
+    return touches_itself
 
 
 def _dense_from_updates(scene: Scene, pos: np.ndarray, val: np.ndarray) -> np.ndarray:

@@ -23,6 +23,8 @@ ValueError: cost_rule must be one of 'midpoint', 'arrival'; got 'average'
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 from dataclasses import dataclass, field
 import numpy as np
 
@@ -149,18 +151,45 @@ class RefreshRule:
 
     def sites(self, scene, band_sites) -> np.ndarray:
         """Flat node numbers (sorted, unique) of the sites to redraw after ``band_sites``."""
-        band_sites = np.asarray(band_sites, dtype=np.int64).reshape(-1, 2)
+        band_sites = np.ascontiguousarray(band_sites, dtype=np.int64).reshape(-1, 2)
+        n_r, n_h = scene.shape
+        k = _sites_kernel()
+        if k is not None:
+            return k(band_sites, self.offsets, n_r, n_h)
         allp = (np.concatenate([band_sites] + [band_sites + d for d in self.offsets])
                 if len(self.offsets) else band_sites)
-        n_r, n_h = scene.shape
         ok = (allp[:, 0] >= 0) & (allp[:, 0] < n_r) & (allp[:, 1] >= 0) & (allp[:, 1] < n_h)
-        flat = np.sort(allp[ok, 0] * n_h + allp[ok, 1])   # np.unique's result, without its hash
-        if flat.size < 2:
-            return flat
-        keep = np.empty(flat.size, dtype=bool)
-        keep[0] = True
-        np.not_equal(flat[1:], flat[:-1], out=keep[1:])
-        return flat[keep]
+        return np.unique(allp[ok, 0] * n_h + allp[ok, 1])
+
+
+@functools.lru_cache(maxsize=None)
+def _sites_kernel():
+    """:meth:`RefreshRule.sites` compiled (numba; the same sorted unique numbers), or None."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from numba import njit
+
+    @njit(cache=True, nogil=True, boundscheck=False)
+    def sites(band, offsets, n_r, n_h):
+        n, k = band.shape[0], offsets.shape[0]
+        buf = np.empty(n * (k + 1), dtype=np.int64)
+        m = 0
+        for i in range(n):
+            for j in range(-1, k):
+                r = band[i, 0] + (offsets[j, 0] if j >= 0 else 0)
+                h = band[i, 1] + (offsets[j, 1] if j >= 0 else 0)
+                if 0 <= r < n_r and 0 <= h < n_h:
+                    buf[m] = r * n_h + h
+                    m += 1
+        a = np.sort(buf[:m])
+        u = 0
+        for i in range(m):
+            if i == 0 or a[i] != a[i - 1]:
+                a[u] = a[i]
+                u += 1
+        return a[:u].copy()
+
+    return sites
 
 
 def _offsets(rows) -> np.ndarray:

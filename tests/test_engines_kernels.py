@@ -1,0 +1,43 @@
+"""The compiled helpers of the band step give what their numpy forms give (numba optional)."""
+
+import numpy as np
+import pytest
+
+from shearzone_graph import Scene
+from shearzone_graph import observables, rules
+
+pytest.importorskip("numba", reason="numba is not installed (optional extra 'fast')")
+
+
+@pytest.mark.parametrize("name", ["nn", "path", "nnn"])
+def test_refresh_sites_compiled_equal_numpy(name, monkeypatch):
+    scene = Scene(split_radius=30, fill_height=20)
+    rng = np.random.default_rng(0)
+    rule = rules.refresh_rule(name)
+    cases = []
+    for _ in range(200):
+        k = int(rng.integers(0, 40))
+        cases.append(np.column_stack([rng.integers(-1, scene.shape[0] + 1, k),
+                                      rng.integers(-1, scene.shape[1] + 1, k)]))
+    fast = [rule.sites(scene, b) for b in cases]
+    monkeypatch.setattr(rules, "_sites_kernel", lambda: None)
+    for b, got in zip(cases, fast):
+        want = rule.sites(scene, b)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_touches_itself_compiled_equal_numpy(monkeypatch):
+    scene = Scene(split_radius=12, fill_height=9)
+    geom = observables._BandGeometry(scene)
+    rng = np.random.default_rng(1)
+    n_r, n_h = scene.shape
+    walls = []
+    for _ in range(1500):
+        steps = rng.integers(-1, 2, size=(int(rng.integers(1, 30)), 2))
+        w = np.cumsum(np.vstack([[rng.integers(0, n_r), rng.integers(0, n_h)], steps]), axis=0)
+        walls.append(np.column_stack([np.clip(w[:, 0], 0, n_r - 1),
+                                      np.clip(w[:, 1], 0, n_h - 1)]).astype(np.int64))
+    fast = [geom.touches_itself(w) for w in walls]
+    assert (geom.stamp == -1).all() and 0 < sum(fast) < len(fast)
+    monkeypatch.setattr(observables, "_kernels", lambda: None)
+    assert fast == [geom.touches_itself(w) for w in walls]
