@@ -219,50 +219,147 @@ class _BandGeometry:
         if self.touches_itself(wall):
             self.fallbacks += 1
             return None
-        r, h = sites[:, 0], sites[:, 1]
-        lo_is_a = h[:-1] <= h[1:]
-        rl = np.where(lo_is_a, r[:-1], r[1:])
-        hl = np.where(lo_is_a, h[:-1], h[1:])
-        ru = np.where(lo_is_a, r[1:], r[:-1])
-        dh = np.abs(np.diff(h))
-        # where a step spanning row hl (and hl + 1 for a knight (+-1, +-2)) crosses it,
-        # seen from just above the row: the first site right of the crossing
-        t = rl + (ru >= rl)
-        t2 = rl + (ru > rl)
-        one = dh >= 1
-        two = dh == 2
-        end_r, end_h = int(r[-1]), int(h[-1])
+        k = _omega2_kernel()
+        if k is not None:
+            return k(sites, np.ascontiguousarray(kb, dtype=np.int64), n_r, n_h)
+        return _omega2_updates_numpy(sites, kb, n_r, n_h)
+
+
+def _omega2_updates_numpy(sites, kb, n_r, n_h):
+    """The row-crossing updates of :meth:`_BandGeometry.omega2_updates`, in numpy."""
+    r, h = sites[:, 0], sites[:, 1]
+    lo_is_a = h[:-1] <= h[1:]
+    rl = np.where(lo_is_a, r[:-1], r[1:])
+    hl = np.where(lo_is_a, h[:-1], h[1:])
+    ru = np.where(lo_is_a, r[1:], r[:-1])
+    dh = np.abs(np.diff(h))
+    # where a step spanning row hl (and hl + 1 for a knight (+-1, +-2)) crosses it,
+    # seen from just above the row: the first site right of the crossing
+    t = rl + (ru >= rl)
+    t2 = rl + (ru > rl)
+    one = dh >= 1
+    two = dh == 2
+    end_r, end_h = int(r[-1]), int(h[-1])
+    closed = end_r == 0
+    left_rows = np.arange(end_h if closed else n_h, dtype=np.int64)
+    tog_t = [np.zeros(left_rows.size, dtype=np.int64), t[one], t2[two]]
+    tog_h = [left_rows, hl[one], hl[two] + 1]
+    if not closed:          # the closing segment up from the surface end
+        tog_t.append(np.array([end_r + 1]))
+        tog_h.append(np.array([end_h]))
+    tt = np.concatenate(tog_t)
+    th = np.concatenate(tog_h)
+    key = th * (n_r + 1) + tt              # row-major by (h, t)
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    th = th[order]
+    tt = tt[order]
+    row_start = np.searchsorted(key, th * (n_r + 1), side="left")
+    k_in_row = np.arange(key.size) - row_start
+    sign = 1 - 2 * (k_in_row & 1)           # +1, -1, +1, ... along each row
+    # insideness (before corrections) at the band sites and the blockers
+    pts = np.concatenate([sites, kb]) if len(kb) else sites
+    pk = pts[:, 1] * (n_r + 1) + pts[:, 0]
+    below = np.searchsorted(key, pk, side="right") - np.searchsorted(
+        key, pts[:, 1] * (n_r + 1), side="left")
+    inside = below & 1
+    n_band = len(sites)
+    want = np.zeros(len(pts), dtype=np.int64)
+    want[:n_band] = 1                        # band sites 1, blockers 0
+    corr = want - 2 * inside
+    pos = np.concatenate([tt * n_h + th, pts[:, 0] * n_h + pts[:, 1],
+                          (pts[:, 0] + 1) * n_h + pts[:, 1]])
+    val = np.concatenate([2 * sign, corr, -corr])
+    return pos, val
+
+
+@functools.lru_cache(maxsize=None)
+def _omega2_kernel():
+    """The row-crossing updates compiled (numba), or None without numba.
+
+    The same toggles as :func:`_omega2_updates_numpy`, gathered row by row
+    (each row's few toggles sorted by insertion) instead of one global sort;
+    the updates come in another order, with the same sums.
+    """
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from numba import njit
+
+    @njit(cache=True, nogil=True, boundscheck=False)
+    def omega2(sites, kb, n_r, n_h):
+        k = sites.shape[0]
+        end_r = sites[k - 1, 0]
+        end_h = sites[k - 1, 1]
         closed = end_r == 0
-        left_rows = np.arange(end_h if closed else n_h, dtype=np.int64)
-        tog_t = [np.zeros(left_rows.size, dtype=np.int64), t[one], t2[two]]
-        tog_h = [left_rows, hl[one], hl[two] + 1]
-        if not closed:          # the closing segment up from the surface end
-            tog_t.append(np.array([end_r + 1]))
-            tog_h.append(np.array([end_h]))
-        tt = np.concatenate(tog_t)
-        th = np.concatenate(tog_h)
-        key = th * (n_r + 1) + tt              # row-major by (h, t)
-        order = np.argsort(key, kind="stable")
-        key = key[order]
-        th = th[order]
-        tt = tt[order]
-        row_start = np.searchsorted(key, th * (n_r + 1), side="left")
-        k_in_row = np.arange(key.size) - row_start
-        sign = 1 - 2 * (k_in_row & 1)           # +1, -1, +1, ... along each row
-        # insideness (before corrections) at the band sites and the blockers
-        pts = np.concatenate([sites, kb]) if len(kb) else sites
-        pk = pts[:, 1] * (n_r + 1) + pts[:, 0]
-        below = np.searchsorted(key, pk, side="right") - np.searchsorted(
-            key, pts[:, 1] * (n_r + 1), side="left")
-        inside = below & 1
-        n_band = len(sites)
-        want = np.zeros(len(pts), dtype=np.int64)
-        want[:n_band] = 1                        # band sites 1, blockers 0
-        corr = want - 2 * inside
-        pos = np.concatenate([tt * n_h + th, pts[:, 0] * n_h + pts[:, 1],
-                              (pts[:, 0] + 1) * n_h + pts[:, 1]])
-        val = np.concatenate([2 * sign, corr, -corr])
+        n_left = end_h if closed else n_h
+        cnt = np.zeros(n_h + 1, dtype=np.int64)
+        for row in range(n_left):
+            cnt[row] += 1
+        for i in range(k - 1):
+            dh = abs(sites[i + 1, 1] - sites[i, 1])
+            hl = min(sites[i, 1], sites[i + 1, 1])
+            if dh >= 1:
+                cnt[hl] += 1
+            if dh == 2:
+                cnt[hl + 1] += 1
+        if not closed:
+            cnt[end_h] += 1
+        start = np.zeros(n_h + 2, dtype=np.int64)
+        for row in range(n_h + 1):
+            start[row + 1] = start[row] + cnt[row]
+        fill = start[:-1].copy()
+        T = np.empty(start[n_h + 1], dtype=np.int64)
+        for row in range(n_left):
+            T[fill[row]] = 0
+            fill[row] += 1
+        for i in range(k - 1):
+            if sites[i, 1] <= sites[i + 1, 1]:
+                rl, hl, ru = sites[i, 0], sites[i, 1], sites[i + 1, 0]
+            else:
+                rl, hl, ru = sites[i + 1, 0], sites[i + 1, 1], sites[i, 0]
+            dh = abs(sites[i + 1, 1] - sites[i, 1])
+            if dh >= 1:
+                T[fill[hl]] = rl + (1 if ru >= rl else 0)
+                fill[hl] += 1
+            if dh == 2:
+                T[fill[hl + 1]] = rl + (1 if ru > rl else 0)
+                fill[hl + 1] += 1
+        if not closed:
+            T[fill[end_h]] = end_r + 1
+            fill[end_h] += 1
+        for row in range(n_h + 1):            # each row's toggles by r (insertion sort)
+            for a in range(start[row] + 1, start[row + 1]):
+                v = T[a]
+                b = a - 1
+                while b >= start[row] and T[b] > v:
+                    T[b + 1] = T[b]
+                    b -= 1
+                T[b + 1] = v
+        n_t = start[n_h + 1]
+        n_p = k + kb.shape[0]
+        pos = np.empty(n_t + 2 * n_p, dtype=np.int64)
+        val = np.empty(n_t + 2 * n_p, dtype=np.int64)
+        for row in range(n_h + 1):
+            for a in range(start[row], start[row + 1]):
+                pos[a] = T[a] * n_h + row
+                val[a] = 2 if (a - start[row]) % 2 == 0 else -2
+        for j in range(n_p):
+            if j < k:
+                r, h, want = sites[j, 0], sites[j, 1], 1      # band sites 1
+            else:
+                r, h, want = kb[j - k, 0], kb[j - k, 1], 0    # knight blockers 0
+            below = 0
+            for a in range(start[h], start[h + 1]):
+                if T[a] <= r:
+                    below += 1
+            corr = want - 2 * (below & 1)
+            pos[n_t + 2 * j] = r * n_h + h
+            val[n_t + 2 * j] = corr
+            pos[n_t + 2 * j + 1] = (r + 1) * n_h + h
+            val[n_t + 2 * j + 1] = -corr
         return pos, val
+
+    return omega2
 
 
 @functools.lru_cache(maxsize=None)

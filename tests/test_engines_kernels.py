@@ -41,3 +41,23 @@ def test_touches_itself_compiled_equal_numpy(monkeypatch):
     assert (geom.stamp == -1).all() and 0 < sum(fast) < len(fast)
     monkeypatch.setattr(observables, "_kernels", lambda: None)
     assert fast == [geom.touches_itself(w) for w in walls]
+
+
+@pytest.mark.parametrize("stencil", [8, 16])
+@pytest.mark.parametrize("paths", ["free", "directed"])
+def test_row_crossing_updates_compiled_equal_numpy(stencil, paths):
+    """The compiled omega updates sum to the numpy ones (the flood fill checks both)."""
+    from shearzone_graph import minimal_band, strength_field
+
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        s = Scene(split_radius=int(rng.integers(2, 30)), fill_height=int(rng.integers(1, 30)),
+                  disorder=float(rng.choice([0.0, 0.5, 1.0])), stencil=stencil, paths=paths)
+        sites = minimal_band(s, strength_field(s, rng), "scipy").sites.astype(np.int64)
+        kb, _ = observables._knight_blockers(sites)
+        n_r, n_h = s.shape
+        got = observables._omega2_kernel()(sites, np.ascontiguousarray(kb, dtype=np.int64),
+                                           n_r, n_h)
+        want = observables._omega2_updates_numpy(sites, kb, n_r, n_h)
+        np.testing.assert_array_equal(observables._dense_from_updates(s, *got),
+                                      observables._dense_from_updates(s, *want))

@@ -171,7 +171,7 @@ class NumbaDagEngine(Engine):
             self._rev[-1] = False
             raise RuntimeError("no path from the split point to a target "
                                "(costs overflowed to inf?)")
-        return ReverseField(R, nodes[:m])
+        return ReverseField(R, nodes[:m].copy())
 
 
 @functools.lru_cache(maxsize=None)

@@ -124,6 +124,7 @@ class IncrementalEngine(Engine):
         self._graph = None
         self._pending = []
         self._notified = False
+        self._path_buffer = None
         self.stats = {}
 
     # --- Engine interface ---------------------------------------------------
@@ -204,13 +205,15 @@ class IncrementalEngine(Engine):
                           invalidated=int(out[0]), settled=int(out[1]), n_nodes=g.n_nodes)
 
     def _field(self, k, graph) -> ReverseField:
-        nodes = np.empty(graph.n_nodes, dtype=np.int64)
+        nodes = self._path_buffer
+        if nodes is None or nodes.size != graph.n_nodes:
+            nodes = self._path_buffer = np.empty(graph.n_nodes, dtype=np.int64)
         m = k.read_path(self.succ, graph.source, graph.sink, nodes)
         cost = self.D[graph.source]
         if m < 0 or not np.isfinite(cost):
             raise RuntimeError("no path from the split point to a target "
                                "(costs overflowed to inf?)")
-        return ReverseField(self.D, nodes[:m])
+        return ReverseField(self.D, nodes[:m].copy())
 
     # --- checks ---------------------------------------------------------------
     def cost_to_go(self) -> np.ndarray:
