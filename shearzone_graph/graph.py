@@ -225,10 +225,13 @@ class RadialCutGraph:
         self._k = _kernels() if (numba_available() if compiled is None else compiled) else None
         self._mark = None       # redrawn-site marks of the compiled update
         self._nx = None
-        self.strength = validate_strength(scene, strength)
-        if np.shares_memory(self.strength, np.asarray(strength)):
-            self.strength = self.strength.copy()
-        self._u_ext = np.append(self.strength.ravel(), 0.0)  # the sink's strength is 0
+        u = validate_strength(scene, strength)
+        # one copy of the field: the sites' strengths, then the sink's (0); ``strength``
+        # is a view of it, so the caller's array is never written
+        self._u_ext = np.empty(self.n_sites + 1)
+        self._u_ext[:-1] = u.reshape(-1)
+        self._u_ext[-1] = 0.0
+        self.strength = self._u_ext[:-1].reshape(scene.shape)
         self.weight = np.empty(self.n_arcs)
         self._all_weights()
         # csr_matrix((data, indices, indptr)) keeps explicit zeros and does not

@@ -178,9 +178,7 @@ def minimal_band(scene: Scene, strength: ArrayLike, engine: EngineLike = "scipy"
     ('open', (6, 2), 72.0)
     """
     from ..graph import RadialCutGraph
-    from ..strength import validate_strength
 
     eng = get_engine(engine, scene)
     eng.check(scene)
-    u = validate_strength(scene, strength)
-    return eng.solve(RadialCutGraph(scene, u))
+    return eng.solve(RadialCutGraph(scene, strength))     # the graph validates the field
