@@ -401,6 +401,56 @@ def _ranges(ptr: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return offs + np.arange(total)
 
 
+# --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
+def _k_weight(tf, hf, ut, uh, dl):
+    if tf == 0.0:
+        return uh * dl
+    return (tf * ut + hf * uh) * dl
+
+
+def _k_all_weights(indptr, head, move, steps, u, tf, hf, w):
+    n = indptr.size - 1
+    for v in range(n):
+        uv = u[v]
+        for q in range(indptr[v], indptr[v + 1]):
+            w[q] = _k_weight(tf, hf, uv, u[head[q]], steps[move[q]])
+
+
+def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w, mark):
+    # an arc between two redrawn sites is one of the first site's out-arcs: listed
+    # (and computed) once, so the positions repeat only for repeated nodes
+    for i in range(nodes.size):
+        mark[nodes[i]] = 1
+    total = 0
+    for i in range(nodes.size):
+        v = nodes[i]
+        total += indptr[v + 1] - indptr[v]
+        for k in range(in_ptr[v], in_ptr[v + 1]):
+            if mark[tail[in_pos[k]]] == 0:
+                total += 1
+    pos = np.empty(total, dtype=np.int64)
+    m = 0
+    for i in range(nodes.size):          # out-arcs, node by node
+        v = nodes[i]
+        uv = u[v]
+        for q in range(indptr[v], indptr[v + 1]):
+            w[q] = _k_weight(tf, hf, uv, u[head[q]], steps[move[q]])
+            pos[m] = q
+            m += 1
+    for i in range(nodes.size):          # then in-arcs from sites not redrawn
+        v = nodes[i]
+        uv = u[v]
+        for k in range(in_ptr[v], in_ptr[v + 1]):
+            q = in_pos[k]
+            if mark[tail[q]] == 0:
+                w[q] = _k_weight(tf, hf, u[tail[q]], uv, steps[move[q]])
+                pos[m] = q
+                m += 1
+    for i in range(nodes.size):
+        mark[nodes[i]] = 0
+    return pos
+
+
 @functools.lru_cache(maxsize=None)
 def _kernels():
     """Compile (once, cached on disk) the weight kernels.
@@ -412,60 +462,17 @@ def _kernels():
     from numba import njit
 
     jit = njit(cache=True, nogil=True, boundscheck=False)
-
-    @jit
-    def weight(tf, hf, ut, uh, dl):
-        if tf == 0.0:
-            return uh * dl
-        return (tf * ut + hf * uh) * dl
-
-    @jit
-    def all_weights(indptr, head, move, steps, u, tf, hf, w):
-        n = indptr.size - 1
-        for v in range(n):
-            uv = u[v]
-            for q in range(indptr[v], indptr[v + 1]):
-                w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
-
-    @jit
-    def update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w, mark):
-        # an arc between two redrawn sites is one of the first site's out-arcs: listed
-        # (and computed) once, so the positions repeat only for repeated nodes
-        for i in range(nodes.size):
-            mark[nodes[i]] = 1
-        total = 0
-        for i in range(nodes.size):
-            v = nodes[i]
-            total += indptr[v + 1] - indptr[v]
-            for k in range(in_ptr[v], in_ptr[v + 1]):
-                if mark[tail[in_pos[k]]] == 0:
-                    total += 1
-        pos = np.empty(total, dtype=np.int64)
-        m = 0
-        for i in range(nodes.size):          # out-arcs, node by node
-            v = nodes[i]
-            uv = u[v]
-            for q in range(indptr[v], indptr[v + 1]):
-                w[q] = weight(tf, hf, uv, u[head[q]], steps[move[q]])
-                pos[m] = q
-                m += 1
-        for i in range(nodes.size):          # then in-arcs from sites not redrawn
-            v = nodes[i]
-            uv = u[v]
-            for k in range(in_ptr[v], in_ptr[v + 1]):
-                q = in_pos[k]
-                if mark[tail[q]] == 0:
-                    w[q] = weight(tf, hf, u[tail[q]], uv, steps[move[q]])
-                    pos[m] = q
-                    m += 1
-        for i in range(nodes.size):
-            mark[nodes[i]] = 0
-        return pos
+    g = globals()
+    for name in ('_k_weight', '_k_all_weights', '_k_update'):   # callees first
+        if not hasattr(g[name], "py_func"):
+            # module-level functions calling module-level dispatchers: cached on disk
+            # (closures over other kernels were recompiled in every process)
+            g[name] = jit(g[name])
 
     class K:
         pass
 
     k = K()
-    k.all_weights = all_weights
-    k.update = update
+    for name in ('weight', 'all_weights', 'update'):
+        setattr(k, name, g["_k_" + name])
     return k

@@ -186,3 +186,29 @@ def test_progress_lines_go_to_a_terminal_only(tmp_path):
     assert "python -m benchmarks run: 20 of 20 bands" in err, err
     piped = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
     assert piped.returncode == 0 and piped.stderr == "" and "20 bands" in piped.stdout
+
+
+def test_speed_page_is_generated_from_the_committed_data():
+    """docs/speed.md is exactly what `python -m benchmarks doc` renders from
+    docs/figures/speed/*.json: every number on the page is one of the data's."""
+    from benchmarks.speeddoc import DATA, PAGE, render
+
+    assert (DATA / "bench_engines.json").is_file()
+    assert PAGE.read_text() == render(DATA), "docs/speed.md is stale: run python -m benchmarks doc"
+    page = PAGE.read_text()
+    d = json.loads((DATA / "bench_engines.json").read_text())
+    for t in d["summary"]["targets"]:        # the targets as measured, on the page
+        assert f"| {t['name']} |" in page and f"{t['value']:.2f}" in page
+
+
+def test_doc_check_reports_a_stale_page(tmp_path, capsys):
+    from benchmarks import main
+    from benchmarks.speeddoc import DATA
+
+    page = tmp_path / "speed.md"
+    assert main(["doc", "--data", str(DATA), "--out", str(page)]) == 0
+    assert main(["doc", "--data", str(DATA), "--out", str(page), "--check"]) == 0
+    page.write_text(page.read_text().replace("| yes |", "| no |", 1))
+    assert main(["doc", "--data", str(DATA), "--out", str(page), "--check"]) == 1
+    assert main(["doc", "--data", str(tmp_path / "none")]) == 2
+    assert "no bench_engines.json" in capsys.readouterr().err

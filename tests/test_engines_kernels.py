@@ -61,3 +61,23 @@ def test_row_crossing_updates_compiled_equal_numpy(stencil, paths):
         want = observables._omega2_updates_numpy(sites, kb, n_r, n_h)
         np.testing.assert_array_equal(observables._dense_from_updates(s, *got),
                                       observables._dense_from_updates(s, *want))
+
+
+def test_conformance_over_many_fields_of_one_scene_builds_the_topology_once(monkeypatch):
+    from shearzone_graph import graph, strength_field
+    from shearzone_graph.testing import conformance
+
+    built = []
+    real = graph.Topology.__init__
+
+    def counting(self, *a, **k):
+        built.append(1)
+        real(self, *a, **k)
+
+    monkeypatch.setattr(graph.Topology, "__init__", counting)
+    graph._topology.cache_clear()
+    scene = Scene(split_radius=40, fill_height=30, paths="directed")
+    cases = [(scene, strength_field(scene, i)) for i in range(25)]
+    rep = conformance("dag-numba", cases)
+    assert rep.n_cases == 25 and not rep.failures
+    assert len(built) == 1

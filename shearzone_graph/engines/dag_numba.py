@@ -174,127 +174,135 @@ class NumbaDagEngine(Engine):
         return ReverseField(R, nodes[:m].copy())
 
 
+# --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
+def _k_sweep(rs, nh, source, ptr, head, w, D):
+    D[:] = np.inf
+    D[source] = 0.0
+    for r in range(rs, -1, -1):
+        base = r * nh
+        for h in range(nh):
+            v = base + h
+            dv = D[v]
+            if dv == np.inf:
+                continue
+            for q in range(ptr[v], ptr[v + 1]):
+                x = head[q]
+                c = dv + w[q]
+                if c < D[x]:
+                    D[x] = c
+
+
+def _k_push(heap, size, key):
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 1
+        if heap[parent] <= key:
+            break
+        heap[i] = heap[parent]
+        i = parent
+    heap[i] = key
+    return size + 1
+
+
+def _k_pop(heap, size):
+    top = heap[0]
+    size -= 1
+    if size > 0:
+        last = heap[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and heap[c + 1] < heap[c]:
+                c += 1
+            if heap[c] >= last:
+                break
+            heap[i] = heap[c]
+            i = c
+        heap[i] = last
+    return top, size
+
+
+def _k_best_out(v, ptr, head, w, R):
+    best = np.inf
+    bz = -1
+    for q in range(ptr[v], ptr[v + 1]):
+        c = w[q] + R[head[q]]
+        if c < best:
+            best = c
+            bz = head[q]
+    return best, bz
+
+
+def _k_backward(rs, nh, sink, ptr, head, w, R, succ):
+    """Costs to the targets in reverse sweep order, and each site's cheapest successor."""
+    R[sink] = 0.0
+    succ[sink] = -1
+    for r in range(rs + 1):
+        base = r * nh
+        for h in range(nh - 1, -1, -1):
+            v = base + h
+            R[v], succ[v] = _k_best_out(v, ptr, head, w, R)
+
+
+def _k_update(pos, rs, nh, sink, ptr, head, in_ptr, in_pos, tail, w, R, succ, queued, heap):
+    # sweep rank of site r * nh + h is (rs - r) nh + h; the heap holds negated ranks
+    # (reverse sweep order first), and the sink never changes
+    size = 0
+    for i in range(pos.size):
+        x = tail[pos[i]]
+        if x != sink and queued[x] == 0:
+            queued[x] = 1
+            size = _k_push(heap, size, -((rs - x // nh) * nh + x % nh))
+    recomputed = 0
+    while size > 0:
+        key, size = _k_pop(heap, size)
+        rank = -key
+        x = (rs - rank // nh) * nh + rank % nh
+        queued[x] = 0
+        recomputed += 1
+        best, bz = _k_best_out(x, ptr, head, w, R)
+        succ[x] = bz
+        if best != R[x]:
+            R[x] = best
+            for k in range(in_ptr[x], in_ptr[x + 1]):
+                y = tail[in_pos[k]]
+                if queued[y] == 0:
+                    queued[y] = 1
+                    size = _k_push(heap, size, -((rs - y // nh) * nh + y % nh))
+    return recomputed
+
+
+def _k_read_path(succ, source, sink, nodes):
+    """Sites from the source along ``succ`` up to (without) the sink; -1 if broken."""
+    x = source
+    m = 0
+    while x != sink:
+        if x < 0 or m >= nodes.size:
+            return -1
+        nodes[m] = x
+        m += 1
+        x = succ[x]
+    return m
+
+
 @functools.lru_cache(maxsize=None)
 def _kernels():
     from ._numba import jit
 
     j = jit()
-
-    @j
-    def sweep(rs, nh, source, ptr, head, w, D):
-        D[:] = np.inf
-        D[source] = 0.0
-        for r in range(rs, -1, -1):
-            base = r * nh
-            for h in range(nh):
-                v = base + h
-                dv = D[v]
-                if dv == np.inf:
-                    continue
-                for q in range(ptr[v], ptr[v + 1]):
-                    x = head[q]
-                    c = dv + w[q]
-                    if c < D[x]:
-                        D[x] = c
-
-    @j
-    def push(heap, size, key):
-        i = size
-        while i > 0:
-            parent = (i - 1) >> 1
-            if heap[parent] <= key:
-                break
-            heap[i] = heap[parent]
-            i = parent
-        heap[i] = key
-        return size + 1
-
-    @j
-    def pop(heap, size):
-        top = heap[0]
-        size -= 1
-        if size > 0:
-            last = heap[size]
-            i = 0
-            while True:
-                c = 2 * i + 1
-                if c >= size:
-                    break
-                if c + 1 < size and heap[c + 1] < heap[c]:
-                    c += 1
-                if heap[c] >= last:
-                    break
-                heap[i] = heap[c]
-                i = c
-            heap[i] = last
-        return top, size
-
-    @j
-    def best_out(v, ptr, head, w, R):
-        best = np.inf
-        bz = -1
-        for q in range(ptr[v], ptr[v + 1]):
-            c = w[q] + R[head[q]]
-            if c < best:
-                best = c
-                bz = head[q]
-        return best, bz
-
-    @j
-    def backward(rs, nh, sink, ptr, head, w, R, succ):
-        """Costs to the targets in reverse sweep order, and each site's cheapest successor."""
-        R[sink] = 0.0
-        succ[sink] = -1
-        for r in range(rs + 1):
-            base = r * nh
-            for h in range(nh - 1, -1, -1):
-                v = base + h
-                R[v], succ[v] = best_out(v, ptr, head, w, R)
-
-    @j
-    def update(pos, rs, nh, sink, ptr, head, in_ptr, in_pos, tail, w, R, succ, queued, heap):
-        # sweep rank of site r * nh + h is (rs - r) nh + h; the heap holds negated ranks
-        # (reverse sweep order first), and the sink never changes
-        size = 0
-        for i in range(pos.size):
-            x = tail[pos[i]]
-            if x != sink and queued[x] == 0:
-                queued[x] = 1
-                size = push(heap, size, -((rs - x // nh) * nh + x % nh))
-        recomputed = 0
-        while size > 0:
-            key, size = pop(heap, size)
-            rank = -key
-            x = (rs - rank // nh) * nh + rank % nh
-            queued[x] = 0
-            recomputed += 1
-            best, bz = best_out(x, ptr, head, w, R)
-            succ[x] = bz
-            if best != R[x]:
-                R[x] = best
-                for k in range(in_ptr[x], in_ptr[x + 1]):
-                    y = tail[in_pos[k]]
-                    if queued[y] == 0:
-                        queued[y] = 1
-                        size = push(heap, size, -((rs - y // nh) * nh + y % nh))
-        return recomputed
-
-    @j
-    def read_path(succ, source, sink, nodes):
-        """Sites from the source along ``succ`` up to (without) the sink; -1 if broken."""
-        x = source
-        m = 0
-        while x != sink:
-            if x < 0 or m >= nodes.size:
-                return -1
-            nodes[m] = x
-            m += 1
-            x = succ[x]
-        return m
+    g = globals()
+    for name in ('_k_sweep', '_k_push', '_k_pop', '_k_best_out', '_k_backward', '_k_update', '_k_read_path'):   # callees first
+        if not hasattr(g[name], "py_func"):
+            # module-level functions calling module-level dispatchers: cached on disk
+            # (closures over other kernels were recompiled in every process)
+            g[name] = j(g[name])
 
     class K:
         pass
 
     k = K()
-    k.sweep, k.backward, k.update, k.read_path = sweep, backward, update, read_path
+    for name in ('sweep', 'push', 'pop', 'best_out', 'backward', 'update', 'read_path'):
+        setattr(k, name, g["_k_" + name])
     return k

@@ -234,6 +234,160 @@ class IncrementalEngine(Engine):
         return csgraph.dijkstra(m, directed=True, indices=self._graph.sink)
 
 
+# --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
+def _k_push(hkey, hnode, size, node, key):
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 1
+        if hkey[parent] <= key:
+            break
+        hkey[i] = hkey[parent]
+        hnode[i] = hnode[parent]
+        i = parent
+    hkey[i] = key
+    hnode[i] = node
+    return size + 1
+
+
+def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size):
+    """Dijkstra on the reversed graph from the entries in the heap; nodes settled."""
+    settled = 0
+    while size > 0:
+        key = hkey[0]
+        x = hnode[0]
+        size -= 1
+        if size > 0:      # move the last entry down from the root
+            k2 = hkey[size]
+            n2 = hnode[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hkey[c + 1] < hkey[c]:
+                    c += 1
+                if hkey[c] >= k2:
+                    break
+                hkey[i] = hkey[c]
+                hnode[i] = hnode[c]
+                i = c
+            hkey[i] = k2
+            hnode[i] = n2
+        if key > D[x]:
+            continue      # stale entry
+        settled += 1
+        for kk in range(rptr[x], rptr[x + 1]):
+            y = rtail[kk]
+            nd = rw[kk] + key
+            if nd < D[y]:
+                D[y] = nd
+                succ[y] = x
+                size = _k_push(hkey, hnode, size, y, nd)
+    return settled
+
+
+def _k_full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode):
+    D[:] = np.inf
+    succ[:] = -1
+    D[sink] = 0.0
+    size = _k_push(hkey, hnode, 0, sink, 0.0)
+    return _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
+
+
+def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
+           hkey, hnode, invalid, queue):
+    n_pos = pos.size
+    # 0. copy the new weights into the reversed order
+    for i in range(n_pos):
+        p = pos[i]
+        rw[rpos[p]] = w[p]
+    # 1. classify with the old values: roots of invalidated subtrees, decreases
+    nq = 0
+    decrease = np.empty(n_pos, dtype=np.int64)
+    n_dec = 0
+    for i in range(n_pos):
+        p = pos[i]
+        u = ftail[p]
+        v = fhead[p]
+        c = w[p] + D[v]
+        if succ[u] == v and c > D[u]:
+            if invalid[u] == 0:
+                invalid[u] = 1
+                queue[nq] = u
+                nq += 1
+        elif c < D[u]:
+            decrease[n_dec] = p
+            n_dec += 1
+    # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x)
+    i = 0
+    while i < nq:
+        x = queue[i]
+        i += 1
+        for kk in range(rptr[x], rptr[x + 1]):
+            y = rtail[kk]
+            if succ[y] == x and invalid[y] == 0:
+                invalid[y] = 1
+                queue[nq] = y
+                nq += 1
+    # the boundary: each invalidated node's best arc into the valid region
+    size = 0
+    for i in range(nq):
+        x = queue[i]
+        best = np.inf
+        bz = -1
+        for q in range(fptr[x], fptr[x + 1]):
+            z = fhead[q]
+            if invalid[z] == 0:
+                c = w[q] + D[z]
+                if c < best:
+                    best = c
+                    bz = z
+        D[x] = best
+        succ[x] = bz
+        if bz >= 0:
+            size = _k_push(hkey, hnode, size, x, best)
+    for i in range(nq):
+        invalid[queue[i]] = 0
+    # 3. decreases, then propagate from every seed at once
+    for i in range(n_dec):
+        p = decrease[i]
+        u = ftail[p]
+        v = fhead[p]
+        c = w[p] + D[v]
+        if c < D[u]:
+            D[u] = c
+            succ[u] = v
+            size = _k_push(hkey, hnode, size, u, c)
+    settled = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
+    out = np.empty(2, dtype=np.int64)
+    out[0] = nq
+    out[1] = settled
+    return out
+
+
+def _k_scan_changes(rw, rfwd, w, buf):
+    m = 0
+    for kk in range(rw.size):
+        p = rfwd[kk]
+        if rw[kk] != w[p]:
+            buf[m] = p
+            m += 1
+    return m
+
+
+def _k_read_path(succ, source, sink, nodes):
+    """Nodes from the source along ``succ`` up to (without) the sink; -1 if broken."""
+    x = source
+    m = 0
+    while x != sink:
+        if x < 0 or m >= nodes.size:
+            return -1
+        nodes[m] = x
+        m += 1
+        x = succ[x]
+    return m
+
+
 @functools.lru_cache(maxsize=None)
 def _kernels():
     """Compile (once, cached on disk) and return the numba kernels.
@@ -247,166 +401,19 @@ def _kernels():
     from ._numba import jit as _jit
 
     jit = _jit()
-
-    @jit
-    def push(hkey, hnode, size, node, key):
-        i = size
-        while i > 0:
-            parent = (i - 1) >> 1
-            if hkey[parent] <= key:
-                break
-            hkey[i] = hkey[parent]
-            hnode[i] = hnode[parent]
-            i = parent
-        hkey[i] = key
-        hnode[i] = node
-        return size + 1
-
-    @jit
-    def propagate(rptr, rtail, rw, D, succ, hkey, hnode, size):
-        """Dijkstra on the reversed graph from the entries in the heap; nodes settled."""
-        settled = 0
-        while size > 0:
-            key = hkey[0]
-            x = hnode[0]
-            size -= 1
-            if size > 0:      # move the last entry down from the root
-                k2 = hkey[size]
-                n2 = hnode[size]
-                i = 0
-                while True:
-                    c = 2 * i + 1
-                    if c >= size:
-                        break
-                    if c + 1 < size and hkey[c + 1] < hkey[c]:
-                        c += 1
-                    if hkey[c] >= k2:
-                        break
-                    hkey[i] = hkey[c]
-                    hnode[i] = hnode[c]
-                    i = c
-                hkey[i] = k2
-                hnode[i] = n2
-            if key > D[x]:
-                continue      # stale entry
-            settled += 1
-            for kk in range(rptr[x], rptr[x + 1]):
-                y = rtail[kk]
-                nd = rw[kk] + key
-                if nd < D[y]:
-                    D[y] = nd
-                    succ[y] = x
-                    size = push(hkey, hnode, size, y, nd)
-        return settled
-
-    @jit
-    def full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode):
-        D[:] = np.inf
-        succ[:] = -1
-        D[sink] = 0.0
-        size = push(hkey, hnode, 0, sink, 0.0)
-        return propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
-
-    @jit
-    def update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
-               hkey, hnode, invalid, queue):
-        n_pos = pos.size
-        # 0. copy the new weights into the reversed order
-        for i in range(n_pos):
-            p = pos[i]
-            rw[rpos[p]] = w[p]
-        # 1. classify with the old values: roots of invalidated subtrees, decreases
-        nq = 0
-        decrease = np.empty(n_pos, dtype=np.int64)
-        n_dec = 0
-        for i in range(n_pos):
-            p = pos[i]
-            u = ftail[p]
-            v = fhead[p]
-            c = w[p] + D[v]
-            if succ[u] == v and c > D[u]:
-                if invalid[u] == 0:
-                    invalid[u] = 1
-                    queue[nq] = u
-                    nq += 1
-            elif c < D[u]:
-                decrease[n_dec] = p
-                n_dec += 1
-        # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x)
-        i = 0
-        while i < nq:
-            x = queue[i]
-            i += 1
-            for kk in range(rptr[x], rptr[x + 1]):
-                y = rtail[kk]
-                if succ[y] == x and invalid[y] == 0:
-                    invalid[y] = 1
-                    queue[nq] = y
-                    nq += 1
-        # the boundary: each invalidated node's best arc into the valid region
-        size = 0
-        for i in range(nq):
-            x = queue[i]
-            best = np.inf
-            bz = -1
-            for q in range(fptr[x], fptr[x + 1]):
-                z = fhead[q]
-                if invalid[z] == 0:
-                    c = w[q] + D[z]
-                    if c < best:
-                        best = c
-                        bz = z
-            D[x] = best
-            succ[x] = bz
-            if bz >= 0:
-                size = push(hkey, hnode, size, x, best)
-        for i in range(nq):
-            invalid[queue[i]] = 0
-        # 3. decreases, then propagate from every seed at once
-        for i in range(n_dec):
-            p = decrease[i]
-            u = ftail[p]
-            v = fhead[p]
-            c = w[p] + D[v]
-            if c < D[u]:
-                D[u] = c
-                succ[u] = v
-                size = push(hkey, hnode, size, u, c)
-        settled = propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
-        out = np.empty(2, dtype=np.int64)
-        out[0] = nq
-        out[1] = settled
-        return out
-
-    @jit
-    def scan_changes(rw, rfwd, w, buf):
-        m = 0
-        for kk in range(rw.size):
-            p = rfwd[kk]
-            if rw[kk] != w[p]:
-                buf[m] = p
-                m += 1
-        return m
-
-    @jit
-    def read_path(succ, source, sink, nodes):
-        """Nodes from the source along ``succ`` up to (without) the sink; -1 if broken."""
-        x = source
-        m = 0
-        while x != sink:
-            if x < 0 or m >= nodes.size:
-                return -1
-            nodes[m] = x
-            m += 1
-            x = succ[x]
-        return m
+    g = globals()
+    for name in ('_k_push', '_k_propagate', '_k_full_solve', '_k_update', '_k_scan_changes', '_k_read_path'):   # callees first
+        if not hasattr(g[name], "py_func"):
+            # module-level functions calling module-level dispatchers: cached on disk
+            # (closures over other kernels were recompiled in every process)
+            g[name] = jit(g[name])
 
     class K:
         pass
 
     k = K()
-    for f in (full_solve, update, scan_changes, read_path, propagate, push):
-        setattr(k, f.__name__, f)
+    for name in ('push', 'propagate', 'full_solve', 'update', 'scan_changes', 'read_path'):
+        setattr(k, name, g["_k_" + name])
     k.numba_version = numba.__version__
     return k
 
