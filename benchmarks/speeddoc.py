@@ -120,9 +120,11 @@ def render(data: Path = DATA) -> str:
         if d:
             out.append(d["command"])
     out += ["python -m benchmarks doc        # this page", "```", "",
-            "(`shearzone bench ARGS` runs `python -m benchmarks ARGS`.) The `before` numbers "
-            "are the same engines command run on the code before the band step was bound by "
-            "the region that changed (commit 2df8ec1).", ""]
+            "(`shearzone bench ARGS` runs `python -m benchmarks ARGS`.) The first line is the "
+            "`before` run: the engines suite on the code before the band step was bound by the "
+            "region that changed (commit 2df8ec1); its output is "
+            "docs/figures/speed/before/bench_engines.json. The others wrote into "
+            "docs/figures/speed/.", ""]
     out += ["## Machine", ""]
     for name, d in (("engines", eng), ("before", before), ("scale", scale),
                     ("long run", longrun), ("replicas", reps)):

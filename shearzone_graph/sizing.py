@@ -43,7 +43,7 @@ ENGINE_BYTES = {
     "dag": None,              # depends on the skewed layout, see _dag_bytes
     "dag-numba": lambda idx: (8 + 8 + 8 + idx + 1 + 8 + 8, 0),
     "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + 8 + idx,
-                                8 + idx + idx + 8 + 8 + idx),
+                                idx + idx + 8 + 8 + idx),     # its in-arc order: the topology's
 }
 
 

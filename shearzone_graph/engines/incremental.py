@@ -71,12 +71,12 @@ class ReversedGraph:
         self.n_nodes, self.n_arcs = graph.n_nodes, graph.n_arcs
         # int32 indices where they fit: half the memory traffic in the kernels
         self.idx = idx = np.int32 if graph.n_arcs + graph.n_nodes < 2**31 - 1 else np.int64
-        order = np.argsort(graph.head, kind="stable")
-        self.fwd = order.astype(np.int64)
+        # the topology's in-arc index is this order (a stable sort of the heads), cached
+        # per lattice: no sort of the arcs here
+        in_pos, in_ptr = graph.topology.in_arcs()
+        order = self.fwd = in_pos.astype(idx, copy=False)
         self.tail = graph.tail[order].astype(idx)
-        ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
-        np.cumsum(np.bincount(graph.head, minlength=self.n_nodes), out=ptr[1:])
-        self.ptr = ptr.astype(idx)
+        self.ptr = in_ptr.astype(idx, copy=False)
         self.pos_of_fwd = np.empty(self.n_arcs, dtype=idx)
         self.pos_of_fwd[order] = np.arange(self.n_arcs, dtype=idx)
         self.weight = np.ascontiguousarray(graph.weight[order], dtype=np.float64)
