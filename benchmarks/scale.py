@@ -3,8 +3,8 @@
 ``python -m benchmarks scale --sizes 600 2400``: for every size (``H = 0.75
 R_s``), path variant and engine that can serve it, a fresh process builds a
 :class:`~shearzone_graph.Simulation` (the graph and the engine's state), times
-its first band (a full solve) and ``--bands`` more band steps
-(``Simulation.step``), and reports its peak resident memory (``ru_maxrss``)
+its first band (a full solve), ``--burn`` band steps, and ``--bands`` timed
+band steps (``Simulation.step``), and reports its peak resident memory (``ru_maxrss``)
 next to the estimate of :mod:`shearzone_graph.sizing`. One process at a time.
 Growth exponents of the time per band and of the peak memory in sites are
 fitted over the sizes. A scene this machine cannot hold is refused by
@@ -33,7 +33,7 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # Linux: KiB
 
 
-def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int) -> dict:
+def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: int = 0) -> dict:
     """Measure one (scene, engine) in this process (called in a fresh process)."""
     from shearzone_graph import Scene, Simulation
     from shearzone_graph.sizing import estimate
@@ -48,6 +48,8 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int) -> dic
     t = time.perf_counter()
     sim.step()
     first = time.perf_counter() - t
+    for _ in range(burn):
+        sim.step()
     steps = []
     before = dict(sim.timings)
     for _ in range(bands):
@@ -60,6 +62,7 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int) -> dic
     return {"R_s": R, "H": H, "paths": paths, "engine": engine, "n_sites": scene.n_sites,
             "n_arcs": est.n_arcs, "setup_s": setup, "first_band_s": first,
             "band_step_s": float(np.median(steps)) if steps else None, "bands": bands,
+            "burn_in": burn,
             "parts_s": parts, "peak_MiB": _rss_mib(), "peak_over_start_MiB": _rss_mib() - base,
             "estimate_MiB": est.total / 2**20,
             "estimate_parts_MiB": {k: v / 2**20 for k, v in est.parts.items()}}
@@ -103,11 +106,13 @@ def build_parser(prog: str | None = None):
                     f"R_s = 150); one of {', '.join(registered())}")
     ap.add_argument("--bands", type=int_at_least(0), default=5, metavar="N",
                     help="band steps after the first band")
+    ap.add_argument("--burn", type=int_at_least(0), default=10, metavar="N",
+                    help="band steps after the first band and before the timed ones")
     ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
     ap.add_argument("--out", default=None, metavar="DIR",
                     help="folder for bench_scale.json (checked before any work)")
     ap.add_argument("--markdown", default=None, metavar="FILE.md")
-    ap.add_argument("--child", nargs=6, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--child", nargs=7, default=None, help=argparse.SUPPRESS)
     return ap
 
 
@@ -117,8 +122,9 @@ def run(args, prog: str, argv) -> int:
     from shearzone_graph.engines import get_engine, registered
 
     if args.child:
-        R, H, paths, engine, bands, seed = args.child
-        print(json.dumps(child(int(R), int(H), paths, engine, int(bands), int(seed))))
+        R, H, paths, engine, bands, seed, burn = args.child
+        print(json.dumps(child(int(R), int(H), paths, engine, int(bands), int(seed),
+                               int(burn))))
         return 0
     out = writable_folder(args.out, "--out") if args.out is not None else None
     md = writable_file(args.markdown, "--markdown", (".md",)) if args.markdown else None
@@ -137,7 +143,8 @@ def run(args, prog: str, argv) -> int:
           f"{'1st band s':>10} {'band s':>8} {'peak MiB':>9} {'added':>7} {'estimate':>9}")
     for i, (R, H, paths, eng) in enumerate(plan, 1):
         progress(prog, f"{i} of {len(plan)}: R_s = {R}, {paths} paths, {eng}")
-        r = _run_child([str(R), str(H), paths, eng, str(args.bands), str(args.seed)])
+        r = _run_child([str(R), str(H), paths, eng, str(args.bands), str(args.seed),
+                        str(args.burn)])
         r.update({"R_s": R, "H": H, "paths": paths, "engine": eng})
         rows.append(r)
         if "error" in r:

@@ -154,7 +154,18 @@ def render(data: Path = DATA) -> str:
     out += _breakdown(at, f"## Band step at R_s = {TARGET_SIZE}: now")
     out += ["Each part's share is of the step's own timings (solve: the engine and the "
             "band rule; observables: omega, occurrence, ends, costs; refresh: the new "
-            "strengths, the arcs rewritten in place and the engine told which).", ""]
+            "strengths, the arcs rewritten in place and the engine told which).", "",
+            "What changed: omega and the occurrence are accumulated from the band's own "
+            "updates (row crossings, compiled), and a block of bands is held as its updates "
+            "until they number a quarter of the lattice, so observing a band costs O(band "
+            "length) from the first band on; the refresh sites, the self-touching test and "
+            "the weight rewrite are compiled, each rewritten arc listed once. `dag-numba` "
+            "keeps, in the loop, the costs to the targets and recomputes after a refresh "
+            "only the sites whose cost can change, in reverse sweep order (a one-shot call "
+            "stays one forward sweep). The free incremental step is now mostly its solve: "
+            "after a refresh the engine recomputes the costs-to-go of every site whose "
+            "cheapest path ran through a redrawn arc that got dearer (the band's whole "
+            "subtree), with a heap; that work, not the lattice, sets the step.", ""]
 
     # --- one-shot vs loop
     out += ["## One-shot calls against the loop", "",
@@ -187,13 +198,19 @@ def render(data: Path = DATA) -> str:
 
     # --- scale
     if scale:
+        burn = max((r.get("burn_in", 0) for r in scale["rows"] if "error" not in r),
+                   default=0)
+        timed = max((r.get("bands", 0) for r in scale["rows"] if "error" not in r), default=0)
         out += ["## Large lattices", "",
                 "One process per row, one at a time: the graph and the engine's state built, "
-                "the first band (a full solve), then band steps. Peak memory is the process's "
+                f"the first band (a full solve), {burn} band steps, then {timed} timed band "
+                "steps (the median is shown). Peak memory is the process's "
                 "peak resident set (`ru_maxrss`); `added` is over the process after start-up "
                 "(interpreter, numpy, compiled kernels); the estimate is "
                 "`shearzone_graph.sizing.estimate` for a run of the dynamics. Scenes too large "
-                "for the machine are refused by `Scene` before anything is allocated.", "",
+                "for the machine are refused by `Scene` before anything is allocated, with a "
+                "one-line message giving the sites, arcs and GiB needed (`shearzone bench "
+                "--sizes 99999` shows it).", "",
                 "| R_s | H | paths | engine | sites | arcs | set-up (s) | first band (s) | "
                 "band step (s) | peak (MiB) | added (MiB) | estimate (MiB) |",
                 "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -254,7 +271,18 @@ def render(data: Path = DATA) -> str:
         out += ["", f"Median speed-up **{reps['speedup']:.2f}** on "
                 f"{reps['cores_usable']} usable cores; the replicas' results are "
                 f"{'identical' if reps['identical'] else 'NOT identical'} with 1 and "
-                f"{reps['jobs']} jobs.", ""]
+                f"{reps['jobs']} jobs."]
+        ctl = reps.get("control")
+        if ctl:
+            out += ["", f"Control, measured right after on the same pool: {ctl['tasks']} "
+                    f"pure-Python CPU tasks took {ctl['time_1_job_s']:.2f} s with 1 job and "
+                    f"{ctl['time_jobs_s']:.2f} s with {reps['jobs']} jobs, a speed-up of "
+                    f"{ctl['speedup']:.2f}: what the shared machine gave a second worker "
+                    "then (the other agents' processes hold the cores; the load average is "
+                    "in the machine line above). The replicas' speed-up is to be read "
+                    "against it; worker start-up (imports, compiled kernels loaded from "
+                    "disk, the topology built) is paid once per worker."]
+        out.append("")
     return "\n".join(out).rstrip() + "\n"
 
 

@@ -42,7 +42,7 @@ def test_bench_does_not_copy_the_band_step():
 def test_scale_smoke(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "benchmarks", "scale", "--sizes", "12", "20",
                            "--paths", "directed", "--engines", "dag-numba", "--bands",
-                           "2", "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True, check=False)
+                           "2", "--burn", "2", "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     d = json.loads((tmp_path / "bench_scale.json").read_text())
     assert len(d["rows"]) == 2 and all(r["peak_MiB"] > 0 and r["estimate_MiB"] > 0
@@ -73,12 +73,17 @@ def test_replicas_harness_pairs_the_timings(tmp_path, capsys, monkeypatch):
                                          rng=rng, jobs=1)[1]
 
     monkeypatch.setattr(dynamics, "run_replicas", fake)
+    import benchmarks.replicas as rep
+
+    assert rep.spin(1000) >= 0
+    monkeypatch.setattr(rep, "control", lambda jobs, tasks: {"speedup": 1.5, "tasks": tasks})
     assert main(["replicas", "--split-radius", "8", "--fill-height", "4", "--bands", "20",
                  "--replicas", "2", "--pairs", "2", "--engine", "scipy",
                  "--out", str(tmp_path)]) == 0
-    assert calls == [1, 1, 2, 1, 2]           # a warm-up, then (1 job, 2 jobs) pairs
+    assert calls == [1, 2, 1, 2, 1, 2]        # warm-ups, then (1 job, 2 jobs) pairs
     d = json.loads((tmp_path / "bench_replicas.json").read_text())
     assert d["identical"] and len(d["paired_speedups"]) == 2 and d["cores_usable"] >= 1
+    assert d["control"]["speedup"] == 1.5
 
 
 def test_accuracy_quick(tmp_path):
