@@ -61,6 +61,6 @@ def main(argv=None, prog: str | None = None) -> int:
             args = parser.parse_args(rest)
         except SystemExit as exc:   # --help, or a usage error (one line, status 2)
             return int(exc.code or 0)
-        return mod.run(args, full, argv)
+        return mod.run(args, full, rest)   # the command recorded: full + rest
 
     return guarded(full, work)

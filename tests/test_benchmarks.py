@@ -58,6 +58,7 @@ def test_run_smoke(tmp_path, capsys):
     d = json.loads((tmp_path / "bench_run.json").read_text())
     assert d["bands"] == 40 and d["total_s"] > 0 and "R_c" in d["summary"]
     assert d["machine"]["load_average_end"]
+    assert d["command"].startswith("python -m benchmarks run --split-radius 12 ")
 
 
 def test_replicas_harness_pairs_the_timings(tmp_path, capsys, monkeypatch):
