@@ -5,7 +5,7 @@ renders the page from the JSON files the other subcommands wrote
 (``bench_engines.json``, ``before/bench_engines.json``, ``bench_scale.json``,
 ``bench_run.json``, ``bench_replicas.json``); every number on the page is one of
 theirs. ``--check`` compares instead of writing (status 1 when the page is stale);
-``tests/test_benchmarks.py`` does the same.
+``tests/integration/test_benchmarks.py`` does the same.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@
 The page lists every name in ``shearzone_graph.__all__`` (and the conformance
 kit ``shearzone_graph.testing.__all__``), by the topics of the package's
 ``__init__``, with the first sentence block of its docstring and its signature. Nothing
-is written by hand, so the page cannot drift from the code: tests/test_docs.py
+is written by hand, so the page cannot drift from the code: tests/integration/test_docs.py
 runs ``--check``.
 """
 

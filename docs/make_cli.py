@@ -17,7 +17,7 @@ first: the ```toml blocks of docs/cli.md whose first line is
     python docs/make_cli.py --check    # exit 1 if a page's output differs
 
 Timings (``3.4 s``, ``880 bands/s``) differ from machine to machine and are not
-compared; every other character is. tests/test_cli.py runs the same check, one
+compared; every other character is. tests/integration/test_cli.py runs the same check, one
 test per block.
 """
 

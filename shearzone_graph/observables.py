@@ -40,7 +40,7 @@ pocket closed off by the band touching itself is not connected to the bottom
 and is outer for the flood. Bands that do touch themselves (two wall sites
 8-adjacent but three or more steps apart along the band) are rare; they are
 detected in ``O(band length)`` and measured by the flood fill, so the
-integers are identical in every case. ``tests/test_observables.py`` compares
+integers are identical in every case. ``tests/unit/test_observables.py`` compares
 both on bands of every engine and variant.
 
 Fields are accumulated as integers (``2 * omega``: 2 inner, 1 band), so sums

@@ -13,7 +13,6 @@ checked before anything runs; a bad value gets one line and exit status 2.
 import json
 import sys
 import time
-from pathlib import Path
 
 from shearzone_graph.cli import (InputError, Parser, guarded, int_at_least, tool_prog,
                                  writable_folder)

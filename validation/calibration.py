@@ -41,6 +41,7 @@ import numpy as np
 import pandas as pd
 
 import shearzone_graph as szg
+from shearzone_graph.engines import fastest_engine
 from shearzone_graph import Scene, simulate
 from shearzone_graph.dynamics import run_replicas
 from shearzone_graph.sweep import scene_word
@@ -105,7 +106,7 @@ def _seed(sc: Scene, stream: int, k: int) -> np.random.SeedSequence:
 def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print) -> pd.DataFrame:
     """Every result of one scene: ``runs`` single runs and ``replica_runs`` replica groups."""
     sc = cs.scene()
-    engine = szg.fastest_engine(sc)
+    engine = fastest_engine(sc)
     rows = []
     t0 = time.perf_counter()
     for k in range(cs.runs if "single" in estimators else 0):

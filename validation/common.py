@@ -19,11 +19,8 @@ sweep``), so results depend neither on the order of points nor on scheduling.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -32,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 import shearzone_graph as szg
+from shearzone_graph.engines import fastest_engine
 from shearzone_graph import Scene
 from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
@@ -166,7 +164,7 @@ class Point:
 
 
 def _specs(p: Point) -> list[RunSpec]:
-    engine = szg.fastest_engine(p.scene)
+    engine = fastest_engine(p.scene)
     w = scene_word(p.scene)
     return [RunSpec(p.scene, int(p.bands), engine, ROOT_SEED, (w, r), r) for r in range(p.replicas)]
 

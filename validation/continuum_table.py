@@ -5,7 +5,7 @@
 Solving the continuum model takes about a second per H/R_s, so the entries read
 ``validation/unger_curves.csv`` (this command writes it) instead of solving it
 in every run: the H/R_s of every claim (Figs. 2 and 4, both forms) and a grid for
-the plotted curves. ``tests/test_validation.py`` re-solves some rows and compares.
+the plotted curves. ``tests/integration/test_validation.py`` re-solves some rows and compares.
 """
 
 from __future__ import annotations

@@ -385,7 +385,7 @@ def fig3_analyse(form, table, arrays, outdir):
                             detail=f"weighted mean of k over H/R_s; chi2/dof of k about it "
                             f"{chi2:.1f}; per H/R_s: " + ", ".join(
                                 f"{r.x:g}: {r.k:.3f}+-{r.k_err:.3f}" for r in K.itertuples())
-                            + f"; size range: k without the smallest R_s"))
+                            + "; size range: k without the smallest R_s"))
         for r in K[K["x"] > 0.6 + 1e-9].itertuples():
             claims.append(grade_exceeds(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
                                         f"H/R_s={r.x:g} differs from 2/3", abs(r.k - 2 / 3),

@@ -7,7 +7,7 @@ this command reads that CSV (from ``--src``, by default the committed
 ``docs/figures/validation``), grades every claim again under the current rules,
 and writes ``NAME.json``, ``NAME.csv`` and ``NAME.png`` into ``--out``. The JSON
 keeps the run record (points, bands, compute time, version) of the JSON it
-replaces and says that it was regraded. ``tests/test_validation.py`` uses the same
+replaces and says that it was regraded. ``tests/integration/test_validation.py`` uses the same
 function to check that the committed claims are what the committed data give.
 """
 

@@ -115,7 +115,7 @@ def build(src: Path, docs: Path) -> str:
             f"row below gives the difference and its significance), **not tested** where we have "
             "no number. The total error combines the statistical error (±) with the systematic "
             "errors measured for that claim, named in the row below it. "
-            "`tests/test_validation.py` recomputes every row from the committed CSVs.\n\n")
+            "`tests/integration/test_validation.py` recomputes every row from the committed CSVs.\n\n")
     table = ("| claim | paper | ours (± stat) | total error | verdict | reproduce with |\n"
              "|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
     runtab = ("\n## Runs\n\n| entry | form | points | runs | bands | compute (s, summed over runs) "

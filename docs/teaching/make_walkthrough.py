@@ -263,7 +263,7 @@ def write_page(md: Path, out: Path, facts: dict) -> None:
 
 Everything on this page, pictures and numbers, is produced by
 [`docs/teaching/make_walkthrough.py`](teaching/make_walkthrough.py)
-(`python docs/teaching/make_walkthrough.py`, a few seconds; `tests/test_docs.py` runs it on every
+(`python docs/teaching/make_walkthrough.py`, a few seconds; `tests/integration/test_docs.py` runs it on every
 test run). The lattice is small enough to see every site:
 `Scene(split_radius={sc.split_radius}, fill_height={sc.fill_height}, disorder={sc.disorder}, margin={sc.margin})`, i.e.
 free paths, 8-stencil, midpoint cost rule, refresh `nn`, seed {SEED}. The model itself is in

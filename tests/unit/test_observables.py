@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from shearzone_graph import (Scene, band_omega2, band_omega2_directed, band_omega2_flood,
-                             erf_profile, fit_profile, fit_profile_blocks, minimal_band,
-                             strength_field)
+from shearzone_graph import Scene, fit_profile, minimal_band, strength_field
+from shearzone_graph.fits import erf_profile, fit_profile_blocks
+from shearzone_graph.observables import band_omega2, band_omega2_directed, band_omega2_flood
 from shearzone_graph.observables import BlockAccumulator
 from shearzone_graph.testing import scenes_and_fields
 

@@ -11,8 +11,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import shearzone_graph.engines.incremental as inc_mod
-from shearzone_graph import (EngineUnavailable, RadialCutGraph, Scene, ScipyEngine,
-                             available_engines, get_engine, minimal_band, strength_field)
+from shearzone_graph import (EngineUnavailable, RadialCutGraph, Scene, available_engines, get_engine,
+                             minimal_band, strength_field)
+from shearzone_graph.engines.scipy_engine import ScipyEngine
 from shearzone_graph.dynamics import refresh_sites
 from shearzone_graph.engines.incremental import IncrementalEngine
 from shearzone_graph.engines.dag_numba import NumbaDagEngine

@@ -18,7 +18,7 @@ from shearzone_graph.conformance import (FORMAT, check_corpus, corpus_cases, exp
                                          read_band_output)
 from shearzone_graph.engines import engines_for
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENGINE = ROOT / "examples" / "conformance" / "reference_engine.py"
 
 

@@ -303,7 +303,7 @@ def test_continuum_bad_paths(tmp_path, capsys, transition):
 
 def test_bench_subcommand_passes_through(tmp_path, capfd):
     """The arguments, the program name and the exit status go through (the benchmark itself
-    runs in tests/test_benchmarks.py)."""
+    runs in tests/integration/test_benchmarks.py)."""
     assert main(["bench", "--help"]) == 0
     assert capfd.readouterr().out.startswith("usage: shearzone bench ")
     rc = main(["bench", "--sizes", "0", "--out", str(tmp_path / "b")])

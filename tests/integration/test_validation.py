@@ -13,7 +13,6 @@
 
 import json
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from validation.common import GRADES, K_SIGMA, REGISTRY, grade, grade_exceeds, r
 from validation.regrade import DOCS_DATA, regrade
 from validation.report import claim_rows
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _physics_fig1(out):

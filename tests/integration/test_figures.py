@@ -9,7 +9,6 @@ axes span the lattice exactly, and the panels keep their size.
 import dataclasses
 import io
 
-import numpy as np
 import pytest
 
 from shearzone_graph import Scene, simulate

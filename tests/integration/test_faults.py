@@ -22,7 +22,7 @@ import shearzone_graph
 from shearzone_graph.cli import READY_ENV, main
 from shearzone_graph.config import sweep_grid
 from shearzone_graph.store import ARRAY_FIELDS, SCALAR_COLUMNS, TIMING_COLUMNS, ResultStore
-from shearzone_graph.sweep import LocalExecutor, plan_sweep, run_sweep
+from shearzone_graph.sweep import LocalExecutor, run_sweep
 
 psutil = pytest.importorskip("psutil")
 
@@ -144,7 +144,7 @@ def reap(proc, grace=2.0):
     except subprocess.TimeoutExpired:  # pragma: no cover - a hang is itself the failure
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-        raise AssertionError("sweep did not stop after the signal")
+        raise AssertionError("sweep did not stop after the signal") from None
     deadline = time.monotonic() + grace
     while session_alive(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -1,4 +1,4 @@
-"""The public face: numpydoc docstrings, type hints and module boundaries.
+"""The public face: numpydoc docstrings, type hints, module boundaries and lint.
 
 The checks run on every name in ``shearzone_graph.__all__`` and
 ``shearzone_graph.testing.__all__`` and on their public methods; the numpydoc
@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import ast
 import inspect
+import shutil
+import subprocess
+import sys
 import tomllib
 import warnings
 from pathlib import Path
@@ -18,7 +21,7 @@ import pytest
 import shearzone_graph
 import shearzone_graph.testing
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = ROOT / "shearzone_graph"
 
 
@@ -151,3 +154,11 @@ def test_no_module_uses_another_modules_private_names_or_imports_upwards():
                 if target.startswith("shearzone_graph") and target != mod:
                     bad.append(f"{mod}: uses {node.value.id}.{node.attr} of {target}")
     assert not bad, "\n".join(bad)
+# --- lint ----------------------------------------------------------------------------
+def test_ruff_is_clean():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
+    if not Path(ruff).exists():
+        pytest.fail("ruff is not installed (it is in the test extra: pip install -e '.[test]')")
+    proc = subprocess.run([ruff, "check", "--no-cache", "--quiet", str(ROOT)], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

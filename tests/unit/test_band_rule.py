@@ -117,7 +117,7 @@ def test_model_page_shows_the_measured_tie_table():
 
     from benchmarks.ties import markdown
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     page = (root / "docs" / "model.md").read_text()
     shown = page.split("<!-- ties-table -->\n")[1].split("<!-- /ties-table -->")[0]
     assert shown == markdown(root / "docs" / "figures" / "ties" / "ties.csv")

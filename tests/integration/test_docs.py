@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
 PNGS = ["01_graph.png", "02_band.png", "03_refresh.png", "04_next_band.png", "05_ensemble.png"]
