@@ -331,15 +331,21 @@ def brute_force_cost(scene: Scene, strength: ArrayLike) -> float:
     rs, _ = scene.source
     seen = np.zeros(scene.shape, dtype=bool)
 
+    # each step's cost once, from the scene's rule (path_cost of the two-site path)
+    steps = {}
+    for r in range(n_r):
+        for h in range(n_h):
+            steps[r, h] = [(r + dr, h + dh, path_cost(scene, u, [(r, h), (r + dr, h + dh)]))
+                           for dr, dh in moves
+                           if 0 <= r + dr < n_r and 0 <= h + dh < n_h]
+
     def dfs(r, h, cost):
         if tmask[r, h]:
             best[0] = min(best[0], cost)
             return
         seen[r, h] = True
-        for dr, dh in moves:
-            r2, h2 = r + dr, h + dh
-            if 0 <= r2 < n_r and 0 <= h2 < n_h and not seen[r2, h2]:
-                c = path_cost(scene, u, [(r, h), (r2, h2)])
+        for r2, h2, c in steps[r, h]:
+            if not seen[r2, h2]:
                 dfs(r2, h2, cost + c)
         seen[r, h] = False
 
