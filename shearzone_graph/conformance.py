@@ -92,18 +92,24 @@ def _text(u: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _progress_bar(total: int, progress):
+    """A tqdm bar over ``total`` cases on stderr (``progress`` None: only on a terminal)."""
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc="cases", unit="case", leave=False)
+
+
 def export_corpus(folder, quick: bool = False, progress=None) -> int:
     """Write the corpus into ``folder`` (created); returns the number of cases."""
     root = Path(folder)
     root.mkdir(parents=True, exist_ok=True)
     index = []
     cases = list(corpus_cases(quick=quick))
-    bar = None
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if progress:
-        from tqdm.auto import tqdm
-        bar = tqdm(total=len(cases), desc="cases", unit="case", leave=False)
+    bar = _progress_bar(len(cases), progress)
     for name, scene, u in cases:
         band = minimal_band(scene, u, "scipy")
         d = root / name
@@ -163,8 +169,12 @@ def _first_difference(want: list, got: list) -> str:
     return f"expected {len(want)} sites, got {len(got)}"
 
 
-def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12) -> list:
-    """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult."""
+def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12,
+                 progress=None) -> list:
+    """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult.
+
+    ``progress``: a bar over the cases on stderr (None: only on a terminal).
+    """
     root = Path(folder)
     try:
         index = json.loads((root / "corpus.json").read_text())
@@ -176,35 +186,42 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
     if not argv:
         raise ValueError("command is empty")
     out = []
-    for name in index["cases"]:
-        exp = json.loads((root / name / "expected.json").read_text())
-        try:
-            proc = subprocess.run(argv + [str(root / name)], capture_output=True, text=True,
-                                  timeout=timeout)
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            out.append(CaseResult(name, False, f"could not run the engine: {exc}"))
-            continue
-        if proc.returncode != 0:
-            err = (proc.stderr.strip().splitlines() or [""])[-1]
-            out.append(CaseResult(name, False, f"engine exited {proc.returncode}: {err}"))
-            continue
-        try:
-            cost, sites = read_band_output(proc.stdout)
-        except ValueError as exc:
-            out.append(CaseResult(name, False, f"unreadable output: {exc}"))
-            continue
-        want_cost = float.fromhex(exp["cost_hex"])
-        if sites != exp["sites"]:
-            tie = (" (tied ends " + ", ".join(map(str, map(tuple, exp["tied_ends"]))) + ")"
-                   if len(exp["tied_ends"]) > 1 else "")
-            out.append(CaseResult(name, False, _first_difference(exp["sites"], sites) + tie))
-            continue
-        scale = max(abs(want_cost), np.finfo(float).tiny)
-        if not math.isfinite(cost) or abs(cost - want_cost) > rtol * scale:
-            out.append(CaseResult(name, False, f"cost {cost!r}, expected {want_cost!r}"))
-            continue
-        out.append(CaseResult(name, True, "", exact_cost=cost == want_cost))
+    bar = _progress_bar(len(index["cases"]), progress)
+    try:
+        for name in index["cases"]:
+            out.append(_check_case(root, name, argv, timeout, rtol))
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     return out
+
+
+def _check_case(root: Path, name: str, argv: list, timeout: float, rtol: float) -> CaseResult:
+    """One case of :func:`check_corpus`: run the engine, compare its band and cost."""
+    exp = json.loads((root / name / "expected.json").read_text())
+    try:
+        proc = subprocess.run(argv + [str(root / name)], capture_output=True, text=True,
+                              timeout=timeout)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return CaseResult(name, False, f"could not run the engine: {exc}")
+    if proc.returncode != 0:
+        err = (proc.stderr.strip().splitlines() or [""])[-1]
+        return CaseResult(name, False, f"engine exited {proc.returncode}: {err}")
+    try:
+        cost, sites = read_band_output(proc.stdout)
+    except ValueError as exc:
+        return CaseResult(name, False, f"unreadable output: {exc}")
+    want_cost = float.fromhex(exp["cost_hex"])
+    if sites != exp["sites"]:
+        tie = (" (tied ends " + ", ".join(map(str, map(tuple, exp["tied_ends"]))) + ")"
+               if len(exp["tied_ends"]) > 1 else "")
+        return CaseResult(name, False, _first_difference(exp["sites"], sites) + tie)
+    scale = max(abs(want_cost), np.finfo(float).tiny)
+    if not math.isfinite(cost) or abs(cost - want_cost) > rtol * scale:
+        return CaseResult(name, False, f"cost {cost!r}, expected {want_cost!r}")
+    return CaseResult(name, True, "", exact_cost=cost == want_cost)
 
 
 # --- the command line (``shearzone conformance``) -----------------------------------------

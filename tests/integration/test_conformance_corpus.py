@@ -91,6 +91,17 @@ def test_external_engines_through_the_protocol(corpus):
     assert any("tied ends" in r.message for r in failed)     # the tie is named
 
 
+def test_check_shows_progress_only_when_asked(corpus, capsys):
+    folder, names = corpus
+    sub = _subset(folder, names[:3])
+    quiet = check_corpus(sub, f"{sys.executable} {ENGINE}", progress=False)
+    assert capsys.readouterr().err == ""
+    shown = check_corpus(sub, f"{sys.executable} {ENGINE}", progress=True)
+    err = capsys.readouterr().err
+    assert "cases" in err and "3/3" in err
+    assert [r.ok for r in quiet] == [r.ok for r in shown] == [True] * 3
+
+
 def test_checker_reports_broken_engines(corpus, tmp_path):
     folder, names = corpus
     sub = _subset(folder, names[:3])
