@@ -313,8 +313,9 @@ def fig2_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 3
 FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=800,
                       replicas=1),
-        "full": dict(sets=((0.43, (90, 150, 300, 600)), (0.0, (150, 300))),
-                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None, replicas=1)}
+        "full": dict(sets=((0.43, (90, 150, 300, 600, 1200)), (0.0, (150, 300))),
+                     ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None, replicas=1,
+                     replicas_at={1200: 3})}
 # Fit ranges of the exponent beta (W ~ H^beta): the claim's range and the two alternatives
 # whose spread is the fit-range systematic.
 BETA_RANGE = (0.0, 0.5)
@@ -323,7 +324,9 @@ BETA_ALTERNATIVES = ((0.0, 0.4), (0.2, 0.5))
 
 def fig3_build(form):
     g = FIG3[form]
-    return [Point(scene(rs, x, a), g["bands"] or full_bands(rs), replicas=g["replicas"])
+    reps = g.get("replicas_at", {})
+    return [Point(scene(rs, x, a), g["bands"] or full_bands(rs),
+                  replicas=reps.get(rs, g["replicas"]))
             for a, rss in g["sets"] for rs in rss for x in g["ratios"]]
 
 
@@ -369,8 +372,13 @@ def fig3_analyse(form, table, arrays, outdir):
         k, ke = size_exponent(sub, "W", "W_err")
         big = sub[sub["split_radius"] > sub["split_radius"].min()]
         k2 = size_exponent(big, "W", "W_err")[0]
+        # the local exponent between the two largest sizes: does k drift towards 2/3?
+        kl, kle = size_exponent(sub[sub["split_radius"] >= sorted(sub["split_radius"])[-2]],
+                                "W", "W_err")
         ks.append(dict(x=x, k=k, k_err=ke, fit_range=abs(k2 - k) if np.isfinite(k2) else np.nan,
-                       sizes=",".join(str(int(r)) for r in sorted(sub["split_radius"]))))
+                       sizes=",".join(str(int(r)) for r in sorted(sub["split_radius"])),
+                       k_largest=kl, k_largest_err=kle,
+                       largest=",".join(str(int(r)) for r in sorted(sub["split_radius"])[-2:])))
     K = pd.DataFrame(ks)
     if len(K):
         inner = K[K["x"] <= 0.5 + 1e-9]
@@ -379,13 +387,18 @@ def fig3_analyse(form, table, arrays, outdir):
         kerr = float(1 / np.sqrt(w.sum()))
         chi2 = float(np.sum(w * (inner["k"] - kbar) ** 2) / max(len(inner) - 1, 1))
         fr = float(np.nanmean(inner["fit_range"]))
+        wl = 1 / inner["k_largest_err"] ** 2
+        kl_bar = float(np.sum(wl * inner["k_largest"]) / wl.sum())
+        kl_err = float(1 / np.sqrt(wl.sum()))
+        largest = ", ".join(sorted(set(inner["largest"])))
         claims.append(grade("Fig. 3: W/R_s^(2/3) collapses over R_s at alpha = 0.43: W ~ R_s^k "
                             "with k = 2/3 at fixed H/R_s <= 0.5", kbar, kerr, 2 / 3,
                             {"size range": fr},
                             detail=f"weighted mean of k over H/R_s; chi2/dof of k about it "
                             f"{chi2:.1f}; per H/R_s: " + ", ".join(
                                 f"{r.x:g}: {r.k:.3f}+-{r.k_err:.3f}" for r in K.itertuples())
-                            + "; size range: k without the smallest R_s"))
+                            + f"; size range: k without the smallest R_s; the two largest "
+                            f"sizes only (R_s = {largest}): k = {kl_bar:.3f}+-{kl_err:.3f}"))
         for r in K[K["x"] > 0.6 + 1e-9].itertuples():
             claims.append(grade_exceeds(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
                                         f"H/R_s={r.x:g} differs from 2/3", abs(r.k - 2 / 3),
@@ -417,8 +430,9 @@ def fig3_analyse(form, table, arrays, outdir):
     ax.legend(fontsize=7)
     _save(fig, outdir, "fig3")
     cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled",
-            "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r"]
-    return claims, t[cols], dict(g, exponents=expo, size_exponents=K.to_dict("records"))
+            "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r", "replicas",
+            "W_within_err"]
+    return claims, t[_present(t, cols)], dict(g, exponents=expo, size_exponents=K.to_dict("records"))
 
 
 # --------------------------------------------------------------------------- Fig. 4

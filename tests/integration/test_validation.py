@@ -125,6 +125,30 @@ def test_rerun_computes_nothing(tmp_path):
         entries.FIG1["quick"] = old
 
 
+def test_extend_runs_only_the_new_points(tmp_path):
+    """validation.extend appends the grid's new points to the committed table; the result
+    regrades from its CSV alone, and its run record counts the old and the new runs."""
+    from validation import entries
+    from validation.extend import extend
+
+    store = ResultStore(tmp_path / "v.sqlite")
+    old = entries.FIG1["quick"]
+    try:
+        entries.FIG1["quick"] = dict(old, rs=10, H=(5, 10), bands=60)
+        first = run_entry(REGISTRY["fig1"], "quick", tmp_path, 1, store, log=lambda s: None)
+        entries.FIG1["quick"] = dict(old, rs=10, H=(5, 7, 10), bands=60)
+        log = []
+        rec = extend("fig1", "quick", ResultStore(tmp_path / "new.sqlite"), src=tmp_path,
+                     log=log.append)
+        assert any("ran 1 of 1" in s for s in log)
+        assert sorted(pd.read_csv(tmp_path / "fig1.csv")["fill_height"]) == [5, 7, 10]
+        assert rec["points"] == 3 and rec["bands_total"] == first["bands_total"] + 60
+        assert [p["fill_height"] for p in rec["extended_with"]] == [7]
+        _same_claims(regrade("fig1", "quick", src=tmp_path)["claims"], rec["claims"])
+    finally:
+        entries.FIG1["quick"] = old
+
+
 def test_unknown_entry_is_an_error(tmp_path, capsys):
     assert main(["run", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown entry" in capsys.readouterr().err
