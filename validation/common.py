@@ -235,7 +235,8 @@ def acquire(points: list[Point], store: ResultStore, jobs: int = 1,
     per_point = [_specs(p) for p in points]
     specs = [s for ss in per_point for s in ss]
     t0 = time.time()
-    rep = run_sweep(specs, store, LocalExecutor(jobs), progress=False, source="validation")
+    # a bar over the runs on a terminal (stderr), none in logs and tests
+    rep = run_sweep(specs, store, LocalExecutor(jobs), progress=None, source="validation")
     if rep.done:
         log(f"  ran {rep.done} of {rep.planned} runs ({rep.skipped} stored) "
             f"in {time.time() - t0:.0f} s, jobs={jobs}")
