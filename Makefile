@@ -10,8 +10,9 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test,fast,dask,peers]'
+	# --no-compile: modules are byte-compiled when first imported, not all ~40 000 files of the
+	# dependencies up front (about half the install time). Python 3.11's own pip installs -e.
+	$(BIN)/python -m pip install -q --no-compile -e '.[test,fast,dask,peers]'
 	touch $(STAMP)
 
 venv: $(STAMP)
