@@ -1045,8 +1045,10 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     -------
     int
     """
-    _install_signal_handlers()
     try:
+        # inside the try: a signal that lands while the handlers are (re)installed, just
+        # after a caller's ready file appeared, still gets the one line
+        _install_signal_handlers()
         return int(fn() or 0)
     except KeyboardInterrupt as exc:
         global _stopping
