@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 
-__all__ = ["numba_missing", "jit"]
+__all__ = ["numba_missing", "jit", "read_path"]
 
 
 def numba_missing() -> str | None:
@@ -22,3 +22,20 @@ def jit():
     from numba import njit
 
     return njit(cache=True, nogil=True, boundscheck=False)
+
+
+def read_path(succ, source, sink, nodes):
+    """Nodes from the source along ``succ`` up to (without) the sink; -1 if broken.
+
+    Kernel source shared by the compiled engines (each compiles it with :func:`jit`
+    in its ``_kernels()``); plain Python here, so it also runs without numba.
+    """
+    x = source
+    m = 0
+    while x != sink:
+        if x < 0 or m >= nodes.size:
+            return -1
+        nodes[m] = x
+        m += 1
+        x = succ[x]
+    return m

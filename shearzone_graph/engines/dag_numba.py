@@ -35,6 +35,7 @@ import functools
 import numpy as np
 
 from .base import Engine, ForwardField, ReverseField
+from ._numba import read_path as _k_read_path  # noqa: F401 (compiled by name in _kernels())
 
 __all__ = ["NumbaDagEngine"]
 
@@ -272,19 +273,6 @@ def _k_update(pos, rs, nh, sink, ptr, head, in_ptr, in_pos, tail, w, R, succ, qu
                     queued[y] = 1
                     size = _k_push(heap, size, -((rs - y // nh) * nh + y % nh))
     return recomputed
-
-
-def _k_read_path(succ, source, sink, nodes):
-    """Sites from the source along ``succ`` up to (without) the sink; -1 if broken."""
-    x = source
-    m = 0
-    while x != sink:
-        if x < 0 or m >= nodes.size:
-            return -1
-        nodes[m] = x
-        m += 1
-        x = succ[x]
-    return m
 
 
 @functools.lru_cache(maxsize=None)

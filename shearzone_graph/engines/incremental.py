@@ -48,6 +48,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .base import Engine, ReverseField
+from ._numba import read_path as _k_read_path  # noqa: F401 (compiled by name in _kernels())
 
 __all__ = ["IncrementalEngine", "ReversedGraph"]
 
@@ -372,19 +373,6 @@ def _k_scan_changes(rw, rfwd, w, buf):
         if rw[kk] != w[p]:
             buf[m] = p
             m += 1
-    return m
-
-
-def _k_read_path(succ, source, sink, nodes):
-    """Nodes from the source along ``succ`` up to (without) the sink; -1 if broken."""
-    x = source
-    m = 0
-    while x != sink:
-        if x < 0 or m >= nodes.size:
-            return -1
-        nodes[m] = x
-        m += 1
-        x = succ[x]
     return m
 
 
