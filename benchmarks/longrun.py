@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import time
 
-from .machine import describe, finish, machine_info, progress, scene_or_error
+from .machine import finish, progress, start
 from .scale import _rss_mib
 
 
@@ -37,15 +37,9 @@ def build_parser(prog: str | None = None):
 def run(args, prog: str, argv) -> int:
     """Run the dynamics once and time it; ``argv`` is recorded as the command."""
     from shearzone_graph import Simulation
-    from shearzone_graph.cli import writable_folder
     from shearzone_graph.sizing import estimate
 
-    out = writable_folder(args.out, "--out") if args.out is not None else None
-    scene = scene_or_error("--split-radius/--fill-height", split_radius=args.split_radius,
-                           fill_height=args.fill_height, disorder=args.disorder,
-                           paths=args.paths)
-    info = machine_info()
-    print(f"machine: {describe(info)}", flush=True)
+    out, scene, info = start(args)
     t0 = time.perf_counter()
     sim = Simulation(scene, engine=args.engine, seed=args.seed)
     setup = time.perf_counter() - t0

@@ -71,3 +71,20 @@ def scene_or_error(flag: str, **fields):
         return Scene(**fields)
     except ValueError as exc:
         raise InputError(f"{flag}: {exc}") from None
+
+
+def start(args):
+    """The common start of a timed run: ``(output folder or None, scene, machine info)``.
+
+    The output folder is checked before any work; the scene comes from the
+    ``--split-radius/--fill-height/--disorder/--paths`` flags; the machine line is printed.
+    """
+    from shearzone_graph.cli import writable_folder
+
+    out = writable_folder(args.out, "--out") if args.out is not None else None
+    scene = scene_or_error("--split-radius/--fill-height", split_radius=args.split_radius,
+                           fill_height=args.fill_height, disorder=args.disorder,
+                           paths=args.paths)
+    info = machine_info()
+    print(f"machine: {describe(info)}", flush=True)
+    return out, scene, info

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .machine import describe, finish, machine_info, progress, scene_or_error
+from .machine import finish, progress, start
 
 
 def build_parser(prog: str | None = None):
@@ -78,15 +78,9 @@ def _fingerprint(results) -> list:
 
 def run(args, prog: str, argv) -> int:
     """Time ``run_replicas`` with 1 and ``--jobs`` jobs, paired; ``argv`` is recorded."""
-    from shearzone_graph.cli import writable_folder
     from shearzone_graph.dynamics import run_replicas
 
-    out = writable_folder(args.out, "--out") if args.out is not None else None
-    scene = scene_or_error("--split-radius/--fill-height", split_radius=args.split_radius,
-                           fill_height=args.fill_height, disorder=args.disorder,
-                           paths=args.paths)
-    info = machine_info()
-    print(f"machine: {describe(info)}", flush=True)
+    out, scene, info = start(args)
     print(f"scene {scene.describe()}; {args.replicas} replicas of {args.bands} bands, "
           f"engine {args.engine}", flush=True)
     # warm: compiled kernels loaded here, and the pool's fork server started (once per

@@ -25,7 +25,7 @@ from shearzone_graph.store import ResultStore
 
 from . import entries  # noqa: F401  (registers the entries)
 from .common import REGISTRY, ROOT_SEED, acquire
-from .regrade import DOCS_DATA, read_table
+from .regrade import DOCS_DATA, read_table, write_entry
 
 KEYS = ("split_radius", "fill_height", "disorder")
 
@@ -71,9 +71,7 @@ def extend(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA,
                  disorder=p.scene.disorder, bands=p.bands, replicas=p.replicas,
                  compute_s=float(w))
             for p, w in zip(new, table["wall_s"])] + rec.get("extended_with", [])
-    out.mkdir(parents=True, exist_ok=True)
-    csv_df.to_csv(out / f"{name}.csv", index=False)
-    (out / f"{name}.json").write_text(json.dumps(rec, indent=2, default=float))
+    write_entry(out, name, csv_df, rec)
     return rec
 
 

@@ -50,10 +50,16 @@ def regrade(name: str, form: str, src: Path = DOCS_DATA, out: Path | None = None
     rec.update({"parameters": params, "claims": [c.to_dict() for c in claims],
                 "regraded_from": f"{name}.csv"})
     if out is not None:
-        target.mkdir(parents=True, exist_ok=True)
-        csv_df.to_csv(target / f"{name}.csv", index=False)
-        (target / f"{name}.json").write_text(json.dumps(rec, indent=2, default=float))
+        write_entry(target, name, csv_df, rec)
     return rec
+
+
+def write_entry(folder: Path, name: str, table: pd.DataFrame, record: dict) -> None:
+    """Write an entry's committed pair: ``NAME.csv`` (its table) and ``NAME.json`` (its record)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    table.to_csv(folder / f"{name}.csv", index=False)
+    (folder / f"{name}.json").write_text(json.dumps(record, indent=2, default=float))
 
 
 def main(argv=None) -> int:

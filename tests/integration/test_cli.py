@@ -666,7 +666,8 @@ def readonly_dir(tmp_path):
     ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(where)],
                         capture_output=True).returncode == 0
     if not ok:
-        pytest.skip("cannot make a read-only folder here")
+        pytest.skip("needs a read-only folder: this user is root (chmod does not stop root) and "
+                    "cannot mount a read-only tmpfs; run as a normal user, or as root with mount")
     yield where
     subprocess.run(["umount", "-l", str(where)], check=False)
 

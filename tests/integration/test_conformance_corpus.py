@@ -135,7 +135,9 @@ def test_whole_quick_corpus_through_the_protocol(corpus, full):
     """docs/conformance.md's counts: the reference engine passes every quick case and the
     wrong-side engine fails the number of cases the page says (the whole corpus: --full)."""
     if not full:
-        pytest.skip("runs both external engines on all 136 cases (about 40 s): --full")
+        pytest.skip("the whole corpus through the protocol takes about 40 s; the default run "
+                    "sends every fourth case and every tie and zero case through it "
+                    "(test_external_engines_through_the_protocol); pytest --full runs all 136")
     folder, names = corpus
     good = check_corpus(folder, f"{sys.executable} {ENGINE}")
     bad = check_corpus(folder, f"{sys.executable} {ENGINE} --other-side")

@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import psutil  # a test dependency (the test extra): its absence fails, never skips
+
 import shearzone_graph
 from shearzone_graph.cli import READY_ENV, main
 from shearzone_graph.config import sweep_grid
 from shearzone_graph.store import ARRAY_FIELDS, SCALAR_COLUMNS, TIMING_COLUMNS, ResultStore
 from shearzone_graph.sweep import LocalExecutor, run_sweep
-
-psutil = pytest.importorskip("psutil")
 
 REPO = Path(shearzone_graph.__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -328,7 +328,8 @@ def _mount_tmpfs(where: Path, opts: str) -> bool:
 def tiny_disk(tmp_path):
     where = tmp_path / "tiny"
     if not _mount_tmpfs(where, "size=96k"):
-        pytest.skip("cannot mount a tiny tmpfs here (needs root)")
+        pytest.skip("needs a 96 KiB disk to fill: mounting a tmpfs needs root (or a user "
+                    "namespace); run the suite as root to test the full-disk case")
     yield where
     subprocess.run(["umount", "-l", str(where)], check=False)
 
@@ -359,7 +360,8 @@ def readonly_dir(tmp_path):
         where.chmod(0o700)
         return
     if not _mount_tmpfs(where, "ro,size=64k"):
-        pytest.skip("cannot make an unwritable folder here")
+        pytest.skip("needs an unwritable folder: this user is root (chmod does not stop root) "
+                    "and cannot mount a read-only tmpfs; run as a normal user, or as root with mount")
     yield where
     subprocess.run(["umount", "-l", str(where)], check=False)
 

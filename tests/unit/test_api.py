@@ -61,7 +61,10 @@ def test_public_surface_is_the_documented_one():
 
 @pytest.mark.parametrize("qualname", [q for q, _ in PUBLIC])
 def test_numpydoc(qualname):
-    validate = pytest.importorskip("numpydoc.validate").validate
+    try:
+        from numpydoc.validate import validate
+    except ImportError:   # a test dependency: its absence is a failure, not a skip
+        pytest.fail("numpydoc is not installed (it is in the test extra: pip install -e '.[test]')")
     _, excluded = _numpydoc_checks()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

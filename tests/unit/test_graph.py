@@ -144,7 +144,8 @@ def test_topology_is_cached_shared_and_read_only():
 @pytest.mark.parametrize("rule", ["midpoint", "arrival"])
 @pytest.mark.parametrize("paths", ["free", "directed"])
 def test_compiled_and_numpy_weights_are_identical(rule, paths, rng):
-    pytest.importorskip("numba")
+    pytest.importorskip("numba", reason="numba is not installed (optional extra 'fast'); "
+                        "only the numpy weights exist then")
     s = Scene(split_radius=12, fill_height=9, cost_rule=rule, paths=paths, stencil=16)
     u = strength_field(s, rng) * rng.choice([1e-300, 1.0, 1e300])
     fast, slow = RadialCutGraph(s, u, compiled=True), RadialCutGraph(s, u, compiled=False)
