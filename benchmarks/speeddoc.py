@@ -278,7 +278,7 @@ def render(data: Path = DATA) -> str:
                     f"pure-Python CPU tasks took {ctl['time_1_job_s']:.2f} s with 1 job and "
                     f"{ctl['time_jobs_s']:.2f} s with {reps['jobs']} jobs, a speed-up of "
                     f"{ctl['speedup']:.2f}: what the shared machine gave a second worker "
-                    "then (the other agents' processes hold the cores; the load average is "
+                    "then (other processes on the machine may hold the cores; the load average is "
                     "in the machine line above). The replicas' speed-up is to be read "
                     "against it; worker start-up (imports, compiled kernels loaded from "
                     "disk, the topology built) is paid once per worker."]
