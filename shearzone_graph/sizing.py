@@ -42,8 +42,11 @@ ENGINE_BYTES = {
     "networkx": lambda idx: (600, 1000),
     "dag": None,              # depends on the skewed layout, see _dag_bytes
     "dag-numba": lambda idx: (8 + 8 + 8 + idx + 1 + 8 + 8, 0),
-    "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + 8 + idx,
-                                idx + idx + 8 + 8 + idx),     # its in-arc order: the topology's
+    # D, succ, invalid mark, subtree queue, reversed ptr, and the indexed heap (key, node,
+    # slot) per node; reversed tail, position map and weight copy per arc (its in-arc
+    # order is the topology's)
+    "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + idx + idx,
+                                idx + idx + 8),
 }
 
 

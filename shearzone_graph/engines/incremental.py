@@ -29,6 +29,21 @@ with every arc consistent, and consistent upper bounds are the distances.
 Improvements are strict, so the successor pointers never close a cycle, even
 with zero-weight arcs.
 
+Only the band is needed, not the whole field: the propagation stops once the
+smallest key in the queue exceeds ``D[source] (1 + 2 TIE_RTOL)``, and the
+queue is kept for the next band. Every value stays an upper bound and every
+arc that may be inconsistent keeps an endpoint in the queue, so the argument
+above still holds, and it makes exact every node whose cost-to-go is at most
+that bound: a node with a value too high would have a queued node on its
+shortest path with a key no larger than its true cost. That covers the band
+and every out-neighbour the band rule's certificate
+(:func:`~shearzone_graph.engines.canonical.canonical_from_reverse`) can find
+tied, so the band is the one a complete field gives. Nodes beyond the bound
+keep upper bounds until a later band needs them; :meth:`IncrementalEngine.cost_to_go`
+completes the field first. The queue holds each node at most once (an indexed
+heap: a node whose value changes moves in place), so it needs ``n_nodes``
+slots and no stale entries are popped.
+
 Weights are read from the graph's own arrays; the engine keeps a copy of them
 in reversed-CSR order, synchronised at the notified positions. A solve with no
 notification since the previous one (first call, another graph, or weights
@@ -48,6 +63,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .base import Engine, ReverseField
+from .canonical import TIE_RTOL
 from ._numba import read_path as _k_read_path  # noqa: F401 (compiled by name in _kernels())
 
 __all__ = ["IncrementalEngine", "ReversedGraph"]
@@ -55,6 +71,10 @@ __all__ = ["IncrementalEngine", "ReversedGraph"]
 #: Full solve instead of an incremental one when more than this fraction of
 #: the arcs changed since the previous band.
 FULL_SOLVE_FRACTION = 0.25
+
+#: The propagation stops once the queue's smallest key exceeds
+#: ``D[source] * (1 + STOP_RTOL)``: twice the band rule's tie tolerance.
+STOP_RTOL = 2 * TIE_RTOL
 
 
 class ReversedGraph:
@@ -112,7 +132,8 @@ class IncrementalEngine(Engine):
         What the last :meth:`solve` did: ``mode`` (``"full"``,
         ``"incremental"`` or ``"unchanged"``), ``changed_arcs``,
         ``invalidated`` (nodes whose value was dropped), ``settled`` (nodes
-        popped from the queue, i.e. recomputed), ``n_nodes``.
+        popped from the queue, i.e. recomputed), ``queued`` (entries left in the
+        queue for later bands), ``n_nodes``.
     """
 
     name = "incremental"
@@ -126,6 +147,7 @@ class IncrementalEngine(Engine):
         self._pending = []
         self._notified = False
         self._path_buffer = None
+        self._hsize = 0
         self.stats = {}
 
     # --- Engine interface ---------------------------------------------------
@@ -144,7 +166,7 @@ class IncrementalEngine(Engine):
                 self._full(k)
             elif pos.size == 0:
                 self.stats = dict(mode="unchanged", changed_arcs=0, invalidated=0, settled=0,
-                                  n_nodes=graph.n_nodes)
+                                  queued=self._hsize, n_nodes=graph.n_nodes)
             else:
                 self._incremental(k, pos)
         self._pending.clear()
@@ -159,9 +181,10 @@ class IncrementalEngine(Engine):
             self.D = np.empty(n)
             idx = self._rev.idx
             self.succ = np.empty(n, dtype=idx)
-            cap = graph.n_arcs + n + 1       # each arc relaxes at most once per solve
-            self._hkey = np.empty(cap)
-            self._hnode = np.empty(cap, dtype=idx)
+            self._hkey = np.empty(n)              # the queue: each node at most once
+            self._hnode = np.empty(n, dtype=idx)
+            self._where = np.full(n, -1, dtype=idx)
+            self._hsize = 0
             self._invalid = np.zeros(n, dtype=np.uint8)
             self._queue = np.empty(n, dtype=idx)
         self._graph = graph
@@ -191,19 +214,30 @@ class IncrementalEngine(Engine):
     def _full(self, k) -> None:
         rev, g = self._rev, self._graph
         rev.weight[:] = self._weight[rev.fwd]
-        settled = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, self.D, self.succ,
-                               self._hkey, self._hnode)
+        out = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, g.source, STOP_RTOL,
+                           self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize)
+        self._hsize = int(out[1])
         self.stats = dict(mode="full", changed_arcs=rev.n_arcs, invalidated=g.n_nodes,
-                          settled=int(settled), n_nodes=g.n_nodes)
+                          settled=int(out[0]), queued=self._hsize, n_nodes=g.n_nodes)
 
     def _incremental(self, k, pos) -> None:
         rev, g = self._rev, self._graph
         out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
                        rev.ptr, rev.tail, rev.weight, rev.pos_of_fwd,
-                       self.D, self.succ, self._hkey, self._hnode,
-                       self._invalid, self._queue)
+                       self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
+                       g.source, STOP_RTOL, self._invalid, self._queue)
+        self._hsize = int(out[2])
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
-                          invalidated=int(out[0]), settled=int(out[1]), n_nodes=g.n_nodes)
+                          invalidated=int(out[0]), settled=int(out[1]), queued=self._hsize,
+                          n_nodes=g.n_nodes)
+
+    def _drain(self, k) -> int:
+        """Empty the queue: every cost-to-go exact (not only the band's region)."""
+        rev = self._rev
+        out = k.propagate(rev.ptr, rev.tail, rev.weight, self.D, self.succ, self._hkey,
+                          self._hnode, self._where, self._hsize, -1, 0.0)
+        self._hsize = int(out[1])
+        return int(out[0])
 
     def _field(self, k, graph) -> ReverseField:
         nodes = self._path_buffer
@@ -218,8 +252,18 @@ class IncrementalEngine(Engine):
 
     # --- checks ---------------------------------------------------------------
     def cost_to_go(self) -> np.ndarray:
-        """A copy of the kept cost-to-go field (node order, the sink last)."""
+        """A copy of the whole cost-to-go field (node order, the sink last).
+
+        The engine keeps exact values only up to the band's cost (see the module
+        notes); this completes the rest first, which changes no band.
+        """
+        if self._hsize:
+            self._drain(_kernels())
         return self.D.copy()
+
+    def exact_bound(self) -> float:
+        """Costs-to-go below this value are exact now; the others are upper bounds."""
+        return float(self._hkey[0]) if self._hsize else np.inf
 
     def reference_cost_to_go(self) -> np.ndarray:
         """The cost-to-go field by scipy Dijkstra from the sink on the reversed CSR."""
@@ -236,46 +280,78 @@ class IncrementalEngine(Engine):
 
 
 # --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
-def _k_push(hkey, hnode, size, node, key):
-    i = size
+# The queue is an indexed 4-ary heap: hkey[i], hnode[i] for slot i, where[x] the slot of
+# node x (-1 if not queued), hkey[where[x]] == D[x]; children of slot i: 4i+1 .. 4i+4.
+def _k_sift_up(hkey, hnode, where, i, key, node):
     while i > 0:
-        parent = (i - 1) >> 1
-        if hkey[parent] <= key:
+        parent = (i - 1) >> 2
+        pk = hkey[parent]
+        if pk <= key:
             break
-        hkey[i] = hkey[parent]
-        hnode[i] = hnode[parent]
+        hkey[i] = pk
+        pn = hnode[parent]
+        hnode[i] = pn
+        where[pn] = i
         i = parent
     hkey[i] = key
     hnode[i] = node
-    return size + 1
+    where[node] = i
 
 
-def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size):
-    """Dijkstra on the reversed graph from the entries in the heap; nodes settled."""
+def _k_sift_down(hkey, hnode, where, size, i, key, node):
+    while True:
+        c = 4 * i + 1
+        if c >= size:
+            break
+        best = c
+        bk = hkey[c]
+        end = c + 4 if c + 4 <= size else size
+        for j in range(c + 1, end):
+            if hkey[j] < bk:
+                bk = hkey[j]
+                best = j
+        if bk >= key:
+            break
+        hkey[i] = bk
+        bn = hnode[best]
+        hnode[i] = bn
+        where[bn] = i
+        i = best
+    hkey[i] = key
+    hnode[i] = node
+    where[node] = i
+
+
+def _k_queue(hkey, hnode, where, size, node, key):
+    """Queue ``node`` with ``key`` (its new value), or move it if queued; the new size."""
+    i = where[node]
+    if i < 0:
+        _k_sift_up(hkey, hnode, where, size, key, node)
+        return size + 1
+    if key < hkey[i]:
+        _k_sift_up(hkey, hnode, where, i, key, node)
+    else:
+        _k_sift_down(hkey, hnode, where, size, i, key, node)
+    return size
+
+
+def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol):
+    """Dijkstra on the reversed graph from the queued nodes.
+
+    Stops when the queue is empty or, if ``stop >= 0``, when its smallest key
+    exceeds ``D[stop] * (1 + rtol)`` (the rest stays queued). Returns
+    ``(settled, size)``.
+    """
     settled = 0
     while size > 0:
         key = hkey[0]
+        if stop >= 0 and key > D[stop] * (1.0 + rtol):
+            break
         x = hnode[0]
+        where[x] = -1
         size -= 1
         if size > 0:      # move the last entry down from the root
-            k2 = hkey[size]
-            n2 = hnode[size]
-            i = 0
-            while True:
-                c = 2 * i + 1
-                if c >= size:
-                    break
-                if c + 1 < size and hkey[c + 1] < hkey[c]:
-                    c += 1
-                if hkey[c] >= k2:
-                    break
-                hkey[i] = hkey[c]
-                hnode[i] = hnode[c]
-                i = c
-            hkey[i] = k2
-            hnode[i] = n2
-        if key > D[x]:
-            continue      # stale entry
+            _k_sift_down(hkey, hnode, where, size, 0, hkey[size], hnode[size])
         settled += 1
         for kk in range(rptr[x], rptr[x + 1]):
             y = rtail[kk]
@@ -283,20 +359,25 @@ def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size):
             if nd < D[y]:
                 D[y] = nd
                 succ[y] = x
-                size = _k_push(hkey, hnode, size, y, nd)
-    return settled
+                size = _k_queue(hkey, hnode, where, size, y, nd)
+    out = np.empty(2, dtype=np.int64)
+    out[0] = settled
+    out[1] = size
+    return out
 
 
-def _k_full_solve(rptr, rtail, rw, sink, D, succ, hkey, hnode):
+def _k_full_solve(rptr, rtail, rw, sink, stop, rtol, D, succ, hkey, hnode, where, size):
+    for i in range(size):
+        where[hnode[i]] = -1
     D[:] = np.inf
     succ[:] = -1
     D[sink] = 0.0
-    size = _k_push(hkey, hnode, 0, sink, 0.0)
-    return _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
+    size = _k_queue(hkey, hnode, where, 0, sink, 0.0)
+    return _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
 
 
 def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
-           hkey, hnode, invalid, queue):
+           hkey, hnode, where, size, stop, rtol, invalid, queue):
     n_pos = pos.size
     # 0. copy the new weights into the reversed order
     for i in range(n_pos):
@@ -331,7 +412,6 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
                 queue[nq] = y
                 nq += 1
     # the boundary: each invalidated node's best arc into the valid region
-    size = 0
     for i in range(nq):
         x = queue[i]
         best = np.inf
@@ -345,8 +425,8 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
                     bz = z
         D[x] = best
         succ[x] = bz
-        if bz >= 0:
-            size = _k_push(hkey, hnode, size, x, best)
+        if bz >= 0 or where[x] >= 0:     # a queued node without a value sinks to the bottom
+            size = _k_queue(hkey, hnode, where, size, x, best)
     for i in range(nq):
         invalid[queue[i]] = 0
     # 3. decreases, then propagate from every seed at once
@@ -358,11 +438,12 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
         if c < D[u]:
             D[u] = c
             succ[u] = v
-            size = _k_push(hkey, hnode, size, u, c)
-    settled = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, size)
-    out = np.empty(2, dtype=np.int64)
+            size = _k_queue(hkey, hnode, where, size, u, c)
+    res = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
+    out = np.empty(3, dtype=np.int64)
     out[0] = nq
-    out[1] = settled
+    out[1] = res[0]
+    out[2] = res[1]
     return out
 
 
@@ -380,9 +461,8 @@ def _k_scan_changes(rw, rfwd, w, buf):
 def _kernels():
     """Compile (once, cached on disk) and return the numba kernels.
 
-    The queue is a lazy binary heap (an entry is stale when its key exceeds
-    the node's current value); each arc relaxes at most once per solve, so
-    ``n_arcs + n_nodes`` entries always suffice.
+    The queue is an indexed 4-ary heap holding each node at most once, so
+    ``n_nodes`` slots always suffice.
     """
     import numba
 
@@ -390,7 +470,8 @@ def _kernels():
 
     jit = _jit()
     g = globals()
-    for name in ('_k_push', '_k_propagate', '_k_full_solve', '_k_update', '_k_scan_changes', '_k_read_path'):   # callees first
+    for name in ('_k_sift_up', '_k_sift_down', '_k_queue', '_k_propagate', '_k_full_solve',
+                 '_k_update', '_k_scan_changes', '_k_read_path'):   # callees first
         if not hasattr(g[name], "py_func"):
             # module-level functions calling module-level dispatchers: cached on disk
             # (closures over other kernels were recompiled in every process)
@@ -400,7 +481,7 @@ def _kernels():
         pass
 
     k = K()
-    for name in ('push', 'propagate', 'full_solve', 'update', 'scan_changes', 'read_path'):
+    for name in ('propagate', 'full_solve', 'update', 'scan_changes', 'read_path'):
         setattr(k, name, g["_k_" + name])
     k.numba_version = numba.__version__
     return k

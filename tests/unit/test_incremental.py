@@ -88,6 +88,25 @@ def nn_nodes(scene, band):
     return refresh_sites(scene.replace(refresh="nn"), band.sites)
 
 
+def check_partial_field(eng, what=""):
+    """The kept field without completing it: exact below ``exact_bound()``, upper bounds above.
+
+    The bound is above the band's cost (the propagation stops only past it), so the
+    band and every site the band rule looks at lie in the exact part.
+    """
+    want = eng.reference_cost_to_go()
+    got = eng.D.copy()              # the engine's own array: cost_to_go() would complete it
+    bound = eng.exact_bound()
+    source = eng._graph.source
+    assert bound > got[source] or bound == np.inf, what
+    exact = got < bound
+    np.testing.assert_allclose(got[exact], want[exact], rtol=1e-12, atol=0,
+                               err_msg=f"exact part of the cost-to-go, {what}")
+    above = ~exact & np.isfinite(want)
+    assert np.all(got[above] >= want[above] * (1 - 1e-12)), f"not an upper bound, {what}"
+    return int(above.sum())
+
+
 def run_side_by_side(scene, n_bands, seed, full_field_every=0):
     """Bands of the incremental engine vs fresh oracle solves; the modes used."""
     rng = np.random.default_rng(seed)
@@ -103,6 +122,7 @@ def run_side_by_side(scene, n_bands, seed, full_field_every=0):
                                    err_msg=f"band {i} of {scene}")
         check_band(scene, graph.strength, band)
         if full_field_every and i % full_field_every == 0:
+            check_partial_field(eng, f"band {i}")
             np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
                                        rtol=1e-12, atol=0, err_msg=f"cost-to-go, band {i}")
         modes.append(eng.stats["mode"])
@@ -132,6 +152,36 @@ def test_side_by_side_larger(nb, alpha):
     assert np.mean(fr[1:]) < 0.5
 
 
+@pytest.mark.parametrize("paths", ["free", "directed"])
+def test_queue_kept_between_bands(nb, paths):
+    """The propagation stops past the band's cost and keeps the rest queued for later bands.
+
+    200 bands with no completion of the field in between: every band equals the
+    oracle's, the kept field is exact where the band rule reads it and an upper
+    bound elsewhere, and the early stop does happen (nodes are left queued).
+    """
+    scene = Scene(split_radius=60, fill_height=45, disorder=0.5, paths=paths)
+    rng = np.random.default_rng(17)
+    graph = RadialCutGraph(scene, strength_field(scene, rng))
+    eng, oracle = IncrementalEngine(), ScipyEngine()
+    u_max = scene.u_max().ravel()
+    queued, above = [], 0
+    for i in range(200):
+        band = eng.solve(graph)
+        want = oracle.solve(graph)
+        assert band.cost == want.cost and np.array_equal(band.sites, want.sites), i
+        queued.append(eng.stats["queued"])
+        if i % 20 == 0:
+            above += check_partial_field(eng, f"band {i}")
+        nodes = nn_nodes(scene, band)
+        vals = u_max[nodes] * (0.5 + 0.5 * rng.random(nodes.size))
+        eng.notify(graph.update(nodes, vals))
+    assert max(queued) > 0 and above > 0
+    eng.solve(graph)
+    np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(), rtol=1e-12, atol=0)
+    assert eng.exact_bound() == np.inf
+
+
 @pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
 def test_side_by_side_variants(nb, paths, rule, stencil):
     scene = Scene(split_radius=30, fill_height=24, disorder=0.43, paths=paths,
@@ -148,7 +198,7 @@ def test_side_by_side_closed_zones(nb):
 @settings(max_examples=40, deadline=None)
 @given(case=scenes_and_fields(max_radius=7, max_height=6), data=st.data())
 def test_updates_hypothesis(case, data):
-    """Arbitrary refreshes, with zeros and exact ties: the whole cost-to-go field stays exact."""
+    """Arbitrary refreshes, with zeros and exact ties: the cost-to-go field stays exact where kept."""
     pytest.importorskip("numba", reason=NO_NUMBA)
     scene, u = case
     graph = RadialCutGraph(scene, u)
@@ -157,8 +207,11 @@ def test_updates_hypothesis(case, data):
         b = eng.solve(graph)
         check_band(scene, graph.strength, b)
         np.testing.assert_allclose(b.cost, ScipyEngine().solve(graph).cost, rtol=1e-12, atol=0)
-        np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
-                                   rtol=1e-12, atol=0)
+        if data.draw(st.booleans()):      # complete the field, or keep the queue for later
+            np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
+                                       rtol=1e-12, atol=0)
+        else:
+            check_partial_field(eng)
         n = data.draw(st.integers(1, scene.n_sites))
         nodes = np.array(data.draw(st.lists(st.integers(0, scene.n_sites - 1),
                                             min_size=n, max_size=n)))
