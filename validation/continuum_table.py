@@ -21,7 +21,7 @@ import pandas as pd
 TABLE = Path(__file__).with_name("unger_curves.csv")
 TRANSITION = Path(__file__).with_name("unger_transition.json")
 # claim points of Figs. 2 and 4, and plot grids of the open (Fig. 2) and closed (Fig. 4) branch
-CLAIM_X = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.2, 1.5, 2.0, 2.5)
+CLAIM_X = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 1.0, 1.2, 1.5, 2.0, 2.5)
 PLOT_X = tuple(np.round(np.arange(0.02, 0.75, 0.04), 6)) + tuple(np.round(np.arange(0.75, 2.65, 0.1), 6))
 
 

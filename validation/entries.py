@@ -431,16 +431,22 @@ def fig3_analyse(form, table, arrays, outdir):
     _save(fig, outdir, "fig3")
     cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled",
             "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r", "replicas",
-            "W_within_err"]
+            "W_within_err", "wall_fraction"]
     return claims, t[_present(t, cols)], dict(g, exponents=expo, size_exponents=K.to_dict("records"))
 
 
 # --------------------------------------------------------------------------- Fig. 4
 FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=800, replicas=1),
         "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.2, 1.5, 2.0), alpha=0.43,
-                     bands=None, extra=((90, (2.5,)), (150, (2.5,)), (600, (1.0, 1.5))), replicas=1)}
+                     bands=None, extra=((90, (2.5,)), (150, (2.5,)), (600, (1.0, 1.5)),
+                                        # near the transition: H = 0.75 R_s exact at each size
+                                        (100, (0.75,)), (200, (0.75,)), (400, (0.75,))),
+                     replicas=1)}
 # beyond this H/R_s the paper says h_top lies above the continuum (zones touch the bottom)
 FIG4_ABOVE = 2.0
+# below this H/R_s (down to the transition, about 0.7) the paper says W_c and h_top deviate
+# from the expected behaviour (the continuum's h_top, W_c ~ R_s^(2/3)): a boundary effect
+FIG4_NEAR = 0.8
 
 
 def fig4_build(form):
@@ -449,6 +455,11 @@ def fig4_build(form):
     pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
     return [Point(scene(rs, x, g["alpha"]), g["bands"] or full_bands(rs), replicas=g["replicas"])
             for rs, x in pts]
+
+
+def _gap_over_width(row) -> float:
+    """``(H - h_top) / W_c``: below about 1 the zone's width reaches the surface."""
+    return (_f(row["fill_height"]) - _f(row["h_top"])) / _f(row["W_c"])
 
 
 def fig4_analyse(form, table, arrays, outdir):
@@ -476,7 +487,15 @@ def fig4_analyse(form, table, arrays, outdir):
         syst = {f"finite size (R_s {int(sub.iloc[-2]['split_radius'])} -> "
                 f"{int(row['split_radius'])})": fs} if len(sub) > 1 else {}
         detail = f"axis fit status {row['axis_status']}; continuum {c:.4f}"
-        if x > FIG4_ABOVE:
+        if x < FIG4_NEAR - 1e-9:
+            claims.append(grade_exceeds(f"Fig. 4: near the transition h_top deviates from the "
+                                        f"continuum: H/R_s={x:g} (R_s={int(row['split_radius'])})",
+                                        abs(_f(row["htop_over_Rs"]) - c), _f(row["htop_err"]),
+                                        0.0, syst, detail=detail + "; ours is |h_top/R_s - "
+                                        f"continuum| (signed: {_f(row['htop_over_Rs']) - c:+.4f}); "
+                                        f"(H - h_top)/W_c = {_gap_over_width(row):.2f}, "
+                                        f"m = {_f(row['m']):.3f}"))
+        elif x > FIG4_ABOVE:
             claims.append(grade_exceeds(f"Fig. 4: h_top/R_s lies above the continuum at "
                                         f"H/R_s={x:g} (R_s={int(row['split_radius'])})",
                                         _f(row["htop_over_Rs"]) - c, _f(row["htop_err"]), 0.0,
@@ -489,14 +508,17 @@ def fig4_analyse(form, table, arrays, outdir):
         claims.append(not_tested(f"Fig. 4: h_top/R_s lies above the continuum for H/R_s > "
                                  f"{FIG4_ABOVE:g} (zones touch the bottom)", "> continuum",
                                  f"the table has no H/R_s above {FIG4_ABOVE:g}"))
-    claims.append(not_tested("Fig. 4: W_c and h_top deviate from the expected behaviour for "
-                             "H/R_s between 0.7 and 0.8", "deviation",
-                             "the grid has no closed-zone point below H/R_s = 0.8 (closed zones "
-                             "are rare there at these sizes)"))
+    if not (t["x"] < FIG4_NEAR - 1e-9).any():
+        claims.append(not_tested("Fig. 4: W_c and h_top deviate from the expected behaviour for "
+                                 "H/R_s between 0.7 and 0.8", "deviation",
+                                 f"the table has no point below H/R_s = {FIG4_NEAR:g}"))
     # W_c ~ R_s^(2/3): exponent of W_c vs R_s at each H/R_s (weighted by the W_c errors)
     wc = []
     for x, sub in t.groupby(t["x"].map(_xkey)):
-        sub = sub[(sub["axis_status"] == "ok")]
+        # near the transition the zone reaches the surface, so the fits end at the boundary:
+        # the deviation the paper names; those fits count there (and are said to)
+        near = x < FIG4_NEAR - 1e-9
+        sub = sub[sub["axis_status"].isin(("ok", "at_boundary") if near else ("ok",))]
         if sub["split_radius"].nunique() < 2:
             continue
         k, ke = size_exponent(sub, "W_c", "W_c_err")
@@ -504,10 +526,21 @@ def fig4_analyse(form, table, arrays, outdir):
         k2 = size_exponent(big, "W_c", "W_c_err")[0]
         sizes = ", ".join(str(int(r)) for r in sorted(sub["split_radius"]))
         wc.append(dict(x=x, k=k, k_err=ke))
-        claims.append(grade(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:g} (R_s = {sizes})", k, ke,
-                            2 / 3, {"size range": abs(k2 - k) if np.isfinite(k2) else np.nan},
-                            detail="weighted fit of ln W_c on ln R_s; size range: without the "
-                            "smallest R_s"))
+        fr = {"size range": abs(k2 - k) if np.isfinite(k2) else np.nan}
+        how = "weighted fit of ln W_c on ln R_s; size range: without the smallest R_s"
+        if near:
+            gaps = ", ".join(f"R_s={int(r.split_radius)}: {_gap_over_width(r._asdict()):.2f}"
+                             for r in sub.itertuples())
+            claims.append(grade_exceeds(f"Fig. 4: near the transition W_c deviates from "
+                                        f"R_s^(2/3): H/R_s={x:g} (R_s = {sizes})",
+                                        abs(k - 2 / 3), ke, 0.0, fr,
+                                        detail=f"k = {k:.3f}; ours is |k - 2/3|; {how}; "
+                                        "axis fits at the boundary included (status: "
+                                        + ", ".join(sorted(set(sub["axis_status"])))
+                                        + f"); (H - h_top)/W_c: {gaps}"))
+        else:
+            claims.append(grade(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:g} (R_s = {sizes})", k, ke,
+                                2 / 3, fr, detail=how))
     cont = continuum_table.curves()
     cont = cont[cont["H_over_Rs"] >= 0.75]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -674,8 +707,9 @@ def fig5_analyse(form, table, arrays, outdir):
         a2.set_ylabel("width of m(H/R_s)")
         a2.legend(fontsize=8)
     _save(fig, outdir, "fig5")
-    cols = ["split_radius", "fill_height", "x", "m", "m_err", "tau_open", "bands", "burn_in"]
-    return claims, t[cols], params
+    cols = ["split_radius", "fill_height", "x", "m", "m_err", "tau_open", "bands", "burn_in",
+            "wall_fraction"]
+    return claims, t[_present(t, cols)], params
 
 
 # --------------------------------------------------------------------------- refresh `path`

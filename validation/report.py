@@ -84,6 +84,22 @@ def parameter_tables(params: dict) -> str:
     return out + ("\n" + "\n".join(tables) if tables else "")
 
 
+def wall_cell(csv: Path) -> str:
+    """The largest fraction of a point's bands that touched the outer wall (free paths)."""
+    import pandas as pd
+
+    if not csv.exists():
+        return "-"
+    t = pd.read_csv(csv)
+    if "wall_fraction" not in t:
+        return "not recorded"
+    w = t["wall_fraction"].dropna()
+    if w.empty:
+        return "not recorded"
+    n, total = len(w), len(t)
+    return f"{w.max():.3f}" + ("" if n == total else f" ({n} of {total} points recorded)")
+
+
 def build(src: Path, docs: Path) -> str:
     figs = docs / "figures" / "validation"
     figs.mkdir(parents=True, exist_ok=True)
@@ -101,8 +117,8 @@ def build(src: Path, docs: Path) -> str:
         rows += claim_rows(rec)
         how = "regraded from the committed CSV" if rec.get("regraded_from") else "run"
         runs.append(f"| {name} | {rec['form']} ({how}) | {rec['points']} | {rec.get('runs', rec['points'])} | "
-                    f"{rec['bands_total']} | {rec['compute_s']:.0f} | {rec['version']} | "
-                    f"{rec['root_seed']} |")
+                    f"{rec['bands_total']} | {rec['compute_s']:.0f} | "
+                    f"{wall_cell(src / f'{name}.csv')} | {rec['version']} | {rec['root_seed']} |")
         sections.append(f"### {e.title}\n\n*Paper's caption:* {e.caption}\n\n"
                         f"![{name}](figures/validation/{name}.png)\n\n"
                         f"Data: [figures/validation/{name}.csv](figures/validation/{name}.csv), "
@@ -119,7 +135,11 @@ def build(src: Path, docs: Path) -> str:
     table = ("| claim | paper | ours (± stat) | total error | verdict | reproduce with |\n"
              "|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
     runtab = ("\n## Runs\n\n| entry | form | points | runs | bands | compute (s, summed over runs) "
-              "| version | root seed |\n|---|---|---|---|---|---|---|---|\n" + "\n".join(runs) + "\n")
+              "| bands touching the outer wall (largest fraction at a point) | version | root seed "
+              "|\n|---|---|---|---|---|---|---|---|---|\n" + "\n".join(runs) + "\n\nThe outer "
+              "wall is the lattice's edge at R_max = R_s + margin (free paths); a band that "
+              "reaches it may have been bent by it. The fraction is per point over the retained "
+              "bands; `not recorded` marks tables written before the runs kept it.\n")
     return head + table + runtab + "\n## Figures\n\n" + "\n".join(sections)
 
 
