@@ -140,7 +140,7 @@ def band_steps(scene, engine, seed, burn, pairs):
         sim.step()
     ts0 = (time.perf_counter() - t) / 3
     k = int(max(1, min(200, round(tb0 / max(ts0, 1e-9)))))
-    blocks, bare, cblocks, cbare, single = [], [], [], [], []
+    blocks, bare, cblocks, cbare, single, settled = [], [], [], [], [], []
     before = dict(sim.timings)
     for _ in range(pairs):
         t, c = time.perf_counter(), time.process_time()
@@ -152,6 +152,8 @@ def band_steps(scene, engine, seed, burn, pairs):
             t1 = time.perf_counter()
             sim.step()
             single.append(time.perf_counter() - t1)
+            if "settled" in getattr(sim.engine, "stats", {}):
+                settled.append(sim.engine.stats["settled"])
         blocks.append((time.perf_counter() - t) / k)
         cblocks.append((time.process_time() - c) / k)
     n = pairs * k
@@ -170,7 +172,10 @@ def band_steps(scene, engine, seed, burn, pairs):
             "refresh_s": parts["refresh"],
             "shares": {key: v / tot for key, v in parts.items()} if tot > 0 else {},
             "rel_cost_vs_oracle": float(worst),
-            "omega_fallback_fraction": float(sim.acc.fallback_fraction)}
+            "omega_fallback_fraction": float(sim.acc.fallback_fraction),
+            # sites recomputed per band by an engine that says (incremental), of n_sites
+            "settled_mean": float(np.mean(settled)) if settled else None,
+            "n_nodes": int(g.n_nodes)}
 
 
 def exponents(rows, key, min_size=90):

@@ -152,6 +152,10 @@ def render(data: Path = DATA) -> str:
         out += ["", "(Before, each step was paired with one bare solve: short steps were "
                 "timed more pessimistically on a loaded machine than with blocks.)", ""]
     out += _breakdown(at, f"## Band step at R_s = {TARGET_SIZE}: now")
+    inc = [r["step"] for r in at if r["engine"] == "incremental" and r["paths"] == "free"
+           and r.get("step") and r["step"].get("settled_mean")]
+    subtree = (f": at R_s = {TARGET_SIZE} {inc[0]['settled_mean']:,.0f} of the "
+               f"{inc[0]['n_nodes']:,} nodes per band, each recomputed once" if inc else "")
     out += ["Each part's share is of the step's own timings (solve: the engine and the "
             "band rule; observables: omega, occurrence, ends, costs; refresh: the new "
             "strengths, the arcs rewritten in place and the engine told which).", "",
@@ -165,7 +169,11 @@ def render(data: Path = DATA) -> str:
             "stays one forward sweep). The free incremental step is now mostly its solve: "
             "after a refresh the engine recomputes the costs-to-go of every site whose "
             "cheapest path ran through a redrawn arc that got dearer (the band's whole "
-            "subtree), with a heap; that work, not the lattice, sets the step.", ""]
+            f"subtree{subtree}), with an indexed 4-ary heap that holds each site at most "
+            "once, and stops once the queue's keys pass the band's cost, keeping the rest "
+            "queued for later bands. That work, not the lattice, sets the step; the early "
+            "stop saves little here, because almost every site of the subtree is cheaper "
+            "to the targets than the split point is.", ""]
 
     # --- one-shot vs loop
     out += ["## One-shot calls against the loop", "",
