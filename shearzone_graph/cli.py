@@ -622,7 +622,7 @@ def cmd_export(args) -> int:
             raise InputError("--format parquet needs pyarrow (pip install pyarrow); "
                              "use --format csv") from None
     with ResultStore(store_path, create=False, readonly=True) as st:
-        df = st.table()
+        df = st.replica_table() if args.replicas else st.table()
     if out is None:
         df.to_csv(sys.stdout, index=False)
         return 0
@@ -633,18 +633,27 @@ def cmd_export(args) -> int:
         buf.write(df.to_csv(index=False).encode())
     _atomic_write(out, buf.getvalue())
     if args.verbosity >= 0:
-        print(f"wrote {len(df)} runs x {len(df.columns)} columns to {out} ({fmt})")
+        what = (f"{len(df)} scenes ({int(df['replicas'].sum())} runs)" if args.replicas
+                else f"{len(df)} runs")
+        print(f"wrote {what} x {len(df.columns)} columns to {out} ({fmt})")
     return 0
 
 
 def _add_export(sub, common) -> None:
     e = sub.add_parser("export", parents=[common], help="the store as a CSV or Parquet table",
-                       description="One row per stored run: scene, inputs, numbers.")
+                       description="One row per stored run: scene, inputs, numbers. A run's "
+                       "X_err is its own block-jackknife error, which can understate the "
+                       "scatter of short runs by up to about 1.5x (docs/accuracy.md); "
+                       "--replicas combines each scene's replicas instead.")
     e.add_argument("store", metavar="STORE", help="SQLite store")
     e.add_argument("--out", "-o", metavar="PATH",
                    help="file to write, .csv or .parquet (default: CSV on stdout)")
     e.add_argument("--format", metavar="{csv,parquet}", choices=("csv", "parquet"),
                    help="default: from the --out suffix (.csv, .parquet/.pq)")
+    e.add_argument("--replicas", action="store_true",
+                   help="one row per scene (and run length, engine): the mean over its "
+                   "replicas, X_err their spread, the calibrated error bar (a sweep grid's "
+                   "replicas = N; nan with fewer than 2)")
     e.set_defaults(func=cmd_export)
 
 

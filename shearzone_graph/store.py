@@ -42,8 +42,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .analysis import SimulationResult
 
-__all__ = ["ResultStore", "StoreError", "run_key", "SCHEMA_VERSION", "APPLICATION_ID",
-           "SCALAR_COLUMNS"]
+__all__ = ["ResultStore", "StoreError", "combine_rows", "REPLICA_GROUP", "run_key",
+           "SCHEMA_VERSION", "APPLICATION_ID", "SCALAR_COLUMNS"]
 
 SCHEMA_VERSION = 1
 APPLICATION_ID = 0x535A4731  # "SZG1"
@@ -422,6 +422,16 @@ class ResultStore:
             "SELECT name, npy FROM arrays WHERE key = ? ORDER BY name", (key,))}
         return out
 
+    def replica_table(self) -> pd.DataFrame:
+        """One row per scene, run length and engine: the replicas combined (:func:`combine_rows`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per measured scene: replica means, spreads and counts.
+        """
+        return combine_rows(self.table())
+
     def table(self) -> pd.DataFrame:
         """The scalar columns of every run as a pandas DataFrame.
 
@@ -443,3 +453,54 @@ class ResultStore:
                 df[col] = pd.to_numeric(df[col], errors="coerce").astype("float64")
         df["stationary"] = df["stationary"].astype(bool)
         return df
+
+
+#: What identifies the replicas of one measurement: the scene, the run length, the engine.
+REPLICA_GROUP = tuple(c for c, _ in SCENE_COLUMNS) + ("bands_requested", "engine")
+
+
+def combine_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """Combine the runs of a :meth:`ResultStore.table` over their replicas.
+
+    Each headline number ``X`` becomes the mean over the scene's replicas, ``X_err``
+    their spread (:func:`~shearzone_graph.stats.replica_estimate`, the calibrated
+    error bar of docs/accuracy.md; ``nan`` with fewer than two finite values) and
+    ``X_n`` the replicas with a finite value, as :func:`~shearzone_graph.analysis.combine_replicas`
+    gives for results in memory. ``replicas`` counts the runs, ``bands`` (and
+    ``wall_fraction`` where the table has it) are their means, ``stationary`` is true
+    only if every run was,
+    and the fit statuses list the distinct statuses.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        One row per run, as :meth:`ResultStore.table` returns.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per distinct ``REPLICA_GROUP``, in the table's order.
+    """
+    import pandas as pd
+
+    from .analysis import HEADLINE
+    from .stats import replica_estimate
+
+    rows = []
+    keys = list(REPLICA_GROUP)
+    for key, g in table.groupby(keys, sort=False, dropna=False):
+        row = dict(zip(keys, key))
+        row["replicas"] = len(g)
+        for k in HEADLINE:
+            row[k], row[f"{k}_err"], row[f"{k}_n"] = replica_estimate(g[k].to_numpy(float))
+        for k in ("bands", "wall_fraction"):       # wall_fraction: where the table has it
+            if k in g:
+                row[k] = float(pd.to_numeric(g[k], errors="coerce").mean())
+        row["stationary"] = bool(g["stationary"].all())
+        for k in ("surface_status", "axis_status"):
+            row[k] = ",".join(sorted({str(v) for v in g[k].dropna()}))
+        rows.append(row)
+    extra = [c for c in ("bands", "wall_fraction") if c in table]
+    return pd.DataFrame(rows, columns=keys + ["replicas"] + [
+        c for k in HEADLINE for c in (k, f"{k}_err", f"{k}_n")] + extra + [
+        "stationary", "surface_status", "axis_status"])

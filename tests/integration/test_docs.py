@@ -1,7 +1,8 @@
 """The docs are generated from code: check that the generators run and the examples hold.
 
 * the teaching walk-through script runs (into a temporary folder) and writes
-  non-empty PNGs and its page, well within its 30 s budget;
+  non-empty PNGs and its page (its time is a benchmark's business, not a test's:
+  a budget here fails on a loaded machine and passes a regression on a fast one);
 * docs/api.md is what docs/make_api.py generates from the current docstrings;
 * the runnable examples pasted into docs/reproducibility.md and
   docs/conformance.md still print exactly the output pasted below them;
@@ -17,7 +18,6 @@ import io
 import re
 import subprocess
 import sys
-import time
 from contextlib import redirect_stdout
 from pathlib import Path
 
@@ -38,9 +38,7 @@ def _run(*args, timeout=120):
 
 
 def test_walkthrough_script(tmp_path):
-    t0 = time.perf_counter()
     proc = _run(DOCS / "teaching" / "make_walkthrough.py", "--out", tmp_path)
-    elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr
     for name in PNGS:
         p = tmp_path / name
@@ -55,7 +53,6 @@ def test_walkthrough_script(tmp_path):
     strip = lambda t: re.sub(r"\]\((?:teaching/)?([0-9a-z_]+\.png)\)", r"](\1)", t)  # noqa: E731
     assert strip(page) == strip(committed), \
         "docs/teaching.md is stale: run `python docs/teaching/make_walkthrough.py`"
-    assert elapsed < 30, f"walk-through took {elapsed:.1f} s (budget 30 s)"
 
 
 def test_api_page_in_sync():
