@@ -8,6 +8,13 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test test-full venv clean
 
+# Bytecode is what makes the later imports fast: with --no-compile below, a module is compiled
+# when it is first imported and its .pyc written then. An environment that sets
+# PYTHONDONTWRITEBYTECODE (many container images do) would make every process - each test
+# worker, each command a test starts - compile numpy, scipy, pandas, matplotlib and numba from
+# source again, 6-9 s of CPU a process; the commands here write it.
+unexport PYTHONDONTWRITEBYTECODE
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	# --no-compile: modules are byte-compiled when first imported, not all ~40 000 files of the
