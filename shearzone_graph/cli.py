@@ -1014,9 +1014,13 @@ def _unraisable(hook):
     return on_unraisable
 
 
-def _install_signal_handlers() -> None:
+def _install_signal_handlers(announce: bool = True) -> None:
     """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
-    stopped and stores closed; runs already committed stay committed."""
+    stopped and stores closed; runs already committed stay committed.
+
+    With ``announce``, the caller's ready file (``SHEARZONE_READY_FILE``) is created last;
+    only :func:`guarded` announces, from inside its ``try``, so a signal that arrives as
+    the file appears still gets the one line."""
     try:
         signal.signal(signal.SIGTERM, _terminated)
         if signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
@@ -1025,7 +1029,7 @@ def _install_signal_handlers() -> None:
         pass
     if not getattr(sys.unraisablehook, "wraps_interrupts", False):
         sys.unraisablehook = _unraisable(sys.unraisablehook)
-    ready = os.environ.get(READY_ENV)
+    ready = os.environ.get(READY_ENV) if announce else None
     if ready:
         try:
             Path(ready).touch()
@@ -1116,7 +1120,7 @@ def main(argv=None) -> int:
         import atexit
 
         atexit.register(_leave_after_interrupt)   # first registered, so run last
-    _install_signal_handlers()
+    _install_signal_handlers(announce=False)      # guarded() below says when it is ready
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and not argv[0].startswith("-") else None
 

@@ -195,9 +195,10 @@ def test_sweep_survives_sigkill_and_resumes(tmp_path):
     assert proc.returncode == -signal.SIGKILL
     partial = _count(store)
     assert 2 <= partial < 12, f"kill came too late to test anything ({partial} runs stored)"
-    done = subprocess.run(_sweep_cmd(grid, store), env=env, capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stderr
+    # the rerun and the uninterrupted sweep run in this process, on one worker: what they
+    # store does not depend on the pool (tests/integration/test_sweep.py), and a rerun in a
+    # new process after a kill is tests/integration/test_faults.py's
+    assert main(_sweep_cmd(grid, store)[3:-3] + ["--jobs", "1", "-q"]) == 0
     with ResultStore(store) as st:
         assert st.integrity_check() == "ok"
         assert st.keys() == planned
@@ -209,7 +210,7 @@ def test_sweep_survives_sigkill_and_resumes(tmp_path):
                            "(SELECT key FROM runs)").fetchone() == (0,)
     # the resumed runs are the runs an uninterrupted sweep stores
     fresh = tmp_path / "fresh.sqlite"
-    subprocess.run(_sweep_cmd(grid, fresh), env=env, check=True, timeout=120)
+    assert main(_sweep_cmd(grid, fresh)[3:-3] + ["--jobs", "1", "-q"]) == 0
     with ResultStore(store) as a, ResultStore(fresh) as b:
         for k in planned:
             for name, arr in a.get(k)["arrays"].items():
