@@ -27,14 +27,18 @@ venv: $(STAMP)
 run: $(STAMP)
 	$(BIN)/shearzone run --out out/default
 
-# Two workers, one per core, each taking whole test files (--dist loadfile): a file's
+# Two workers, one per core, each taking whole test files (--dist loadgroup: tests/conftest.py
+# makes each file one group, and puts files that share a per-process cache in one): a file's
 # module fixtures (the fault tests' reference store, the figures' runs, the docs' examples)
-# are computed once. Plain `pytest` runs the same tests in one process.
+# are computed once. --no-loadscope-reorder keeps conftest's longest-first order. Plain
+# `pytest` runs the same tests in one process.
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(PYTEST)
 
 test-full: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile --full
+	$(PYTEST) --full
 
 clean:
 	rm -rf $(VENV) out

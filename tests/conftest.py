@@ -19,6 +19,39 @@ settings.register_profile("dev", max_examples=100, deadline=None,
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 
+# How `make test` shares the suite between its two workers (pytest -n 2 --dist loadgroup
+# --no-loadscope-reorder): each file is one unit of work, so its module fixtures (the fault
+# tests' reference store, the CLI's doc session, the figures' runs) are computed once; files
+# that lean on the same per-process cache form one unit: the continuum transition
+# (continuum.unger_transition, about 10 s of CPU) is computed once, not once per worker.
+SHARED_UNITS = {"tests/unit/test_continuum.py": "continuum-transition",
+                "tests/integration/test_cli.py": "continuum-transition",
+                "tests/integration/test_docs.py": "continuum-transition"}
+# The longest units are handed out first, so that the last unit to start is a short one and
+# neither worker is left running a long file alone at the end. Listed by measured duration;
+# files not listed follow in collection order.
+LONGEST_FIRST = ["continuum-transition", "tests/integration/test_validation.py",
+                 "tests/integration/test_faults.py", "tests/integration/test_benchmarks.py",
+                 "tests/integration/test_dynamics.py", "tests/unit/test_extremes.py",
+                 "tests/integration/test_sweep.py", "tests/unit/test_incremental.py",
+                 "tests/integration/test_figures.py", "tests/unit/test_observables.py",
+                 "tests/unit/test_engines.py", "tests/unit/test_store.py",
+                 "tests/unit/test_band_rule.py", "tests/integration/test_conformance_corpus.py"]
+
+
+def _unit(item) -> str:
+    path = item.nodeid.split("::")[0]
+    return SHARED_UNITS.get(path, path)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_unit(item)))
+    rank = {u: i for i, u in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda it: rank.get(_unit(it), len(rank)))   # stable: a file keeps its order
+
+
 def pytest_addoption(parser):
     parser.addoption("--full", action="store_true", default=False,
                      help="run slow tests at full size instead of their quick form")
