@@ -432,7 +432,10 @@ def fig3_analyse(form, table, arrays, outdir):
     cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled",
             "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r", "replicas",
             "W_within_err", "wall_fraction"]
-    return claims, t[_present(t, cols)], dict(g, exponents=expo, size_exponents=K.to_dict("records"))
+    collapse = (dict(k=kbar, k_err=kerr, chi2_dof=chi2, k_largest=kl_bar, k_largest_err=kl_err,
+                     largest=largest) if len(K) else {})
+    return claims, t[_present(t, cols)], dict(g, exponents=expo, size_exponents=K.to_dict("records"),
+                                               collapse=collapse)
 
 
 # --------------------------------------------------------------------------- Fig. 4
@@ -683,8 +686,13 @@ def fig5_analyse(form, table, arrays, outdir):
                      ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" for r, a, b in
                                zip(F["split_radius"], F["x_c"], F["x_c_err"])) + "; " + boot_note)
         claims.append(c)
+        # the three candidate limits, each in total errors of x_inf
+        cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot)
+                 for n, v in (("paper", 0.735), ("open family vanishes", tr.open_vanishes),
+                              ("switch", tr.switch))]
         params.update(fss=dict(nu_inv=nu_inv, x_inf=xinf, x_inf_err=xinf_err, chi2_dof=fss_chi2,
-                               exponent_range=[lo, hi], exponent_one=x_one, large_sizes=x_big))
+                               exponent_range=[lo, hi], exponent_one=x_one, large_sizes=x_big,
+                               total_err=tot, candidates=cands))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     xs = np.linspace(0.4, 1.2, 200)
     for rs, (x, m, e) in data.items():

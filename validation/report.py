@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -143,6 +144,69 @@ def build(src: Path, docs: Path) -> str:
     return head + table + runtab + "\n## Figures\n\n" + "\n".join(sections)
 
 
+_FIELD = re.compile(r"\{\{\s*(\w+)\s+((?:[^\s}\[]|\[[^\]]*\])+)\s*([^\s}]*)\s*\}\}")
+
+
+def _lookup(rec, path: str):
+    """``a.b[text].c`` in a claim record: dict keys, list indices, and ``[...]`` picks the
+    one list element that matches: ``[text]`` a claim whose ``claim`` contains ``text``,
+    ``[=text]`` one whose ``claim`` equals it, ``[key=value]`` a row whose ``key`` is
+    ``value`` (numbers compared as numbers)."""
+    def row_is(c, key, val):
+        v = c.get(key)
+        try:
+            return float(v) == float(val)
+        except (TypeError, ValueError):
+            return str(v) == val
+
+    cur = rec
+    for part in re.findall(r"[^.\[\]]+|\[[^\]]*\]", path):
+        if part.startswith("["):
+            want = part[1:-1]
+            if want.startswith("="):
+                hits = [c for c in cur if c.get("claim") == want[1:]]
+            elif re.fullmatch(r"\w+=[^=]+", want):
+                key, val = want.split("=")
+                hits = [c for c in cur if row_is(c, key, val)]
+            else:
+                hits = [c for c in cur if want in str(c.get("claim", ""))]
+            if len(hits) != 1:
+                raise KeyError(f"{path!r}: {len(hits)} claims match {want!r}")
+            cur = hits[0]
+        elif isinstance(cur, list):
+            cur = cur[int(part)]
+        else:
+            cur = cur[part]
+    return cur
+
+
+def fill(text: str, src: Path) -> str:
+    """Replace each ``{{ENTRY PATH FORMAT}}`` in ``text`` by that value of ``ENTRY.json``.
+
+    The preamble's numbers are written this way, so the page shows what the
+    committed claims hold (``format`` as in ``format()``, e.g. ``.4f``; empty: as is).
+    """
+    cache = {}
+
+    def one(m):
+        name, path, fmt = m.group(1), m.group(2), m.group(3)
+        if name not in cache:
+            cache[name] = json.loads((src / f"{name}.json").read_text())
+        v = _lookup(cache[name], path)
+        if v is None:
+            return "n/a"
+        return format(v, fmt)
+    return _FIELD.sub(one, text)
+
+
+def page(src: Path, docs: Path, preamble: Path | None) -> str:
+    """The whole of docs/validation.md: title, preamble (its fields filled), tables, figures."""
+    text = "# Validation against the paper\n\n"
+    if preamble is not None and Path(preamble).exists():
+        text += fill(Path(preamble).read_text(), Path(src)) + "\n"
+    return text + build(Path(src), Path(docs))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m validation.report")
     p.add_argument("--src", default=str(DOCS_DATA))
@@ -150,10 +214,7 @@ def main(argv=None):
     p.add_argument("--preamble", default="validation/preamble.md",
                    help="markdown file inserted after the title")
     a = p.parse_args(argv)
-    text = "# Validation against the paper\n\n"
-    if a.preamble and Path(a.preamble).exists():
-        text += Path(a.preamble).read_text() + "\n"
-    text += build(Path(a.src), Path(a.docs))
+    text = page(Path(a.src), Path(a.docs), Path(a.preamble) if a.preamble else None)
     (Path(a.docs) / "validation.md").write_text(text)
     print(f"wrote {Path(a.docs) / 'validation.md'}")
 
