@@ -571,7 +571,9 @@ FIG5 = {"quick": dict(rss=(10, 15, 20), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0), b
                       replicas=1),
         "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
                                                     0.9, 0.95, 1.0, 1.1), bands=None,
-                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),), replicas=1)}
+                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),
+                            # the transition's width at 600 is 0.028: five points across it
+                            (1200, (0.71, 0.73, 0.74, 0.75, 0.76))), replicas=1)}
 # the finite-size fit uses sizes from this R_s on as its alternative (size-range systematic)
 FIG5_MIN_RS_ALT = 75
 # bootstrap replicates of the per-size fits (each replicate refits every size)

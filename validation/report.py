@@ -150,8 +150,8 @@ _FIELD = re.compile(r"\{\{\s*(\w+)\s+((?:[^\s}\[]|\[[^\]]*\])+)\s*([^\s}]*)\s*\}
 def _lookup(rec, path: str):
     """``a.b[text].c`` in a claim record: dict keys, list indices, and ``[...]`` picks the
     one list element that matches: ``[text]`` a claim whose ``claim`` contains ``text``,
-    ``[=text]`` one whose ``claim`` equals it, ``[key=value]`` a row whose ``key`` is
-    ``value`` (numbers compared as numbers)."""
+    ``[=text]`` one whose ``claim`` equals it, ``[key=value,...]`` a row whose keys have
+    those values (numbers compared as numbers). ``csv`` is the entry's CSV as rows."""
     def row_is(c, key, val):
         v = c.get(key)
         try:
@@ -165,9 +165,9 @@ def _lookup(rec, path: str):
             want = part[1:-1]
             if want.startswith("="):
                 hits = [c for c in cur if c.get("claim") == want[1:]]
-            elif re.fullmatch(r"\w+=[^=]+", want):
-                key, val = want.split("=")
-                hits = [c for c in cur if row_is(c, key, val)]
+            elif re.fullmatch(r"\w+=[^=,]+(,\w+=[^=,]+)*", want):
+                conds = [c.split("=") for c in want.split(",")]
+                hits = [c for c in cur if all(row_is(c, k, v) for k, v in conds)]
             else:
                 hits = [c for c in cur if want in str(c.get("claim", ""))]
             if len(hits) != 1:
@@ -181,7 +181,8 @@ def _lookup(rec, path: str):
 
 
 def fill(text: str, src: Path) -> str:
-    """Replace each ``{{ENTRY PATH FORMAT}}`` in ``text`` by that value of ``ENTRY.json``.
+    """Replace each ``{{ENTRY PATH FORMAT}}`` in ``text`` by that value of ``ENTRY.json``
+    (or, for a path starting ``csv``, of ``ENTRY.csv``).
 
     The preamble's numbers are written this way, so the page shows what the
     committed claims hold (``format`` as in ``format()``, e.g. ``.4f``; empty: as is).
@@ -192,6 +193,10 @@ def fill(text: str, src: Path) -> str:
         name, path, fmt = m.group(1), m.group(2), m.group(3)
         if name not in cache:
             cache[name] = json.loads((src / f"{name}.json").read_text())
+            if (src / f"{name}.csv").exists():   # the table as rows: csv[key=value,...].column
+                import pandas as pd
+
+                cache[name]["csv"] = pd.read_csv(src / f"{name}.csv").to_dict("records")
         v = _lookup(cache[name], path)
         if v is None:
             return "n/a"
