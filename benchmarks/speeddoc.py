@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 from .engines import TARGET_SIZE
+from .scale import scale_table
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "figures" / "speed"
@@ -218,21 +219,7 @@ def render(data: Path = DATA) -> str:
                 "`shearzone_graph.sizing.estimate` for a run of the dynamics. Scenes too large "
                 "for the machine are refused by `Scene` before anything is allocated, with a "
                 "one-line message giving the sites, arcs and GiB needed (`shearzone bench "
-                "--sizes 99999` shows it).", "",
-                "| R_s | H | paths | engine | sites | arcs | set-up (s) | first band (s) | "
-                "band step (s) | peak (MiB) | added (MiB) | estimate (MiB) |",
-                "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for r in scale["rows"]:
-            if "error" in r:
-                out.append(f"| {r['R_s']} | {r['H']} | {r['paths']} | {r['engine']} | "
-                           f"error: {r['error']} | | | | | | | |")
-                continue
-            bs = r["band_step_s"]
-            out.append(f"| {r['R_s']} | {r['H']} | {r['paths']} | {r['engine']} | "
-                       f"{r['n_sites']} | {r['n_arcs']} | {r['setup_s']:.2f} | "
-                       f"{r['first_band_s']:.3f} | {'-' if bs is None else f'{bs:.4f}'} | "
-                       f"{r['peak_MiB']:.0f} | {r['peak_over_start_MiB']:.0f} | "
-                       f"{r['estimate_MiB']:.0f} |")
+                "--sizes 99999` shows it).", ""] + scale_table(scale["rows"])
         sx = scale["exponents"]
         keys = sorted(set().union(*[set(d) for d in sx.values()]))
         out += ["", f"Growth exponents in sites, y ~ n_sites^k (least squares over R_s = "

@@ -46,8 +46,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from hypothesis.strategies import SearchStrategy
 
     from ._typing import ArrayLike, EngineLike, SeedLike
+    from .graph import RadialCutGraph
 
-__all__ = ["check_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
+__all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
            "scenes", "strength_fields", "scenes_and_fields"]
 
 
@@ -145,6 +146,30 @@ def check_band(scene: Scene, strength: ArrayLike, band: Band, rtol: float = 1e-1
     if reference is not None:
         why = band_difference(reference, band)
         assert why is None, why
+
+
+def check_graph_band(graph: RadialCutGraph, band: Band) -> None:
+    """Raise ``AssertionError`` unless ``band`` is the oracle's band of ``graph``'s current field.
+
+    :func:`check_band` with the reference solved by scipy on the same graph: a
+    valid band, with the oracle's sites, tied ends and cost bit for bit. For
+    engines checked in the loop, after in-place refreshes of the graph.
+
+    Parameters
+    ----------
+    graph : RadialCutGraph
+        The graph the band was solved on (its scene and current strengths).
+    band : Band
+        The engine's band.
+
+    Raises
+    ------
+    AssertionError
+        Naming the first property or step that differs.
+    """
+    from .engines.scipy_engine import ScipyEngine
+
+    check_band(graph.scene, graph.strength, band, reference=ScipyEngine().solve(graph))
 
 
 def engine_bands(scene: Scene, strength: ArrayLike, rtol: float = 1e-12) -> dict[str, Band]:

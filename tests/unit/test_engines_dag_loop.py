@@ -6,8 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from shearzone_graph import RadialCutGraph, Scene, Simulation, strength_field
 from shearzone_graph.engines.dag_numba import NumbaDagEngine, _kernels
-from shearzone_graph.engines.scipy_engine import ScipyEngine
-from shearzone_graph.testing import check_band, scenes_and_fields
+from shearzone_graph.testing import check_graph_band, scenes_and_fields
 
 pytest.importorskip("numba", reason="numba is not installed (optional extra 'fast')")
 
@@ -54,27 +53,28 @@ def test_one_shot_and_unnotified_changes_are_full_forward_sweeps():
     rng = np.random.default_rng(2)
     g = RadialCutGraph(scene, strength_field(scene, rng))
     eng = NumbaDagEngine()
-    assert eng.solve(g).cost == ScipyEngine().solve(g).cost
+    check_graph_band(g, eng.solve(g))
     assert eng.stats["mode"] == "forward"
     nodes = rng.integers(0, scene.n_sites, 30)
     eng.notify(g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(30)))
-    assert eng.solve(g).cost == ScipyEngine().solve(g).cost
+    check_graph_band(g, eng.solve(g))
     assert eng.stats["mode"] == "backward"
     nodes = rng.integers(0, scene.n_sites, 30)
     g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(30))      # no notify
     b = eng.solve(g)
-    assert eng.stats["mode"] == "forward" and b.cost == ScipyEngine().solve(g).cost
+    assert eng.stats["mode"] == "forward"
+    check_graph_band(g, b)
     nodes = rng.integers(0, scene.n_sites, 30)
     eng.notify(g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(30)))
-    assert eng.solve(g).cost == ScipyEngine().solve(g).cost
+    check_graph_band(g, eng.solve(g))
     assert eng.stats["mode"] == "backward"        # the kept field was stale: rebuilt
     eng.notify([g.n_arcs + 3])
     with pytest.raises(ValueError, match="out of range"):
         eng.solve(g)
-    assert eng.solve(g).cost == ScipyEngine().solve(g).cost
+    check_graph_band(g, eng.solve(g))
     g2 = RadialCutGraph(scene, strength_field(scene, rng))
     eng.notify(np.arange(5))                      # about another graph: ignored
-    assert eng.solve(g2).cost == ScipyEngine().solve(g2).cost
+    check_graph_band(g2, eng.solve(g2))
     assert eng.stats["mode"] == "forward"
 
 
@@ -87,9 +87,7 @@ def test_updates_with_zeros_and_ties_hypothesis(case, data):
     eng = NumbaDagEngine()
     for _ in range(5):
         b = eng.solve(graph)
-        check_band(scene, graph.strength, b)
-        want = ScipyEngine().solve(graph)
-        assert b.cost == want.cost and np.array_equal(b.sites, want.sites)
+        check_graph_band(graph, b)
         if eng.stats["mode"] == "incremental":
             np.testing.assert_array_equal(eng._rev[3], full_backward(graph))
         n = data.draw(st.integers(1, scene.n_sites))

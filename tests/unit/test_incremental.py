@@ -17,7 +17,7 @@ from shearzone_graph.engines.scipy_engine import ScipyEngine
 from shearzone_graph.dynamics import refresh_sites
 from shearzone_graph.engines.incremental import IncrementalEngine
 from shearzone_graph.engines.dag_numba import NumbaDagEngine
-from shearzone_graph.testing import check_band, conformance, random_cases, scenes_and_fields
+from shearzone_graph.testing import check_band, check_graph_band, conformance, random_cases, scenes_and_fields
 
 NO_NUMBA = "numba is not installed (optional extra 'fast'): compiled engines not tested"
 
@@ -74,12 +74,10 @@ def test_conformance_random_mix(nb):
 def test_conformance_hypothesis(case):
     pytest.importorskip("numba", reason=NO_NUMBA)
     scene, u = case
-    want = minimal_band(scene, u, "scipy").cost
+    want = minimal_band(scene, u, "scipy")
     names = ["incremental"] + (["dag-numba"] if scene.paths == "directed" else [])
     for name in names:
-        b = minimal_band(scene, u, name)
-        check_band(scene, u, b)
-        np.testing.assert_allclose(b.cost, want, rtol=1e-12, atol=0, err_msg=name)
+        check_band(scene, u, minimal_band(scene, u, name), reference=want)
 
 
 # --- consecutive bands with refresh ------------------------------------------------
@@ -117,10 +115,7 @@ def run_side_by_side(scene, n_bands, seed, full_field_every=0):
     modes, fractions = [], []
     for i in range(n_bands):
         band = eng.solve(graph)
-        want = oracle.solve(graph).cost
-        np.testing.assert_allclose(band.cost, want, rtol=1e-12, atol=0,
-                                   err_msg=f"band {i} of {scene}")
-        check_band(scene, graph.strength, band)
+        check_band(scene, graph.strength, band, reference=oracle.solve(graph))
         if full_field_every and i % full_field_every == 0:
             check_partial_field(eng, f"band {i}")
             np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
@@ -168,8 +163,7 @@ def test_queue_kept_between_bands(nb, paths):
     queued, above = [], 0
     for i in range(200):
         band = eng.solve(graph)
-        want = oracle.solve(graph)
-        assert band.cost == want.cost and np.array_equal(band.sites, want.sites), i
+        check_band(scene, graph.strength, band, reference=oracle.solve(graph))
         queued.append(eng.stats["queued"])
         if i % 20 == 0:
             above += check_partial_field(eng, f"band {i}")
@@ -205,8 +199,7 @@ def test_updates_hypothesis(case, data):
     eng = IncrementalEngine()
     for _ in range(4):
         b = eng.solve(graph)
-        check_band(scene, graph.strength, b)
-        np.testing.assert_allclose(b.cost, ScipyEngine().solve(graph).cost, rtol=1e-12, atol=0)
+        check_graph_band(graph, b)
         if data.draw(st.booleans()):      # complete the field, or keep the queue for later
             np.testing.assert_allclose(eng.cost_to_go(), eng.reference_cost_to_go(),
                                        rtol=1e-12, atol=0)
@@ -237,14 +230,14 @@ def test_no_notify_is_still_exact(nb):
         nodes = rng.integers(0, scene.n_sites, 30)
         g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(30))  # no notify
         b = eng.solve(g)
-        assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+        check_graph_band(g, b)
     assert eng.stats["mode"] == "incremental"
     b2 = eng.solve(g)   # nothing changed
     assert eng.stats["mode"] == "unchanged" and b2.cost == b.cost
     g.set_strength(strength_field(scene, rng))   # everything changed: a full solve
     b = eng.solve(g)
     assert eng.stats["mode"] == "full"
-    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    check_graph_band(g, b)
 
 
 def test_several_notifies_and_graph_swap(nb):
@@ -256,15 +249,15 @@ def test_several_notifies_and_graph_swap(nb):
         eng.notify(g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(5)))
     b = eng.solve(g)
     assert eng.stats["mode"] == "incremental"
-    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    check_graph_band(g, b)
     g2 = RadialCutGraph(scene, strength_field(scene, rng))
     eng.notify(np.arange(5))   # stale notification about another graph: ignored
     b = eng.solve(g2)
     assert eng.stats["mode"] == "full"
-    assert b.cost == pytest.approx(ScipyEngine().solve(g2).cost, rel=1e-12)
+    check_graph_band(g2, b)
     s3 = Scene(split_radius=9, fill_height=7, paths="directed", cost_rule="arrival")
     g3 = RadialCutGraph(s3, strength_field(s3, rng))
-    assert eng.solve(g3).cost == pytest.approx(ScipyEngine().solve(g3).cost, rel=1e-12)
+    check_graph_band(g3, eng.solve(g3))
 
 
 def test_untrusting_mode_catches_unnotified_changes(nb):
@@ -275,7 +268,7 @@ def test_untrusting_mode_catches_unnotified_changes(nb):
         nodes = rng.integers(0, scene.n_sites, 20)
         pos = g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(20))
         eng.notify(pos[: pos.size // 2])   # half the truth
-        assert eng.solve(g).cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+        check_graph_band(g, eng.solve(g))
 
 
 def test_bad_notification(nb):
@@ -287,7 +280,7 @@ def test_bad_notification(nb):
         eng.solve(g)
     b = eng.solve(g)   # recovers with a full solve
     assert eng.stats["mode"] == "full"
-    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    check_graph_band(g, b)
 
 
 def test_reference_field_does_not_hide_changes(nb):
@@ -299,7 +292,7 @@ def test_reference_field_does_not_hide_changes(nb):
     eng.reference_cost_to_go()
     b = eng.solve(g)
     assert eng.stats["mode"] == "incremental"
-    assert b.cost == pytest.approx(ScipyEngine().solve(g).cost, rel=1e-12)
+    check_graph_band(g, b)
 
 
 def test_reversed_csr_keeps_zero_arcs(nb):
