@@ -126,14 +126,68 @@ def _fold_py(nodes, m, ptr, head, weight):
     return s
 
 
+def _reverse_py(nodes, m, D, ptr, head, weight, is_target, tol, n_h, r_max, sites, ends):
+    """The reverse engine's path through rules 2-4 in one pass.
+
+    Certifies ``nodes[:m]`` (as :func:`_certify_py`), folds the forward sum up to the
+    exit site (as :func:`_fold_py`), finds the tied ends from the exit site (as
+    :func:`_tied_ends`: one addition each, their minimum, the targets attaining it in
+    node order, written to ``ends``) and writes the band's ``(r, h)`` rows, its end
+    the first tied end, to ``sites``. Returns ``(n_ends, cost, touched)``;
+    ``n_ends <= 0`` means "use the reference procedure" (not certified, no target
+    reachable from the exit site, or a step that is not an arc).
+    """
+    if _certify_py(nodes, m, D, ptr, head, weight, is_target, tol) >= 0:
+        return 0, np.inf, False
+    d_exit = _fold_py(nodes, m - 1, ptr, head, weight)
+    if d_exit < 0.0:
+        return -1, np.inf, False
+    x = nodes[m - 2]
+    c = np.inf
+    found = False
+    for q in range(ptr[x], ptr[x + 1]):
+        if is_target[head[q]]:
+            v = d_exit + weight[q]
+            if not found or v < c:
+                c = v
+                found = True
+    if not found or not np.isfinite(c):
+        return 0, np.inf, False
+    n_e = 0
+    for q in range(ptr[x], ptr[x + 1]):
+        t = head[q]
+        if is_target[t] and d_exit + weight[q] == c:
+            j = n_e                     # insertion in node order (a handful of targets)
+            while j > 0 and ends[j - 1] > t:
+                ends[j] = ends[j - 1]
+                j -= 1
+            ends[j] = t
+            n_e += 1
+    touched = False
+    for i in range(m):
+        v = nodes[i] if i < m - 1 else ends[0]
+        r = v // n_h
+        sites[i, 0] = r
+        sites[i, 1] = v - r * n_h
+        if r == r_max:
+            touched = True
+    return n_e, c, touched
+
+
 @functools.lru_cache(maxsize=None)
 def _kernels():
     if numba_missing() is None:
         from ._numba import jit
 
         j = jit()
-        return j(_backtrack_py), j(_certify_py), j(_fold_py)
-    return _backtrack_py, _certify_py, _fold_py
+        g = globals()
+        for name in ("_backtrack_py", "_certify_py", "_fold_py", "_reverse_py"):  # callees first
+            if not hasattr(g[name], "py_func"):
+                # module-level dispatchers: _reverse_py calls the compiled _certify_py and
+                # _fold_py by name, and is cached on disk like them
+                g[name] = j(g[name])
+        return g["_backtrack_py"], g["_certify_py"], g["_fold_py"], g["_reverse_py"]
+    return _backtrack_py, _certify_py, _fold_py, _reverse_py
 
 
 # --- the rule --------------------------------------------------------------------------
@@ -174,7 +228,7 @@ def canonical_from_forward(graph, D, name: str) -> Band:
     cost = D[graph.sink]
     if not np.isfinite(cost):
         raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
-    back, _, _ = _kernels()
+    back = _kernels()[0]
     in_ptr, in_pos = _in_arcs(graph)
     out = np.empty(graph.n_nodes, dtype=np.int64)
     no_hop = np.zeros(0, dtype=np.int64)
@@ -211,18 +265,23 @@ def canonical_from_reverse(graph, D_to_go, nodes, name: str) -> tuple[Band, bool
     total = D_to_go[graph.source]
     if m < 2 or not np.isfinite(total):
         raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
-    _, certify, fold = _kernels()
-    is_target = graph.is_target
-    tol = TIE_RTOL * total
-    if certify(nodes, m, D_to_go, graph.indptr, graph.head, graph.weight, is_target, tol) >= 0:
+    scene = graph.scene
+    rule = _kernels()[3]
+    sites = np.empty((m, 2), dtype=np.int64)
+    ends = np.empty(graph.indptr[nodes[m - 2] + 1] - graph.indptr[nodes[m - 2]], dtype=np.int64)
+    n_e, c, touched = rule(nodes, m, D_to_go, graph.indptr, graph.head, graph.weight,
+                           graph.is_target, TIE_RTOL * total, scene.fill_height + 1,
+                           scene.r_max, sites, ends)
+    if n_e <= 0:
         return reference_band(graph, name), True
-    d_exit = fold(nodes, m - 1, graph.indptr, graph.head, graph.weight)
-    c, ends = _tied_ends(graph, d_exit, int(nodes[-2]), is_target)
-    if not ends or not np.isfinite(c):
-        return reference_band(graph, name), True
-    body = nodes[:-1]
-    path = np.append(body, ends[0])
-    return _make_band(graph, path, c, ends, name), False
+    # the Band of band_from_nodes(scene, body + [ends[0]], c, name, tied_ends), built directly
+    n_h = scene.fill_height + 1
+    tied = tuple((int(t) // n_h, int(t) % n_h) for t in ends[:n_e])
+    end = tied[0]
+    sites.setflags(write=False)
+    return Band(sites=sites, cost=float(c), kind="closed" if end[0] == 0 else "open", end=end,
+                touched_wall=bool(touched) and scene.paths == "free", engine=name,
+                tied_ends=tied), False
 
 
 def band_from_field(graph, field, name: str) -> tuple[Band, bool]:

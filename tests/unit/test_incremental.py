@@ -301,3 +301,60 @@ def test_reversed_csr_keeps_zero_arcs(nb):
     assert rev.csr.nnz == g.n_arcs
     assert (rev.weight == 0).sum() == (g.weight == 0).sum() > 0
     assert np.shares_memory(rev.csr.data, rev.weight)
+
+
+def _reverse_rule_by_parts(graph, D, nodes, name):
+    """canonical_from_reverse as it was composed: certify, fold, _tied_ends, band_from_nodes."""
+    from shearzone_graph.band import band_from_nodes
+    from shearzone_graph.engines import canonical as C
+
+    total = D[graph.source]
+    m = nodes.size
+    C._kernels()
+    if C._certify_py.py_func(nodes, m, D, graph.indptr, graph.head, graph.weight,
+                             graph.is_target, C.TIE_RTOL * total) >= 0:
+        return None
+    d_exit = C._fold_py.py_func(nodes, m - 1, graph.indptr, graph.head, graph.weight)
+    c, ends = C._tied_ends(graph, d_exit, int(nodes[-2]), graph.is_target)
+    if not ends or not np.isfinite(c):
+        return None
+    tied = tuple(tuple(int(v) for v in graph.scene.site(t)) for t in ends)
+    return band_from_nodes(graph.scene, np.append(nodes[:-1], ends[0]), c, name, tied_ends=tied)
+
+
+@pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
+def test_fused_reverse_rule_equals_its_parts(nb, paths, rule, stencil):
+    # the one-pass kernel (compiled and as plain Python) gives the Band the separate
+    # steps gave: sites, cost bit for bit, kind, end, tied ends, wall flag; or falls back
+    from shearzone_graph.engines import canonical as C
+
+    rng = np.random.default_rng(13)
+    n_tied = n_fallback = 0
+    for alpha in (0.0, 0.5, 1.0):
+        s = Scene(split_radius=12, fill_height=7, disorder=alpha, paths=paths, cost_rule=rule,
+                  stencil=stencil, margin=2)
+        for _ in range(5):
+            g = RadialCutGraph(s, strength_field(s, rng))
+            eng = IncrementalEngine()
+            field = eng.compute(g)
+            want = _reverse_rule_by_parts(g, field.D, field.nodes, "incremental")
+            got, fell_back = C.canonical_from_reverse(g, field.D, field.nodes, "incremental")
+            m = field.nodes.size
+            sites = np.empty((m, 2), dtype=np.int64)
+            ends = np.empty(16, dtype=np.int64)
+            py = C._reverse_py.py_func(field.nodes, m, field.D, g.indptr, g.head, g.weight,
+                                       g.is_target, C.TIE_RTOL * field.D[g.source],
+                                       s.fill_height + 1, s.r_max, sites, ends)
+            assert fell_back == (want is None) == (py[0] <= 0)
+            if want is None:
+                n_fallback += 1
+                continue
+            n_tied += len(want.tied_ends) > 1
+            assert got.sites.tolist() == want.sites.tolist() == sites.tolist()
+            assert got.sites.dtype == want.sites.dtype and not got.sites.flags.writeable
+            assert got.cost == want.cost == py[1] and type(got.cost) is float
+            assert (got.kind, got.end, got.tied_ends, got.touched_wall, got.engine) == \
+                (want.kind, want.end, want.tied_ends, want.touched_wall, want.engine)
+            assert got.touched_wall == bool(py[2]) or paths == "directed"
+    if rule == "arrival":
+        assert n_tied > 0
