@@ -419,15 +419,13 @@ def _k_all_weights(indptr, head, move, steps, u, tf, hf, w):
 def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w, mark):
     # an arc between two redrawn sites is one of the first site's out-arcs: listed
     # (and computed) once, so the positions repeat only for repeated nodes
-    for i in range(nodes.size):
-        mark[nodes[i]] = 1
+    # room for every out- and in-arc (no counting pass over the in-arcs' tails; the
+    # positions returned are the first m)
     total = 0
     for i in range(nodes.size):
         v = nodes[i]
-        total += indptr[v + 1] - indptr[v]
-        for k in range(in_ptr[v], in_ptr[v + 1]):
-            if mark[tail[in_pos[k]]] == 0:
-                total += 1
+        mark[v] = 1
+        total += indptr[v + 1] - indptr[v] + in_ptr[v + 1] - in_ptr[v]
     pos = np.empty(total, dtype=np.int64)
     m = 0
     for i in range(nodes.size):          # out-arcs, node by node
@@ -448,7 +446,7 @@ def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf,
                 m += 1
     for i in range(nodes.size):
         mark[nodes[i]] = 0
-    return pos
+    return pos[:m]
 
 
 @functools.lru_cache(maxsize=None)

@@ -171,17 +171,41 @@ def _sites_kernel():
 
     @njit(cache=True, nogil=True, boundscheck=False)
     def sites(band, offsets, n_r, n_h):
+        # the candidates, then a two-pass counting sort (by h, then stably by r: node
+        # order, O(candidates + n_r + n_h), no comparison sort), then the repeats dropped
         n, k = band.shape[0], offsets.shape[0]
-        buf = np.empty(n * (k + 1), dtype=np.int64)
+        cr = np.empty(n * (k + 1), dtype=np.int64)
+        ch = np.empty(n * (k + 1), dtype=np.int64)
         m = 0
         for i in range(n):
             for j in range(-1, k):
                 r = band[i, 0] + (offsets[j, 0] if j >= 0 else 0)
                 h = band[i, 1] + (offsets[j, 1] if j >= 0 else 0)
                 if 0 <= r < n_r and 0 <= h < n_h:
-                    buf[m] = r * n_h + h
+                    cr[m] = r
+                    ch[m] = h
                     m += 1
-        a = np.sort(buf[:m])
+        cnt = np.zeros(n_h + 1, dtype=np.int64)
+        for i in range(m):
+            cnt[ch[i] + 1] += 1
+        for h in range(n_h):
+            cnt[h + 1] += cnt[h]
+        by_h = np.empty(m, dtype=np.int64)
+        for i in range(m):
+            h = ch[i]
+            by_h[cnt[h]] = i
+            cnt[h] += 1
+        cnt = np.zeros(n_r + 1, dtype=np.int64)
+        for i in range(m):
+            cnt[cr[i] + 1] += 1
+        for r in range(n_r):
+            cnt[r + 1] += cnt[r]
+        a = np.empty(m, dtype=np.int64)
+        for t in range(m):
+            i = by_h[t]
+            r = cr[i]
+            a[cnt[r]] = r * n_h + ch[i]
+            cnt[r] += 1
         u = 0
         for i in range(m):
             if i == 0 or a[i] != a[i - 1]:

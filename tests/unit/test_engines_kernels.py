@@ -26,6 +26,27 @@ def test_refresh_sites_compiled_equal_numpy(name, monkeypatch):
         assert got.dtype == want.dtype and np.array_equal(got, want)
 
 
+@pytest.mark.parametrize("name", ["nn", "path", "nnn"])
+def test_refresh_sites_of_long_walks_compiled_equal_numpy(name, monkeypatch):
+    # band-like walks crossing and touching themselves (many repeated neighbours), along
+    # the walls and the corners, on a lattice with more rows than columns and the reverse
+    rng = np.random.default_rng(5)
+    rule = rules.refresh_rule(name)
+    cases = []
+    for scene in (Scene(split_radius=40, fill_height=10), Scene(split_radius=6, fill_height=30)):
+        n_r, n_h = scene.shape
+        for _ in range(60):
+            steps = rng.integers(-1, 2, size=(int(rng.integers(1, 400)), 2))
+            w = np.cumsum(np.vstack([[rng.integers(0, n_r), rng.integers(0, n_h)], steps]), axis=0)
+            cases.append((scene, np.column_stack([np.clip(w[:, 0], 0, n_r - 1),
+                                                  np.clip(w[:, 1], 0, n_h - 1)])))
+    fast = [rule.sites(sc, b) for sc, b in cases]
+    monkeypatch.setattr(rules, "_sites_kernel", lambda: None)
+    for (sc, b), got in zip(cases, fast):
+        want = rule.sites(sc, b)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
 def test_touches_itself_compiled_equal_numpy(monkeypatch):
     scene = Scene(split_radius=12, fill_height=9)
     geom = observables._BandGeometry(scene)
