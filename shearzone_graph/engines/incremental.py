@@ -359,7 +359,12 @@ def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
             if nd < D[y]:
                 D[y] = nd
                 succ[y] = x
-                size = _k_queue(hkey, hnode, where, size, y, nd)
+                i = where[y]     # a decrease: the node moves up from its slot, or enters
+                if i < 0:
+                    _k_sift_up(hkey, hnode, where, size, nd, y)
+                    size += 1
+                else:
+                    _k_sift_up(hkey, hnode, where, i, nd, y)
     out = np.empty(2, dtype=np.int64)
     out[0] = settled
     out[1] = size
@@ -379,19 +384,18 @@ def _k_full_solve(rptr, rtail, rw, sink, stop, rtol, D, succ, hkey, hnode, where
 def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
            hkey, hnode, where, size, stop, rtol, invalid, queue):
     n_pos = pos.size
-    # 0. copy the new weights into the reversed order
-    for i in range(n_pos):
-        p = pos[i]
-        rw[rpos[p]] = w[p]
-    # 1. classify with the old values: roots of invalidated subtrees, decreases
+    # 0./1. copy the new weights into the reversed order, and classify with the old
+    # values: roots of invalidated subtrees, decreases
     nq = 0
     decrease = np.empty(n_pos, dtype=np.int64)
     n_dec = 0
     for i in range(n_pos):
         p = pos[i]
+        wp = w[p]
+        rw[rpos[p]] = wp
         u = ftail[p]
         v = fhead[p]
-        c = w[p] + D[v]
+        c = wp + D[v]
         if succ[u] == v and c > D[u]:
             if invalid[u] == 0:
                 invalid[u] = 1
