@@ -211,11 +211,15 @@ class _BandGeometry:
         n_r, n_h = self.n_r, self.n_h
         sites = np.asarray(sites, dtype=np.int64)
         self.bands += 1
-        kb, kstep = _knight_blockers(sites)
-        if len(kb):
-            wall = np.insert(sites, kstep + 1, kb, axis=0)
+        knights = _knight_kernel()
+        if knights is not None and not knights(sites):
+            kb, wall = _NO_BLOCKERS, sites      # no knight step (always so on stencil 8)
         else:
-            wall = sites
+            kb, kstep = _knight_blockers(sites)
+            if len(kb):
+                wall = np.insert(sites, kstep + 1, kb, axis=0)
+            else:
+                wall = sites
         if self.touches_itself(wall):
             self.fallbacks += 1
             return None
@@ -360,6 +364,29 @@ def _omega2_kernel():
         return pos, val
 
     return omega2
+
+
+_NO_BLOCKERS = np.zeros((0, 2), dtype=np.int64)
+_NO_BLOCKERS.setflags(write=False)
+
+
+@functools.lru_cache(maxsize=None)
+def _knight_kernel():
+    """Whether a path has a knight step (``rules.Stencil.is_knight``), compiled; None without numba."""
+    if importlib.util.find_spec("numba") is None:
+        return None
+    from numba import njit
+
+    @njit(cache=True, nogil=True, boundscheck=False)
+    def has_knight(sites):
+        for i in range(sites.shape[0] - 1):
+            dr = abs(sites[i + 1, 0] - sites[i, 0])
+            dh = abs(sites[i + 1, 1] - sites[i, 1])
+            if dr + dh == 3 and max(dr, dh) == 2:
+                return True
+        return False
+
+    return has_knight
 
 
 @functools.lru_cache(maxsize=None)

@@ -102,3 +102,34 @@ def test_conformance_over_many_fields_of_one_scene_builds_the_topology_once(monk
     rep = conformance("dag-numba", cases)
     assert rep.n_cases == 25 and not rep.failures
     assert len(built) == 1
+
+
+def test_knight_step_test_compiled_equals_numpy_and_keeps_omega(monkeypatch):
+    # the compiled "any knight step" test (which lets stencil-8 bands skip the blocker
+    # construction) agrees with Stencil.is_knight, and omega's updates are unchanged
+    from shearzone_graph.rules import Stencil
+
+    rng = np.random.default_rng(3)
+    has = observables._knight_kernel()
+    moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1),
+                      (1, 2), (2, 1), (-1, 2), (-2, 1), (1, -2), (2, -1), (-1, -2), (-2, -1)])
+    scene = Scene(split_radius=30, fill_height=20, stencil=16)
+    geom = observables._BandGeometry(scene)
+    paths, n_knight = [], 0
+    for _ in range(400):
+        k = int(rng.integers(1, 40))
+        pick = rng.integers(0, 8 if rng.random() < 0.5 else 16, size=k - 1)
+        w = np.cumsum(np.vstack([[15, 0], moves[pick]]), axis=0).astype(np.int64)
+        want = bool(Stencil.is_knight(np.diff(w, axis=0)).any()) if k > 1 else False
+        assert has(w) == want
+        n_knight += want
+        paths.append(w[(w[:, 0] >= 0) & (w[:, 0] < scene.shape[0]) & (w[:, 1] >= 0)
+                       & (w[:, 1] < scene.shape[1])])
+    assert 0 < n_knight < 400
+    fast = [geom.omega2_updates(p) for p in paths if len(p) >= 2]
+    monkeypatch.setattr(observables, "_knight_kernel", lambda: None)
+    for p, got in zip([p for p in paths if len(p) >= 2], fast):
+        want = geom.omega2_updates(p)
+        assert (got is None) == (want is None)
+        if got is not None:
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
