@@ -76,6 +76,10 @@ FULL_SOLVE_FRACTION = 0.25
 #: ``D[source] * (1 + STOP_RTOL)``: twice the band rule's tie tolerance.
 STOP_RTOL = 2 * TIE_RTOL
 
+#: After a refresh the boundary values are computed block by block of
+#: ``2**BLOCK_BITS`` consecutive node numbers.
+BLOCK_BITS = 9
+
 
 class ReversedGraph:
     """The reversed arcs of a :class:`RadialCutGraph`, built once per scene.
@@ -415,9 +419,24 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
                 invalid[y] = 1
                 queue[nq] = y
                 nq += 1
-    # the boundary: each invalidated node's best arc into the valid region
+    # the boundary: each invalidated node's best arc into the valid region. The values
+    # do not depend on the order (only valid nodes' values are read), so the nodes are
+    # visited in blocks of 2**BLOCK_BITS consecutive node numbers (a counting sort of the
+    # list): the arcs and values are then read block by block, not in the subtree's order.
+    nb = (D.size >> BLOCK_BITS) + 1
+    cnt = np.zeros(nb + 1, dtype=np.int64)
+    for i in range(nq):
+        cnt[(queue[i] >> BLOCK_BITS) + 1] += 1
+    for b in range(nb):
+        cnt[b + 1] += cnt[b]
+    order = np.empty(nq, dtype=queue.dtype)
     for i in range(nq):
         x = queue[i]
+        b = x >> BLOCK_BITS
+        order[cnt[b]] = x
+        cnt[b] += 1
+    for i in range(nq):
+        x = order[i]
         best = np.inf
         bz = -1
         for q in range(fptr[x], fptr[x + 1]):
