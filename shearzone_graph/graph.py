@@ -312,15 +312,14 @@ class RadialCutGraph:
         values = np.asarray(values, dtype=np.float64).ravel()
         if values.shape != nodes.shape:
             raise ValueError(f"values must match sites: {values.shape} vs {nodes.shape}")
-        if not np.all(np.isfinite(values)) or np.any(values < 0):
+        # min >= 0 and max < inf: every value finite and >= 0 (a NaN fails the first)
+        if values.size and not (values.min() >= 0 and values.max() < np.inf):
             bad = values[~(np.isfinite(values) & (values >= 0))][0]
             raise ValueError(f"strength must be finite and >= 0, got {bad!r}")
         if nodes.size and (nodes.min() < 0 or nodes.max() >= self.n_sites):
             raise ValueError(f"site numbers must be in [0, {self.n_sites}), got "
                              f"{nodes.min() if nodes.min() < 0 else nodes.max()}")
-        flat = self.strength.reshape(-1)
-        flat[nodes] = values
-        self._u_ext[nodes] = values
+        self._u_ext[nodes] = values      # ``strength`` is a view of it
         t, r = self.topology, self._rule
         in_pos, in_ptr = t.in_arcs()
         if self._k is not None:
