@@ -174,7 +174,14 @@ def render(data: Path = DATA) -> str:
             "once, and stops once the queue's keys pass the band's cost, keeping the rest "
             "queued for later bands. That work, not the lattice, sets the step; the early "
             "stop saves little here, because almost every site of the subtree is cheaper "
-            "to the targets than the split point is.", ""]
+            "to the targets than the split point is, and re-pricing the subtree along its "
+            "old paths would not spare the search either: nearly every site of it (99% at "
+            "R_s = 600) ends on a path cheaper than its old one re-priced. The repair reads memory in close to node order where it can (the "
+            "subtree's boundary values block by block of consecutive nodes, the new weights "
+            "copied while the changed arcs are classified), a relaxation only moves a site "
+            "up the heap; the reverse engine's band rule (certificate, forward fold, tied "
+            "ends, the band's sites) is one compiled pass, and a band without knight steps "
+            "(every band on stencil 8) skips building the knight blockers.", ""]
 
     # --- one-shot vs loop
     out += ["## One-shot calls against the loop", "",
