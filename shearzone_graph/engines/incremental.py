@@ -191,6 +191,7 @@ class IncrementalEngine(Engine):
             self._hsize = 0
             self._invalid = np.zeros(n, dtype=np.uint8)
             self._queue = np.empty(n, dtype=idx)
+            self._stack = np.empty(n, dtype=idx)  # the subtree search's work list
         self._graph = graph
         self._weight = graph.weight  # the graph's live weights (shared with its CSR)
 
@@ -229,7 +230,7 @@ class IncrementalEngine(Engine):
         out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
                        rev.ptr, rev.tail, rev.weight, rev.pos_of_fwd,
                        self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
-                       g.source, STOP_RTOL, self._invalid, self._queue)
+                       g.source, STOP_RTOL, self._invalid, self._queue, self._stack)
         self._hsize = int(out[2])
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
                           invalidated=int(out[0]), settled=int(out[1]), queued=self._hsize,
@@ -386,7 +387,7 @@ def _k_full_solve(rptr, rtail, rw, sink, stop, rtol, D, succ, hkey, hnode, where
 
 
 def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
-           hkey, hnode, where, size, stop, rtol, invalid, queue):
+              hkey, hnode, where, size, stop, rtol, invalid, queue, stack):
     n_pos = pos.size
     # 0./1. copy the new weights into the reversed order, and classify with the old
     # values: roots of invalidated subtrees, decreases
@@ -408,17 +409,24 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
         elif c < D[u]:
             decrease[n_dec] = p
             n_dec += 1
-    # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x)
-    i = 0
-    while i < nq:
-        x = queue[i]
-        i += 1
+    # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x),
+    # depth first: a site's children are looked up right after it, while its neighbours'
+    # arcs and pointers are still in cache (the set found does not depend on the order)
+    top = 0
+    for i in range(nq):
+        stack[top] = queue[i]
+        top += 1
+    while top > 0:
+        top -= 1
+        x = stack[top]
         for kk in range(rptr[x], rptr[x + 1]):
             y = rtail[kk]
             if succ[y] == x and invalid[y] == 0:
                 invalid[y] = 1
                 queue[nq] = y
                 nq += 1
+                stack[top] = y
+                top += 1
     # the boundary: each invalidated node's best arc into the valid region. The values
     # do not depend on the order (only valid nodes' values are read), so the nodes are
     # visited in blocks of 2**BLOCK_BITS consecutive node numbers (a counting sort of the
@@ -451,7 +459,7 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
         if bz >= 0 or where[x] >= 0:     # a queued node without a value sinks to the bottom
             size = _k_queue(hkey, hnode, where, size, x, best)
     for i in range(nq):
-        invalid[queue[i]] = 0
+        invalid[order[i]] = 0
     # 3. decreases, then propagate from every seed at once
     for i in range(n_dec):
         p = decrease[i]
