@@ -5,6 +5,7 @@ PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+EXTRAS := .[test,fast,dask,peers]
 
 .PHONY: run test test-full venv clean
 
@@ -16,10 +17,18 @@ STAMP  := $(VENV)/.installed
 unexport PYTHONDONTWRITEBYTECODE
 
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	# --no-compile: modules are byte-compiled when first imported, not all ~40 000 files of the
-	# dependencies up front (about half the install time). Python 3.11's own pip installs -e.
-	$(BIN)/python -m pip install -q --no-compile -e '.[test,fast,dask,peers]'
+	$(PYTHON) -m venv --without-pip $(VENV)
+	# uv installs the wheels in parallel, in about 10 s against pip's 35 s; it is one wheel from
+	# the package index, installed with the interpreter's own pip. Where that fails (no pip, an
+	# index uv cannot reach) pip does the same install. Either way the dependencies are not
+	# byte-compiled up front (pip: --no-compile): a module is compiled when first imported.
+	@$(PYTHON) -m pip --python $(BIN)/python install -q uv >/dev/null 2>&1 \
+	  && $(BIN)/uv pip install -q --python $(BIN)/python pip -e '$(EXTRAS)' \
+	  || { echo "installing with pip"; $(BIN)/python -m ensurepip -q \
+	       && $(BIN)/python -m pip install -q --no-compile -e '$(EXTRAS)'; }
+	# numba's kernels and the dependencies' byte code, compiled once here on both cores rather
+	# than by every process that starts later (python -m shearzone_graph._warmup; ~15 s).
+	-$(BIN)/python -m shearzone_graph._warmup
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -1,0 +1,71 @@
+"""Compile once, at install time, what every later process would otherwise compile for itself.
+
+``python -m shearzone_graph._warmup`` (run by ``make venv`` after the install) does two things,
+one per core:
+
+- it runs a few bands of every compiled engine on a tiny scene, so numba compiles the kernels
+  and writes them to its on-disk cache (``__pycache__`` beside the sources); every later process
+  loads them in milliseconds instead of compiling them again (about 15 s of CPU);
+- it imports the libraries the package and its tests use, so their byte code is written once
+  (the install skips byte-compiling the ~40 000 files of the dependencies; a module is compiled
+  when first imported, and processes that start together would each compile it).
+
+The results are thrown away. Nothing here changes what a run computes; a warm-up that fails
+(numba missing, say) only leaves the compiling to the first run, so it never fails the install.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+#: (engine, paths) pairs whose kernels are compiled, in two halves that share little:
+#: the first compiles the kernels every engine uses (weights, band rule, observables) and the
+#: free incremental engine; the second imports the libraries first, by which time the shared
+#: kernels are on disk, then compiles the directed engines.
+ENGINE_RUNS = ((("scipy", "free"), ("incremental", "free")),
+               (("dag-numba", "directed"), ("incremental", "directed")))
+
+#: Modules whose byte code is written in the second half (the test extras are optional).
+IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "pandas", "matplotlib.pyplot", "networkx",
+           "tqdm", "hypothesis", "pyarrow.parquet", "psutil", "dask.distributed", "skimage.graph",
+           "pytest", "xdist")
+
+
+def _half(k: int) -> str:
+    t = time.perf_counter()
+    done = []
+    if k == 1:
+        for name in IMPORTS:
+            try:
+                importlib.import_module(name)
+                done.append(name)
+            except Exception:       # an optional extra that is not installed
+                pass
+    from .dynamics import simulate
+    from .scene import Scene
+
+    for engine, paths in ENGINE_RUNS[k]:
+        try:
+            simulate(Scene(split_radius=10, fill_height=6, disorder=0.5, paths=paths), bands=20,
+                     engine=engine, rng=1, progress=False)
+            done.append(f"{engine}/{paths}")
+        except Exception as exc:     # numba missing: that engine is compiled (or refused) later
+            done.append(f"{engine}/{paths} skipped ({exc})")
+    return f"{time.perf_counter() - t:.1f} s: " + ", ".join(done)
+
+
+def main() -> int:
+    t = time.perf_counter()
+    with ProcessPoolExecutor(2) as ex:
+        for line in ex.map(_half, range(2)):
+            print(f"  warm-up {line}", file=sys.stderr)
+    print(f"warm-up: compiled kernels and byte code in {time.perf_counter() - t:.1f} s",
+          file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
