@@ -16,18 +16,19 @@ EXTRAS := .[test,fast,dask,peers]
 # source again, 6-9 s of CPU a process; the commands here write it.
 unexport PYTHONDONTWRITEBYTECODE
 
+# The install. uv installs the wheels in parallel, in about 10 s against pip's 35 s; it is one
+# wheel from the package index, installed with the interpreter's own pip. Where that fails (no
+# pip, an index uv cannot reach) pip does the same install. Either way the dependencies are not
+# byte-compiled up front (pip: --no-compile): a module is compiled when first imported. Then
+# numba's kernels and the dependencies' byte code are compiled once, on both cores
+# (shearzone_graph/_warmup.py, about 15 s), not again by every process that starts later.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv --without-pip $(VENV)
-	# uv installs the wheels in parallel, in about 10 s against pip's 35 s; it is one wheel from
-	# the package index, installed with the interpreter's own pip. Where that fails (no pip, an
-	# index uv cannot reach) pip does the same install. Either way the dependencies are not
-	# byte-compiled up front (pip: --no-compile): a module is compiled when first imported.
+	@echo "installing shearzone-graph and its dependencies into $(VENV)"
 	@$(PYTHON) -m pip --python $(BIN)/python install -q uv >/dev/null 2>&1 \
 	  && $(BIN)/uv pip install -q --python $(BIN)/python pip -e '$(EXTRAS)' \
 	  || { echo "installing with pip"; $(BIN)/python -m ensurepip -q \
 	       && $(BIN)/python -m pip install -q --no-compile -e '$(EXTRAS)'; }
-	# numba's kernels and the dependencies' byte code, compiled once here on both cores rather
-	# than by every process that starts later (python -m shearzone_graph._warmup; ~15 s).
 	-$(BIN)/python -m shearzone_graph._warmup
 	touch $(STAMP)
 
