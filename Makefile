@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 	@echo "installing shearzone-graph and its dependencies into $(VENV)"
 	@$(PYTHON) -m pip --python $(BIN)/python install -q uv >/dev/null 2>&1 \
 	  && $(BIN)/uv pip install -q --python $(BIN)/python pip -e '$(EXTRAS)' \
-	  || { echo "installing with pip"; $(BIN)/python -m ensurepip -q \
+	  || { echo "installing with pip"; $(BIN)/python -m ensurepip >/dev/null \
 	       && $(BIN)/python -m pip install -q --no-compile -e '$(EXTRAS)'; }
 	-$(BIN)/python -m shearzone_graph._warmup
 	touch $(STAMP)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import curve_fit
 from scipy.special import erf
 
 import matplotlib
@@ -592,10 +591,73 @@ def _mstep(x, xc, d):
     return 0.5 * (1 - erf((x - xc) / d))
 
 
+_M_BOUNDS = (np.array([0.2, 1e-3]), np.array([2.0, 2.0]))   # (x_c, d): lower, upper
+
+
+def _fit_m_many(x, M, e, p0, max_iter=500):
+    """Weighted least-squares fits of :func:`_mstep` to every row of ``M`` at once.
+
+    Levenberg-Marquardt on all rows together (a 2 x 2 solve per row and iteration, the
+    Jacobian exact), each row started from ``p0`` and its steps kept inside ``_M_BOUNDS``; the
+    weights are ``1 / max(e, 0.01)``. A row has converged when an accepted step moves both
+    parameters by less than 1e-12 relative, or when no step, however short, lowers its chi2
+    (damping above 1e12: it sits on the minimum to rounding). It is the fit ``curve_fit`` does
+    (agreeing to its own tolerance, 1e-8; tests/integration/test_validation.py), for the
+    bootstrap's hundreds of data sets at the cost of one.
+
+    Returns
+    -------
+    P : ndarray, shape (rows, 2)
+        ``(x_c, d)`` of each row.
+    ok : ndarray of bool
+        Whether the row converged; a row that did not (or went non-finite) is a failed fit.
+    """
+    lo, hi = _M_BOUNDS
+    x = np.asarray(x, float)
+    M = np.atleast_2d(np.asarray(M, float))
+    w = 1.0 / np.maximum(np.asarray(e, float), 0.01)
+    P = np.tile(np.clip(np.asarray(p0, float), lo, hi), (M.shape[0], 1))
+
+    def residual(P):
+        u = (x - P[:, :1]) / P[:, 1:]
+        return (M - 0.5 * (1.0 - erf(u))) * w, u
+
+    r, u = residual(P)
+    chi2 = (r * r).sum(1)
+    lam = np.full(M.shape[0], 1.0)
+    ok = np.zeros(M.shape[0], bool)
+    for _ in range(max_iter):
+        todo = ~ok & np.isfinite(chi2)
+        if not todo.any():
+            break
+        # dr/d(x_c) and dr/d(d): r = (m - f) w, f = (1 - erf(u))/2, u = (x - x_c)/d
+        g = -w * np.exp(-u * u) / (np.sqrt(np.pi) * P[:, 1:])
+        J0, J1 = g, g * u
+        a, b, c = (J0 * J0).sum(1), (J0 * J1).sum(1), (J1 * J1).sum(1)
+        g0, g1 = (J0 * r).sum(1), (J1 * r).sum(1)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            a1, c1 = a * (1 + lam), c * (1 + lam)
+            det = a1 * c1 - b * b
+            step = np.column_stack([(-g0 * c1 + g1 * b) / det, (-g1 * a1 + g0 * b) / det])
+        new = np.where(todo[:, None], np.clip(P + np.nan_to_num(step), lo, hi), P)
+        r_new, u_new = residual(new)
+        chi2_new = (r_new * r_new).sum(1)
+        better = todo & (chi2_new < chi2)
+        moved = np.abs(new - P).max(1) <= 1e-12 * (1 + np.abs(P).max(1))
+        P = np.where(better[:, None], new, P)
+        r = np.where(better[:, None], r_new, r)
+        u = np.where(better[:, None], u_new, u)
+        chi2 = np.where(better, chi2_new, chi2)
+        lam = np.where(better, lam / 10, lam * 10)
+        ok |= todo & ((better & moved) | (~better & (lam > 1e12)))
+    return P, ok & np.isfinite(P).all(1)
+
+
 def _fit_m(x, m, e, p0=(0.75, 0.1)):
-    e = np.maximum(e, 0.01)
-    p, cov = curve_fit(_mstep, x, m, p0=p0, sigma=e, bounds=([0.2, 1e-3], [2.0, 2.0]))
-    return p
+    P, ok = _fit_m_many(x, m, e, p0)
+    if not ok[0]:
+        raise RuntimeError("the fit of m(H/R_s) did not converge")
+    return P[0]
 
 
 def _x_inf(rsv, xc, nu_inv):
@@ -623,23 +685,18 @@ def fig5_analyse(form, table, arrays, outdir):
     sizes = [rs for rs in sizes if rs in fits]
     # parametric bootstrap: replicate b redraws m at every size; a replicate in which any
     # size's fit fails is dropped as a whole and counted (no wrap-around, no silent loss)
+    # (the draws are made replicate by replicate, size by size; all sizes are fitted at once)
     rng = np.random.default_rng(5)
-    boots, failed = [], 0
-    for _ in range(n_boot):
-        row = []
-        for rs in sizes:
-            x, m, e = data[rs]
-            mb = np.clip(m + rng.normal(0, np.maximum(e, 0.01)), 0, 1)
-            try:
-                row.append(_fit_m(x, mb, e, p0=fits[rs]))
-            except (RuntimeError, ValueError):
-                row = None
-                break
-        if row is None:
-            failed += 1
-        else:
-            boots.append(row)
-    B = np.array(boots)            # (replicates, sizes, 2)
+    draws = [[np.clip(data[rs][1] + rng.normal(0, np.maximum(data[rs][2], 0.01)), 0, 1)
+              for rs in sizes] for _ in range(n_boot)]
+    B = np.empty((n_boot, len(sizes), 2))
+    good = np.ones(n_boot, bool)
+    for i, rs in enumerate(sizes):
+        x, m, e = data[rs]
+        B[:, i], ok = _fit_m_many(x, [d[i] for d in draws], e, fits[rs])
+        good &= ok
+    failed = int((~good).sum())
+    B = B[good]                    # (replicates, sizes, 2)
     claims = []
     F = pd.DataFrame([dict(split_radius=rs, x_c=fits[rs][0], width=fits[rs][1],
                            x_c_err=float(B[:, i, 0].std()) if len(B) else np.nan,
