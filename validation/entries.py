@@ -600,9 +600,10 @@ def _fit_m_many(x, M, e, p0, max_iter=500):
     Levenberg-Marquardt on all rows together (a 2 x 2 solve per row and iteration, the
     Jacobian exact), each row started from ``p0`` and its steps kept inside ``_M_BOUNDS``; the
     weights are ``1 / max(e, 0.01)``. A row has converged when an accepted step moves both
-    parameters by less than 1e-12 relative, or when no step, however short, lowers its chi2
-    (damping above 1e12: it sits on the minimum to rounding). It is the fit ``curve_fit`` does
-    (agreeing to its own tolerance, 1e-8; tests/integration/test_validation.py), for the
+    parameters by less than 1e-12 relative or lowers chi2 by less than 1e-13 of itself, or
+    when no step, however short, lowers its chi2 (damping above 1e12: it sits on the minimum
+    to rounding). It is the fit ``curve_fit`` does
+    (chi2 no higher than curve_fit's; tests/integration/test_validation.py), for the
     bootstrap's hundreds of data sets at the cost of one.
 
     Returns
@@ -643,13 +644,14 @@ def _fit_m_many(x, M, e, p0, max_iter=500):
         r_new, u_new = residual(new)
         chi2_new = (r_new * r_new).sum(1)
         better = todo & (chi2_new < chi2)
-        moved = np.abs(new - P).max(1) <= 1e-12 * (1 + np.abs(P).max(1))
+        settled = ((np.abs(new - P).max(1) <= 1e-12 * (1 + np.abs(P).max(1)))
+                   | (chi2 - chi2_new <= 1e-13 * chi2))
         P = np.where(better[:, None], new, P)
         r = np.where(better[:, None], r_new, r)
         u = np.where(better[:, None], u_new, u)
         chi2 = np.where(better, chi2_new, chi2)
-        lam = np.where(better, lam / 10, lam * 10)
-        ok |= todo & ((better & moved) | (~better & (lam > 1e12)))
+        lam = np.where(better, lam / 10, np.where(todo, lam * 10, lam))
+        ok |= todo & ((better & settled) | (~better & (lam > 1e12)))
     return P, ok & np.isfinite(P).all(1)
 
 

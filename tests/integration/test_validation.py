@@ -208,6 +208,36 @@ def test_committed_claims_are_what_the_committed_data_give(name, tmp_path):
         assert row in page, f"docs/validation.md lacks or changed the row:\n{row}"
 
 
+def test_the_transition_fit_is_the_least_squares_fit():
+    """Fig. 5's fit of m(H/R_s) (all bootstrap replicates at once) reaches the weighted
+    least-squares minimum that scipy's curve_fit finds, on the committed data of every size and
+    on bootstrap redraws of them: chi2 no higher (in flat valleys, where curve_fit stops at its
+    tolerance, the parameters may differ by 1e-3 at equal chi2); and
+    a data set it cannot fit is reported as failed, not returned as a number."""
+    from scipy.optimize import curve_fit
+
+    from validation.entries import _M_BOUNDS, _fit_m_many, _mstep
+
+    t = pd.read_csv(DOCS_DATA / "fig5.csv")
+    t["x"] = t["fill_height"] / t["split_radius"]
+    rng = np.random.default_rng(3)
+    for rs, sub in t.groupby("split_radius"):
+        sub = sub.sort_values("x")
+        x, m, e = sub["x"].to_numpy(), sub["m"].to_numpy(), sub["m_err"].fillna(0).to_numpy()
+        sig = np.maximum(e, 0.01)
+        data = [m] + [np.clip(m + rng.normal(0, sig), 0, 1) for _ in range(5)]
+        P, ok = _fit_m_many(x, data, e, (0.75, 0.1))
+        assert ok.all(), rs
+        for p, d in zip(P, data):
+            q = curve_fit(_mstep, x, d, p0=(0.75, 0.1), sigma=sig, bounds=_M_BOUNDS)[0]
+            chi2 = [float((((d - _mstep(x, *v)) / sig) ** 2).sum()) for v in (p, q)]
+            assert chi2[0] <= chi2[1] * (1 + 1e-12) + 1e-14, (rs, chi2)
+            assert np.allclose(p, q, rtol=1e-2), (rs, p, q)   # the same minimum, not another
+    x = np.linspace(0.5, 1.0, 6)
+    _, ok = _fit_m_many(x, [np.full(6, np.nan), np.r_[1, 1, 1, 0, 0, 0.0]], np.zeros(6), (0.75, 0.1))
+    assert list(ok) == [False, True]
+
+
 def test_docs_table_has_no_stale_rows():
     page = (ROOT / "docs" / "validation.md").read_text()
     lines = page.splitlines()
