@@ -179,8 +179,10 @@ def test_nn_stationary_path_not(full):
     path z >= 5.6 measured at this size (4 seeds, 3000 and 6000 bands)."""
     n = 20000 if full else 6000
     s = Scene(split_radius=30, fill_height=20, refresh="nn")
-    nn = simulate(s, bands=n, rng=5, observe=("costs",))
-    path = simulate(s.replace(refresh="path"), bands=n, rng=5, observe=("costs",))
+    # the fastest engine: its bands are the oracle's (tests/unit/test_band_rule.py)
+    nn = simulate(s, bands=n, rng=5, observe=("costs",), engine="incremental")
+    path = simulate(s.replace(refresh="path"), bands=n, rng=5, observe=("costs",),
+                    engine="incremental")
     assert nn.stationary, nn.stationarity
     assert nn.burn_in < n // 2
     assert not path.stationary, path.stationarity

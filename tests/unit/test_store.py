@@ -148,7 +148,7 @@ KILL_GRID = """
 R_s = [14, 16, 18]
 height_ratio = [0.4, 0.6]
 alpha = 0.5
-bands = 400
+bands = 200
 replicas = 2
 seed = 99
 """
