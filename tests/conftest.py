@@ -21,22 +21,22 @@ settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 # How `make test` shares the suite between its two workers (pytest -n 2 --dist loadgroup
 # --no-loadscope-reorder): each file is one unit of work, so its module fixtures (the fault
-# tests' reference store, the CLI's doc session, the figures' runs) are computed once; files
-# that lean on the same per-process cache form one unit: the continuum transition
-# (continuum.unger_transition, about 10 s of CPU) is computed once, not once per worker.
-SHARED_UNITS = {"tests/unit/test_continuum.py": "continuum-transition",
-                "tests/integration/test_cli.py": "continuum-transition",
-                "tests/integration/test_docs.py": "continuum-transition"}
+# tests' reference store, the CLI's doc session, the figures' runs) are computed once. Files
+# that lean on the same expensive per-process cache would be listed here as one unit; none
+# does since the continuum transition takes about 1.5 s.
+SHARED_UNITS: dict[str, str] = {}
 # The longest units are handed out first, so that the last unit to start is a short one and
 # neither worker is left running a long file alone at the end. Listed by measured duration;
 # files not listed follow in collection order.
-LONGEST_FIRST = ["continuum-transition", "tests/integration/test_validation.py",
-                 "tests/integration/test_faults.py", "tests/integration/test_benchmarks.py",
-                 "tests/integration/test_dynamics.py", "tests/unit/test_extremes.py",
-                 "tests/integration/test_sweep.py", "tests/unit/test_incremental.py",
-                 "tests/integration/test_figures.py", "tests/unit/test_observables.py",
-                 "tests/unit/test_engines.py", "tests/unit/test_store.py",
-                 "tests/unit/test_band_rule.py", "tests/integration/test_conformance_corpus.py"]
+LONGEST_FIRST = ["tests/integration/test_cli.py", "tests/integration/test_validation.py",
+                 "tests/integration/test_faults.py", "tests/integration/test_docs.py",
+                 "tests/integration/test_benchmarks.py", "tests/integration/test_dynamics.py",
+                 "tests/unit/test_continuum.py", "tests/integration/test_figures.py",
+                 "tests/unit/test_incremental.py", "tests/integration/test_sweep.py",
+                 "tests/unit/test_engines.py", "tests/unit/test_band_rule.py",
+                 "tests/unit/test_store.py", "tests/unit/test_observables.py",
+                 "tests/integration/test_conformance_corpus.py", "tests/unit/test_hostile.py",
+                 "tests/unit/test_extremes.py"]
 
 
 def _unit(item) -> str:

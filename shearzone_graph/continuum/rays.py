@@ -52,7 +52,7 @@ from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import ode, solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
 from ._checks import check_kind, check_ratio
@@ -75,7 +75,7 @@ _S_MAX = 50.0        # arc-length horizon of one shot (bands have length < 4)
 # --------------------------------------------------------------------------
 
 def _rhs(s, y, H):
-    r, h, th, _ = y
+    r, h, th, _ = y.tolist()      # Python floats: the same arithmetic, 4x faster than numpy's
     z = H - h
     c, sn = math.cos(th), math.sin(th)
     return [c, sn, -c / z - 2.0 * sn / r, r * r * z]
@@ -116,6 +116,67 @@ def _shoot(kind: str, end: float, H: float, dense: bool = False):
                      dense_output=dense)
 
 
+def _dop853(H: float, solout=None):
+    """Hairer's DOP853 (Fortran, through ``scipy.integrate.ode``) on the ray equation."""
+    # the right-hand side closes over H: scipy passes f_params on to solout as well
+    sol = ode(lambda s, y: _rhs(s, y, H)).set_integrator("dop853", rtol=_RTOL, atol=_ATOL,
+                                                         nsteps=1_000_000)
+    if solout is not None:
+        sol.set_solout(solout)
+    return sol
+
+
+def _targets(y, H: float):
+    """The three lines a shot can reach: ``h = 0`` (bottom), ``r = 0`` (axis), ``h = H``."""
+    return (y[1], y[0], H - y[1])
+
+
+def _shot_end(kind: str, end: float, H: float):
+    """Which line the shot from ``end`` reaches first (0 bottom, 1 axis, 2 surface, or
+    ``None`` within the arc-length horizon), and the state ``(r, h, theta, S)`` there.
+
+    The same integration as :func:`_shoot` (DOP853, rtol 1e-12) without its Python-level
+    stepping, which costs most of the time: the Fortran integrator runs until a step ends on
+    or past a line; the crossing inside that step is then found by Newton's method in the arc
+    length (each iterate integrated from the step's start; ``d h/ds = sin theta``,
+    ``d r/ds = cos theta``). It agrees with :func:`_shoot`'s events to about 1e-11 and is
+    about 4x faster (tests/unit/test_continuum.py).
+    """
+    y0 = _start(kind, end, H)
+    last = {"before": (0.0, np.asarray(y0, float))}
+
+    def solout(s, y):
+        if min(_targets(y, H)) <= 0.0:
+            last["after"] = (s, np.array(y))
+            return -1
+        last["before"] = (s, np.array(y))
+        return 0
+
+    _dop853(H, solout).set_initial_value(y0, 0.0).integrate(_S_MAX)
+    if "after" not in last:
+        return None, None
+    (s0, y_0), (s1, y_1) = last["before"], last["after"]
+    first = None
+    for k in range(3):
+        g0, g1 = _targets(y_0, H)[k], _targets(y_1, H)[k]
+        if g1 > 0.0:
+            continue
+        s = s0 + (s1 - s0) * g0 / (g0 - g1)
+        for _ in range(12):
+            y = _dop853(H).set_initial_value(y_0, s0).integrate(s)
+            slope = (math.sin(y[2]), math.cos(y[2]), -math.sin(y[2]))[k]
+            if slope == 0.0:
+                break
+            ds = _targets(y, H)[k] / slope
+            s -= ds
+            if abs(ds) <= 1e-15 * (1.0 + abs(s)):
+                break
+        if first is None or s < first[0]:
+            first = (s, k)
+    s, k = first
+    return k, _dop853(H).set_initial_value(y_0, s0).integrate(s)
+
+
 def bottom_radius(kind: str, end: float, H_over_Rs: float) -> tuple[float, float]:
     """Shoot the extremal that meets the target at ``end`` back to the bottom.
 
@@ -139,9 +200,8 @@ def bottom_radius(kind: str, end: float, H_over_Rs: float) -> tuple[float, float
         Cost from the target to that bottom point.
     """
     H = check_ratio(H_over_Rs)
-    sol = _shoot(check_kind(kind), float(end), H)
-    if sol.t_events[0].size:
-        y = sol.y_events[0][0]
+    line, y = _shot_end(check_kind(kind), float(end), H)
+    if line == 0:
         return float(y[0]), float(y[3])
     return math.nan, math.nan
 

@@ -176,3 +176,28 @@ def test_lattice_switch_near_continuum_switch():
     sw = unger_transition().switch * R_S                # 217.7
     assert _lattice(math.floor(sw - 3)).kind == "open"
     assert _lattice(math.ceil(sw + 3)).kind == "closed"
+
+
+def test_fast_shots_are_the_dense_shots():
+    """bottom_radius's shots (the Fortran DOP853, crossing found by Newton) reach the line
+    that solve_ivp's terminal events find, at the same point: G and S to 1e-9, over both
+    families, ends near and far from the corner, thin and deep layers."""
+    from shearzone_graph.continuum.rays import _shoot
+
+    rng = np.random.default_rng(11)
+    cases = [("open", rng.uniform(0.02, 2.0), rng.uniform(0.05, 1.3)) for _ in range(25)]
+    cases += [("closed", f * H, H) for f, H in zip(rng.uniform(0.001, 0.999, 25),
+                                                    rng.uniform(0.3, 1.3, 25))]
+    reached = set()
+    for kind, end, H in cases:
+        sol = _shoot(kind, end, H)
+        ev = [k for k in range(3) if sol.t_events[k].size]
+        G, S = bottom_radius(kind, end, H)
+        if ev == [0]:
+            y = sol.y_events[0][0]
+            assert math.isclose(G, y[0], rel_tol=1e-9) and math.isclose(S, y[3], rel_tol=1e-9), \
+                (kind, end, H, (G, S), y)
+        else:
+            assert math.isnan(G) and math.isnan(S), (kind, end, H, ev, G)
+        reached.add(tuple(ev))
+    assert (0,) in reached
