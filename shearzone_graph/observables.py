@@ -56,6 +56,7 @@ from typing import Iterable
 import numpy as np
 from scipy import ndimage
 
+from ._numba_args import readonly
 from .rules import Stencil
 from .scene import Scene
 
@@ -184,7 +185,7 @@ class _BandGeometry:
         """Whether two wall sites 3 or more steps apart are equal or 8-adjacent."""
         k = _kernels()
         if k is not None:
-            return bool(k(self.stamp, wall))
+            return bool(k(self.stamp, readonly(wall)))
         st = self.stamp
         r = wall[:, 0] + 1
         h = wall[:, 1] + 1
@@ -225,7 +226,7 @@ class _BandGeometry:
             return None
         k = _omega2_kernel()
         if k is not None:
-            return k(sites, np.ascontiguousarray(kb, dtype=np.int64), n_r, n_h)
+            return k(readonly(sites), readonly(np.ascontiguousarray(kb, dtype=np.int64)), n_r, n_h)
         return _omega2_updates_numpy(sites, kb, n_r, n_h)
 
 

@@ -28,6 +28,8 @@ import importlib.util
 from dataclasses import dataclass, field
 import numpy as np
 
+from ._numba_args import readonly
+
 __all__ = ["CostRule", "RefreshRule", "Stencil", "StrengthRule", "COST_RULES", "REFRESH_RULES",
            "STENCILS", "PATHS", "cost_rule", "refresh_rule", "stencil", "strength_rule",
            "KNIGHT_MOVES"]
@@ -155,7 +157,7 @@ class RefreshRule:
         n_r, n_h = scene.shape
         k = _sites_kernel()
         if k is not None:
-            return k(band_sites, self.offsets, n_r, n_h)
+            return k(readonly(band_sites), readonly(self.offsets), n_r, n_h)
         allp = (np.concatenate([band_sites] + [band_sites + d for d in self.offsets])
                 if len(self.offsets) else band_sites)
         ok = (allp[:, 0] >= 0) & (allp[:, 0] < n_r) & (allp[:, 1] >= 0) & (allp[:, 1] < n_h)
