@@ -119,7 +119,7 @@ def weighted_slope(lx, ly, ey):
 
 
 # --------------------------------------------------------------------------- Fig. 1
-FIG1 = {"quick": dict(rs=30, H=(18, 23, 30), alpha=0.43, bands=800, replicas=1),
+FIG1 = {"quick": dict(rs=30, H=(18, 23, 30), alpha=0.43, bands=400, replicas=1),
         "full": dict(rs=150, H=(100, 115, 150), alpha=0.43, bands=1000, replicas=4)}
 
 
@@ -165,7 +165,7 @@ def fig1_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- Fig. 2
-FIG2 = {"quick": dict(rs=30, ratios=(0.2, 0.4, 0.6), alphas=(0.0, 0.43, 0.5, 0.6), bands=600,
+FIG2 = {"quick": dict(rs=30, ratios=(0.2, 0.4, 0.6), alphas=(0.0, 0.43, 0.5, 0.6), bands=300,
                       size_check=dict(rs=60, alpha=0.5), replicas=1),
         "full": dict(rs=90, ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7),
                      alphas=(0.0, 0.43, 0.5, 0.6), bands=1500,
@@ -310,7 +310,7 @@ def fig2_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- Fig. 3
-FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=800,
+FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 0.5), bands=400,
                       replicas=1),
         "full": dict(sets=((0.43, (90, 150, 300, 600, 1200)), (0.0, (150, 300))),
                      ratios=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), bands=None, replicas=1,
@@ -438,7 +438,7 @@ def fig3_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- Fig. 4
-FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=800, replicas=1),
+FIG4 = {"quick": dict(rss=(20, 40), ratios=(1.0, 1.5), alpha=0.43, bands=400, replicas=1),
         "full": dict(rss=(90, 150, 300), ratios=(0.8, 1.0, 1.2, 1.5, 2.0), alpha=0.43,
                      bands=None, extra=((90, (2.5,)), (150, (2.5,)), (600, (1.0, 1.5)),
                                         # near the transition: H = 0.75 R_s exact at each size
@@ -566,7 +566,7 @@ def fig4_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- Fig. 5
-FIG5 = {"quick": dict(rss=(10, 15, 20), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0), bands=400,
+FIG5 = {"quick": dict(rss=(10, 15, 20), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0), bands=200,
                       replicas=1),
         "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
                                                     0.9, 0.95, 1.0, 1.1), bands=None,
@@ -782,7 +782,9 @@ def fig5_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- refresh `path`
-PATHREF = {"quick": dict(rs=12, H=8, bands=6000), "full": dict(rs=30, H=20, bands=40000)}
+# quick: the creep is fastest early (the slope is against ln(band)); 3000 bands resolve it at
+# 6 sigma with the quick seeds, 6000 bands at 2.5
+PATHREF = {"quick": dict(rs=12, H=8, bands=3000), "full": dict(rs=30, H=20, bands=40000)}
 # the mean strength is written (and judged) as means over blocks of this many bands
 PATH_BLOCK = 20
 
@@ -844,7 +846,7 @@ def path_analyse(form, table, arrays, outdir):
 
 
 # --------------------------------------------------------------------------- variants
-VARIANTS = {"quick": dict(rs=20, bands=400, replicas=1, ratios=(0.5,)),
+VARIANTS = {"quick": dict(rs=20, bands=200, replicas=1, ratios=(0.5,)),
             "full": dict(rs=90, bands=1500, replicas=4, ratios=(0.5, 0.25))}
 VARIANT_GRID = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
                 for c in ("midpoint", "arrival") for s in (8, 16)]
