@@ -79,7 +79,7 @@ def main(argv=None):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if a.quick:
-        sizes, band_list, ref = (10, 20), (200, 400), (20, 800)
+        sizes, band_list, ref = (10, 20), (100, 200), (20, 400)
         engines = ("scipy",)
     else:
         sizes, band_list, ref = (15, 30, 60, 120), (500, 1000, 2000, 4000), (120, 8000)

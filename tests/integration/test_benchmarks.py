@@ -87,9 +87,10 @@ def test_replicas_harness_pairs_the_timings(tmp_path, capsys, monkeypatch):
     assert d["control"]["speedup"] == 1.5
 
 
-def test_accuracy_quick(tmp_path):
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "accuracy.py"), "--quick",
-                    "--out", str(tmp_path)], check=True, capture_output=True)
+def test_accuracy_quick(tmp_path, capsys):
+    from benchmarks.accuracy import main
+
+    main(["--quick", "--out", str(tmp_path)])
     d = json.loads((tmp_path / "accuracy.json").read_text())
     assert d["recommendation"] and (tmp_path / "accuracy.png").stat().st_size > 1000
 
