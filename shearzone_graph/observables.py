@@ -213,7 +213,7 @@ class _BandGeometry:
         sites = np.asarray(sites, dtype=np.int64)
         self.bands += 1
         knights = _knight_kernel()
-        if knights is not None and not knights(sites):
+        if knights is not None and not knights(readonly(sites)):
             kb, wall = _NO_BLOCKERS, sites      # no knight step (always so on stencil 8)
         else:
             kb, kstep = _knight_blockers(sites)

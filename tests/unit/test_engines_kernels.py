@@ -5,6 +5,7 @@ import pytest
 
 from shearzone_graph import Scene
 from shearzone_graph import observables, rules
+from shearzone_graph._numba_args import readonly
 
 pytest.importorskip("numba", reason="numba is not installed (optional extra 'fast')")
 
@@ -77,7 +78,8 @@ def test_row_crossing_updates_compiled_equal_numpy(stencil, paths):
         sites = minimal_band(s, strength_field(s, rng), "scipy").sites.astype(np.int64)
         kb, _ = observables._knight_blockers(sites)
         n_r, n_h = s.shape
-        got = observables._omega2_kernel()(sites, np.ascontiguousarray(kb, dtype=np.int64),
+        got = observables._omega2_kernel()(readonly(sites),   # as the package calls it
+                                           readonly(np.ascontiguousarray(kb, dtype=np.int64)),
                                            n_r, n_h)
         want = observables._omega2_updates_numpy(sites, kb, n_r, n_h)
         np.testing.assert_array_equal(observables._dense_from_updates(s, *got),
@@ -121,7 +123,7 @@ def test_knight_step_test_compiled_equals_numpy_and_keeps_omega(monkeypatch):
         pick = rng.integers(0, 8 if rng.random() < 0.5 else 16, size=k - 1)
         w = np.cumsum(np.vstack([[15, 0], moves[pick]]), axis=0).astype(np.int64)
         want = bool(Stencil.is_knight(np.diff(w, axis=0)).any()) if k > 1 else False
-        assert has(w) == want
+        assert has(readonly(w)) == want
         n_knight += want
         paths.append(w[(w[:, 0] >= 0) & (w[:, 0] < scene.shape[0]) & (w[:, 1] >= 0)
                        & (w[:, 1] < scene.shape[1])])
