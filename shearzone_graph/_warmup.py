@@ -19,22 +19,22 @@ from __future__ import annotations
 import importlib
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
 
-#: (engine, paths) pairs whose kernels are compiled, in two halves that share little:
-#: the first compiles the kernels every engine uses (weights, band rule, observables) and the
-#: free incremental engine; the second imports the libraries first, by which time the shared
-#: kernels are on disk, then compiles the directed engines.
+#: (engine, paths) pairs whose kernels are compiled, in two halves that share nothing: the
+#: first compiles the kernels every engine uses (weights, band rule, observables, the redraw)
+#: and the free incremental engine; the second imports the libraries meanwhile, waits for the
+#: shared kernels to be on disk, then compiles the directed engines.
 ENGINE_RUNS = ((("scipy", "free"), ("incremental", "free")),
                (("dag-numba", "directed"), ("incremental", "directed")))
 
 #: Modules whose byte code is written in the second half (the test extras are optional).
-IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "pandas", "matplotlib.pyplot", "networkx",
-           "tqdm", "hypothesis", "pyarrow.parquet", "psutil", "dask.distributed", "skimage.graph",
-           "pytest", "xdist")
+IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "scipy.stats", "scipy.integrate", "pandas",
+           "matplotlib.pyplot", "networkx", "tqdm", "hypothesis", "pyarrow.parquet", "psutil",
+           "dask.distributed", "skimage.graph", "pytest", "xdist")
 
 
-def _half(k: int) -> str:
+def _half(k: int, shared_done) -> None:
     t = time.perf_counter()
     done = []
     if k == 1:
@@ -47,21 +47,30 @@ def _half(k: int) -> str:
     from .dynamics import simulate
     from .scene import Scene
 
-    for engine, paths in ENGINE_RUNS[k]:
+    if k == 1:
+        shared_done.wait(300)
+    for i, (engine, paths) in enumerate(ENGINE_RUNS[k]):
         try:
             simulate(Scene(split_radius=10, fill_height=6, disorder=0.5, paths=paths), bands=20,
                      engine=engine, rng=1, progress=False)
             done.append(f"{engine}/{paths}")
         except Exception as exc:     # numba missing: that engine is compiled (or refused) later
             done.append(f"{engine}/{paths} skipped ({exc})")
-    return f"{time.perf_counter() - t:.1f} s: " + ", ".join(done)
+        if k == 0 and i == 0:
+            shared_done.set()
+    shared_done.set()
+    print(f"  warm-up {time.perf_counter() - t:.1f} s: " + ", ".join(done), file=sys.stderr)
 
 
 def main() -> int:
     t = time.perf_counter()
-    with ProcessPoolExecutor(2) as ex:
-        for line in ex.map(_half, range(2)):
-            print(f"  warm-up {line}", file=sys.stderr)
+    ctx = multiprocessing.get_context("spawn")
+    shared_done = ctx.Event()
+    halves = [ctx.Process(target=_half, args=(k, shared_done)) for k in range(2)]
+    for p in halves:
+        p.start()
+    for p in halves:
+        p.join()
     print(f"warm-up: compiled kernels and byte code in {time.perf_counter() - t:.1f} s",
           file=sys.stderr)
     return 0
