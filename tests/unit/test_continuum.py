@@ -201,3 +201,29 @@ def test_fast_shots_are_the_dense_shots():
             assert math.isnan(G) and math.isnan(S), (kind, end, H, ev, G)
         reached.add(tuple(ev))
     assert (0,) in reached
+
+
+def test_an_interrupt_during_a_shot_is_not_swallowed():
+    """Ctrl-C while the Fortran integrator runs reaches the caller as KeyboardInterrupt,
+    at once: an exception inside the integrator's callbacks would otherwise read as a
+    failed shot, and the computation would go on (without the fix it never returns, hence
+    the separate process and its time limit)."""
+    import subprocess
+    import sys
+
+    code = """if 1:
+        import os, signal, threading, time
+        import numpy as np
+        from shearzone_graph.continuum import unger_curves
+        threading.Timer(0.4, os.kill, (os.getpid(), signal.SIGINT)).start()
+        t0 = time.monotonic()
+        try:
+            unger_curves(np.linspace(0.31, 1.19, 40))     # about 7 s uninterrupted
+        except KeyboardInterrupt:
+            print(f"interrupted after {time.monotonic() - t0:.2f} s")
+    """
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("interrupted after"), done.stdout + done.stderr
+    assert float(done.stdout.split()[2]) < 2.0, done.stdout
