@@ -176,38 +176,34 @@ def _sites_kernel():
         # the candidates, then a two-pass counting sort (by h, then stably by r: node
         # order, O(candidates + n_r + n_h), no comparison sort), then the repeats dropped
         n, k = band.shape[0], offsets.shape[0]
-        cr = np.empty(n * (k + 1), dtype=np.int64)
-        ch = np.empty(n * (k + 1), dtype=np.int64)
+        rh = np.empty((2, n * (k + 1)), dtype=np.int64)    # row 0: r, row 1: h
         m = 0
         for i in range(n):
             for j in range(-1, k):
                 r = band[i, 0] + (offsets[j, 0] if j >= 0 else 0)
                 h = band[i, 1] + (offsets[j, 1] if j >= 0 else 0)
                 if 0 <= r < n_r and 0 <= h < n_h:
-                    cr[m] = r
-                    ch[m] = h
+                    rh[0, m] = r
+                    rh[1, m] = h
                     m += 1
-        cnt = np.zeros(n_h + 1, dtype=np.int64)
-        for i in range(m):
-            cnt[ch[i] + 1] += 1
-        for h in range(n_h):
-            cnt[h + 1] += cnt[h]
-        by_h = np.empty(m, dtype=np.int64)
-        for i in range(m):
-            h = ch[i]
-            by_h[cnt[h]] = i
-            cnt[h] += 1
-        cnt = np.zeros(n_r + 1, dtype=np.int64)
-        for i in range(m):
-            cnt[cr[i] + 1] += 1
-        for r in range(n_r):
-            cnt[r + 1] += cnt[r]
+        size = np.array([n_r, n_h])
+        order = np.arange(m)
+        nxt = np.empty(m, dtype=np.int64)
+        for p in (1, 0):                     # by h, then stably by r
+            key = rh[p]
+            cnt = np.zeros(size[p] + 1, dtype=np.int64)
+            for i in range(m):
+                cnt[key[i] + 1] += 1
+            for v in range(size[p]):
+                cnt[v + 1] += cnt[v]
+            for t in range(m):
+                i = order[t]
+                nxt[cnt[key[i]]] = i
+                cnt[key[i]] += 1
+            order, nxt = nxt, order
         a = np.empty(m, dtype=np.int64)
         for t in range(m):
-            i = by_h[t]
-            r = cr[i]
-            a[cnt[r]] = r * n_h + ch[i]
-            cnt[r] += 1
+            a[t] = rh[0, order[t]] * n_h + rh[1, order[t]]
         u = 0
         for i in range(m):
             if i == 0 or a[i] != a[i - 1]:
