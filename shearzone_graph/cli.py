@@ -44,6 +44,8 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from ._signals import held
+
 __all__ = ["main", "build_parser", "DEFAULT_SCENE", "InputError", "Parser", "tool_prog",
            "guarded", "int_at_least", "float_between", "writable_folder", "writable_file",
            "PROG_ENV", "READY_ENV"]
@@ -845,14 +847,26 @@ def _checkout(tool: str) -> Path | None:
     return root if (root / tool / "__main__.py").is_file() else None
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child, before exec
-    """Linux: the tool gets SIGKILL if ``shearzone`` dies (it is in its own process group)."""
+def _parent_death_signal():
+    """Linux: a function that, called in a child before exec, gives it SIGKILL when this
+    process dies (``PR_SET_PDEATHSIG``; the tools run in their own process group). Looked up
+    here, in the parent: the child, between fork and exec, imports nothing."""
+    if sys.platform != "linux":
+        return None
     try:
         import ctypes
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    parent = os.getpid()
+
+    def die_with_parent() -> None:  # pragma: no cover - runs in the child, before exec
+        prctl(1, signal.SIGKILL)
+        if os.getppid() != parent:   # the parent had already gone: nobody would stop us
+            os._exit(1)
+
+    return die_with_parent
 
 
 def _run_tool(tool: str, command: str, argv: list[str]) -> int:
@@ -875,13 +889,20 @@ def _run_tool(tool: str, command: str, argv: list[str]) -> int:
     env = dict(os.environ)
     env[PROG_ENV] = f"shearzone {command}"
     env[READY_ENV] = str(ready)
+    proc = None
     try:
-        proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root, env=env,
-                                process_group=0,
-                                preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         try:
+            # Held while the child starts: an interrupt raised inside Popen (in its wait for
+            # the exec, or in an at-fork handler) would leave a started child unknown to
+            # this process, to run to its end after "interrupted". Held, it acts below.
+            with held():
+                proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root,
+                                        env=env, process_group=0,
+                                        preexec_fn=_parent_death_signal())
             rc = proc.wait()
         except KeyboardInterrupt as exc:
+            if proc is None:
+                raise
             if not ready.exists():
                 proc.kill()
                 proc.wait()

@@ -21,15 +21,13 @@ checkpointed and resumed; with a stateless engine (``scipy``, ``networkx``,
 from __future__ import annotations
 
 import os
-import signal
 import sys
-import threading
 import time
-from contextlib import contextmanager
 from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
+from ._signals import held
 from .analysis import SimulationResult, analyse, combine_replicas
 from .band import Band
 from .executor import LocalExecutor
@@ -53,27 +51,6 @@ def refresh_sites(scene: Scene, sites: np.ndarray) -> np.ndarray:
     The same as ``rules.refresh_rule(scene.refresh).sites(scene, sites)``.
     """
     return refresh_rule(scene.refresh).sites(scene, sites)
-
-
-@contextmanager
-def _signals_deferred(wanted: bool):
-    """Hold SIGINT/SIGTERM until the current band is complete; yields the list of signals seen.
-
-    Only in the main thread (where Python handles signals) and only when
-    ``wanted``; elsewhere the signals act at once, as usual.
-    """
-    seen: list[int] = []
-    if not wanted or threading.current_thread() is not threading.main_thread():
-        yield seen
-        return
-    old = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, lambda signum, frame: seen.append(signum))
-        yield seen
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
 
 
 class Simulation:
@@ -181,7 +158,8 @@ class Simulation:
             bar = tqdm(total=bands, desc="bands", unit="band", leave=False)
         last = time.monotonic()
         try:
-            with _signals_deferred(bool(checkpoint)) as caught:
+            # a signal waits for the band in progress, then for the checkpoint, then acts
+            with held(bool(checkpoint)) as caught:
                 for _ in range(bands):
                     self.step()
                     if bar is not None:
@@ -196,9 +174,6 @@ class Simulation:
         finally:
             if bar is not None:
                 bar.close()
-        if caught:
-            # the handlers are restored: let the first signal act as it would have
-            signal.raise_signal(caught[0])
 
     def run_to(self, bands: int, progress: ProgressLike = None, checkpoint: str | None = None,
                checkpoint_every: float = 60.0) -> int:

@@ -12,9 +12,10 @@ results never depend on the executor, the number of workers or scheduling.
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
 from collections.abc import Callable, Iterable, Iterator
 from functools import partial
+
+from ._signals import held
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "make_executor",
            "available_cpus"]
@@ -88,44 +89,6 @@ def available_cpus() -> int:
         return os.cpu_count() or 1
 
 
-@contextmanager
-def _signals_deferred():
-    """Hold Ctrl-C and SIGTERM while workers start, then act on them.
-
-    A worker half-started when the interrupt unwinds this process would be
-    left to fail on its own, with a traceback, after this process has gone.
-    The fork server and the workers it forks inherit the blocked SIGINT, so
-    a Ctrl-C (sent to the whole process group) reaches this process only,
-    which stops them.
-    """
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    sigs = [signal.SIGINT] + ([signal.SIGTERM] if hasattr(signal, "SIGTERM") else [])
-    pending: list[int] = []
-    old = {sig: signal.signal(sig, lambda signum, frame: pending.append(signum))
-           for sig in sigs}
-    masked = hasattr(signal, "pthread_sigmask")
-    if masked:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        if masked:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-        if pending:
-            handler = old[pending[0]]
-            if callable(handler):
-                handler(pending[0], None)
-            elif pending[0] == signal.SIGINT:
-                raise KeyboardInterrupt
-
-
 class LocalExecutor(Executor):
     """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process."""
 
@@ -161,7 +124,9 @@ class LocalExecutor(Executor):
             ctx = multiprocessing.get_context("spawn")
         self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), mp_context=ctx)
         try:
-            with _signals_deferred():
+            # a worker half-started when an interrupt unwinds this process would be left
+            # to fail on its own, with a traceback, after this process has gone
+            with held(block_sigint=True):
                 futs = {self._pool.submit(fn, it): it for it in items}
             for f in as_completed(futs):
                 exc = f.exception()

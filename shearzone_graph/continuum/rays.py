@@ -47,10 +47,6 @@ All lengths are in units of ``R_s``. Results are cached per height
 from __future__ import annotations
 
 import math
-import os
-import signal
-import threading
-from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -59,6 +55,7 @@ import numpy as np
 from scipy.integrate import ode, solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
+from .._signals import held
 from ._checks import check_kind, check_ratio
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -130,37 +127,6 @@ def _dop853(H: float, solout=None):
     return sol
 
 
-@contextmanager
-def _signals_held():
-    """Hold SIGINT and SIGTERM while the Fortran integrator runs, then deliver them.
-
-    A Python exception raised inside one of its callbacks (a KeyboardInterrupt from Ctrl-C)
-    does not stop the Fortran integrator: it goes on calling back to the end of its
-    interval and then reports a ValueError, which would read as a failed shot and swallow
-    the interrupt. So a signal that arrives meanwhile is recorded and handed to the handler
-    that was in place as soon as the shot is over (tests/integration/test_faults.py).
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got = []
-    sigs = (signal.SIGINT, signal.SIGTERM)
-    old = [signal.getsignal(sig) for sig in sigs]
-    for sig in sigs:
-        signal.signal(sig, lambda signum, frame: got.append(signum))
-    try:
-        yield
-    finally:
-        for sig, handler in zip(sigs, old):
-            signal.signal(sig, handler)
-        for signum in got[:1]:
-            handler = old[sigs.index(signum)]
-            if callable(handler):
-                handler(signum, None)
-            elif handler == signal.SIG_DFL:
-                os.kill(os.getpid(), signum)
-
-
 def _targets(y, H: float):
     """The three lines a shot can reach: ``h = 0`` (bottom), ``r = 0`` (axis), ``h = H``."""
     return (y[1], y[0], H - y[1])
@@ -177,7 +143,9 @@ def _shot_end(kind: str, end: float, H: float):
     ``d r/ds = cos theta``). It agrees with :func:`_shoot`'s events to about 1e-11 and is
     about 4x faster (tests/unit/test_continuum.py).
     """
-    with _signals_held():
+    # an interrupt inside the integrator's callbacks would not stop it: it would read as a
+    # failed shot. Held, it acts as soon as the shot is over.
+    with held():
         return _shot_end_held(kind, end, H)
 
 

@@ -409,7 +409,8 @@ def test_an_interrupt_gets_one_line_at_any_moment(name, sig, after, grid, tmp_pa
         os.killpg(proc.pid, sig)          # Ctrl-C: the terminal signals the foreground group
     else:
         os.kill(proc.pid, sig)            # kill PID
-    reap(proc)
+    # nothing outlives the command: not its workers, not a tool it was starting
+    assert reap(proc, grace=5.0) == 0, f"processes outlived shearzone {name}"
     what = "interrupted" if sig == signal.SIGINT else "stopped by SIGTERM"
     assert proc.returncode == 128 + sig, (proc.returncode, proc.err)
     assert proc.err == f"shearzone {name}: {what}\n", proc.err

@@ -1,0 +1,63 @@
+"""Holding Ctrl-C and SIGTERM over a stretch of code that an interrupt must not cut.
+
+Some stretches cannot be left half-way by an exception: a band that is being
+added to the observables (:meth:`~shearzone_graph.dynamics.Simulation.run`),
+a process that is being started (the workers of
+:class:`~shearzone_graph.executor.LocalExecutor`, the tool that ``shearzone
+validate`` runs), a shot of the Fortran integrator, which calls back into
+Python and turns an exception there into a failed shot. :func:`held` records
+SIGINT and SIGTERM that arrive meanwhile and, once the stretch is over and the
+handlers are back, raises the first of them again: it then acts as it would
+have acted had it arrived there (a ``KeyboardInterrupt``, the command's
+SIGTERM handler, or the default action).
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+from collections.abc import Iterator
+
+__all__ = ["held"]
+
+#: The signals :func:`held` holds.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def held(wanted: bool = True, *, block_sigint: bool = False) -> Iterator[list[int]]:
+    """Hold SIGINT and SIGTERM for the ``with`` block; yields the list of signals seen.
+
+    Parameters
+    ----------
+    wanted : bool
+        If false, nothing is held (the signals act at once, as usual) and the
+        list stays empty.
+    block_sigint : bool
+        Also block SIGINT in the kernel's signal mask, which processes forked
+        inside the block inherit: a Ctrl-C, sent by the terminal to the whole
+        process group, then reaches this process only, which stops the
+        children (the executor's workers).
+
+    Only the main thread handles signals in Python; elsewhere this holds
+    nothing. On leaving the block, the first signal seen is raised again
+    (:func:`signal.raise_signal`), after the previous handlers are back.
+    """
+    seen: list[int] = []
+    if not wanted or threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    old = [signal.signal(sig, lambda signum, frame: seen.append(signum)) for sig in SIGNALS]
+    masked = block_sigint and hasattr(signal, "pthread_sigmask")
+    if masked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield seen
+    finally:
+        for sig, handler in zip(SIGNALS, old):
+            signal.signal(sig, handler)
+        if masked:   # a Ctrl-C held in the mask reaches the restored handler now
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        if seen:
+            signal.raise_signal(seen[0])
