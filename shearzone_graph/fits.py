@@ -36,8 +36,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from scipy.optimize import OptimizeWarning, curve_fit
-from scipy.special import erf
 
 from ._typing import ArrayLike
 from .stats import block_jackknife
@@ -94,6 +92,8 @@ class ZoneFit:
 
 def erf_profile(x, position, width):
     """``(1 - erf((x - position)/width)) / 2``."""
+    from scipy.special import erf   # here, as curve_fit in fit_profile: reading results imports no scipy
+
     return 0.5 * (1.0 - erf((np.asarray(x, dtype=float) - position) / width))
 
 
@@ -158,6 +158,10 @@ def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:
         return _nan(status)
     if status == "narrower_than_lattice":
         return _nan(status, _step_position(x, y))
+    # imported here: scipy.optimize takes about 0.7 s to import, and a process that reads
+    # results (shearzone export, the store, validate list) fits nothing
+    from scipy.optimize import OptimizeWarning, curve_fit
+
     try:
         x = np.asarray(x, float)
         y = np.asarray(y, float)

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import importlib
 import numpy as np
-import pandas as pd
 
 import shearzone_graph as szg
 from shearzone_graph.engines import fastest_engine
@@ -34,6 +34,28 @@ from shearzone_graph import Scene
 from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
 from shearzone_graph.sweep import LocalExecutor, RunSpec, run_sweep, scene_word
+
+class LazyModule:
+    """A module imported on its first use.
+
+    ``python -m validation list``, ``--help`` and the checks of the arguments need
+    neither pandas nor matplotlib nor scipy.stats (about 3 s of imports); the entries
+    import them when they compute. ``before`` runs just before the import.
+    """
+
+    def __init__(self, name: str, before: Callable[[], None] | None = None):
+        self.__dict__.update(_name=name, _before=before, _module=None)
+
+    def __getattr__(self, attr):
+        module = self.__dict__["_module"]
+        if module is None:
+            if self._before is not None:
+                self._before()
+            module = self.__dict__["_module"] = importlib.import_module(self._name)
+        return getattr(module, attr)
+
+
+pd = LazyModule("pandas")
 
 ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validation runs
 

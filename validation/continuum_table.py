@@ -16,7 +16,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
-import pandas as pd
+
+from .common import pd
 
 TABLE = Path(__file__).with_name("unger_curves.csv")
 TRANSITION = Path(__file__).with_name("unger_transition.json")

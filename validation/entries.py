@@ -12,26 +12,31 @@ ensemble arrays for maps), so the committed CSV regrades every claim
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-import pandas as pd
-from scipy.special import erf
 
-import matplotlib
+from shearzone_graph import Scene
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from scipy.stats import norm  # noqa: E402
+from . import continuum_table
+from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_exceeds,
+                     not_tested, pd)
 
-from shearzone_graph import Scene  # noqa: E402
 
-from . import continuum_table  # noqa: E402
-from .common import K_SIGMA, Claim, Point, entry, grade, grade_exceeds, not_tested  # noqa: E402
+def _agg() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+plt = LazyModule("matplotlib.pyplot", before=_agg)
+special = LazyModule("scipy.special")
 
 DEFAULT = dict(stencil=8, paths="free", cost_rule="midpoint", refresh="nn")
 # Resampling: fixed generator seeds per entry, so a regrade reproduces every number.
 N_BOOT = 1000
 # A resampling confidence that corresponds to K_SIGMA one-sided standard errors.
-CONFIDENCE = float(norm.cdf(K_SIGMA))
+CONFIDENCE = 0.5 * math.erfc(-K_SIGMA / math.sqrt(2.0))   # the normal CDF at K_SIGMA
 
 
 def full_bands(rs):
@@ -588,7 +593,7 @@ def fig5_build(form):
 
 
 def _mstep(x, xc, d):
-    return 0.5 * (1 - erf((x - xc) / d))
+    return 0.5 * (1 - special.erf((x - xc) / d))
 
 
 _M_BOUNDS = (np.array([0.2, 1e-3]), np.array([2.0, 2.0]))   # (x_c, d): lower, upper
@@ -621,7 +626,7 @@ def _fit_m_many(x, M, e, p0, max_iter=500):
 
     def residual(P):
         u = (x - P[:, :1]) / P[:, 1:]
-        return (M - 0.5 * (1.0 - erf(u))) * w, u
+        return (M - 0.5 * (1.0 - special.erf(u))) * w, u
 
     r, u = residual(P)
     chi2 = (r * r).sum(1)

@@ -39,8 +39,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import colors  # noqa: E402
 
 import shearzone_graph as szg  # noqa: E402
-from shearzone_graph import (RadialCutGraph, Scene, Simulation, band_omega2,  # noqa: E402
-                             erf_profile, minimal_band, refresh_sites, strength_field)
+from shearzone_graph import (RadialCutGraph, Scene, Simulation, minimal_band,  # noqa: E402
+                             strength_field)
+from shearzone_graph.dynamics import refresh_sites  # noqa: E402
+from shearzone_graph.fits import erf_profile  # noqa: E402
+from shearzone_graph.observables import band_omega2  # noqa: E402
+from shearzone_graph.rules import strength_rule  # noqa: E402
 
 SEED = 2007
 # free, midpoint, stencil 8, refresh nn; the margin is explicit so that the
@@ -377,8 +381,7 @@ def main(argv=None) -> int:
     u_before = graph.strength.copy()
     nodes = refresh_sites(scene, b1.sites)
     xi = rng.random(nodes.size)
-    a = scene.disorder
-    new_u = scene.u_max().reshape(-1)[nodes] * (a + (1.0 - a) * xi)
+    new_u = strength_rule.from_xi(scene.u_max().reshape(-1)[nodes], scene.disorder, xi)
     pos = graph.update(nodes, new_u)
     facts |= {"n_refresh": nodes.size, "n_pos": pos.size, "n_pos_unique": np.unique(pos).size}
     draw_refresh(scene, u_before, graph.strength, b1, nodes, out / "03_refresh.png")

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import doctest
 import importlib
+import importlib.util
 import io
 import re
 import subprocess
 import sys
+import warnings
 from contextlib import redirect_stdout
 from pathlib import Path
 
@@ -37,9 +39,16 @@ def _run(*args, timeout=120):
                                "MPLBACKEND": "Agg"})
 
 
-def test_walkthrough_script(tmp_path):
-    proc = _run(DOCS / "teaching" / "make_walkthrough.py", "--out", tmp_path)
-    assert proc.returncode == 0, proc.stderr
+def test_walkthrough_script(tmp_path, capsys):
+    # in this process: the script's imports are this suite's, and the figures are its work
+    spec = importlib.util.spec_from_file_location("make_walkthrough",
+                                                  DOCS / "teaching" / "make_walkthrough.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # the page teaches the public API, nothing deprecated
+        assert script.main(["--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote 5 PNGs to {tmp_path}")
     for name in PNGS:
         p = tmp_path / name
         assert p.exists(), f"{name} not written"
