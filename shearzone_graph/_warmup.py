@@ -34,6 +34,28 @@ IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "scipy.stats", "scipy.integ
            "dask.distributed", "skimage.graph", "pytest", "xdist")
 
 
+#: What the fork server of a local pool runs before it forks its workers
+#: (:mod:`shearzone_graph._forkserver`): the engines a sweep's "auto" picks, free and directed.
+FORKSERVER_RUNS = (("auto", "free"), ("auto", "directed"))
+
+
+def run_engines(pairs, bands: int = 20) -> list[str]:
+    """A few bands of each ``(engine, paths)`` on a tiny scene, analysed as a run is; never
+    raises. Returns what ran (or why it did not), for a log line."""
+    from .dynamics import simulate
+    from .scene import Scene
+
+    done = []
+    for engine, paths in pairs:
+        try:
+            simulate(Scene(split_radius=10, fill_height=6, disorder=0.5, paths=paths),
+                     bands=bands, engine=engine, rng=1, progress=False)
+            done.append(f"{engine}/{paths}")
+        except Exception as exc:     # numba missing: that engine is compiled (or refused) later
+            done.append(f"{engine}/{paths} skipped ({exc})")
+    return done
+
+
 def _half(k: int, shared_done) -> None:
     t = time.perf_counter()
     done = []
@@ -44,20 +66,12 @@ def _half(k: int, shared_done) -> None:
                 done.append(name)
             except Exception:       # an optional extra that is not installed
                 pass
-    from .dynamics import simulate
-    from .scene import Scene
-
-    if k == 1:
         shared_done.wait(300)
-    for i, (engine, paths) in enumerate(ENGINE_RUNS[k]):
-        try:
-            simulate(Scene(split_radius=10, fill_height=6, disorder=0.5, paths=paths), bands=20,
-                     engine=engine, rng=1, progress=False)
-            done.append(f"{engine}/{paths}")
-        except Exception as exc:     # numba missing: that engine is compiled (or refused) later
-            done.append(f"{engine}/{paths} skipped ({exc})")
-        if k == 0 and i == 0:
-            shared_done.set()
+        done += run_engines(ENGINE_RUNS[1])
+    else:
+        done += run_engines(ENGINE_RUNS[0][:1])
+        shared_done.set()
+        done += run_engines(ENGINE_RUNS[0][1:])
     shared_done.set()
     print(f"  warm-up {time.perf_counter() - t:.1f} s: " + ", ".join(done), file=sys.stderr)
 

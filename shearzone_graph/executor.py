@@ -90,12 +90,18 @@ def available_cpus() -> int:
 
 
 class LocalExecutor(Executor):
-    """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process."""
+    """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process.
+
+    The workers are forked from a fork server that first imports ``preload``: by
+    default the sweep and :mod:`shearzone_graph._forkserver`, which loads what
+    every worker of a run needs (the libraries, numba's set-up and its cached
+    kernels) once, in the fork server, instead of once per worker.
+    """
 
     name = "local"
 
     def __init__(self, jobs: int | None = None,
-                 preload: tuple[str, ...] = ("shearzone_graph.sweep", "shearzone_graph.dynamics")):
+                 preload: tuple[str, ...] = ("shearzone_graph.sweep", "shearzone_graph._forkserver")):
         self.jobs = max(1, int(jobs or available_cpus()))
         self.preload = tuple(preload)
         self._pool = None

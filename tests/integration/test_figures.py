@@ -99,15 +99,25 @@ def check_layout(res):
     return fig, renderer, panels
 
 
+_CHECKED = {}
+
+
+def checked(results, name):
+    """``check_layout`` of a case's own result, drawn once for both tests below."""
+    if name not in _CHECKED:
+        _CHECKED[name] = check_layout(results[name])
+    return _CHECKED[name]
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_layout(results, name):
-    check_layout(results[name])
+    checked(results, name)
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_a_fit_off_the_lattice_is_no_fit_and_moves_nothing(results, name):
     res = results[name]
-    _, _, panels = check_layout(res)
+    _, _, panels = checked(results, name)
     fig, _, moved = check_layout(off_lattice(res))
     for a, b in zip(panels, moved):   # a longer legend may take a few lines, no more
         assert b.width == pytest.approx(a.width, rel=0.1) and \

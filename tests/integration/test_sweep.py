@@ -136,7 +136,7 @@ def test_failed_runs_are_reported_not_stored(tmp_path, monkeypatch):
 def test_dask_cluster_gives_the_same_store_as_the_pool(tmp_path):
     distributed = pytest.importorskip(
         "distributed", reason="the dask extra is not installed (pip install 'dask[distributed]')")
-    _sweep(tmp_path / "pool.sqlite", LocalExecutor(2))
+    _sweep(tmp_path / "pool.sqlite", LocalExecutor(1))   # = the pool: test_pool_size_and_order_...
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         with DaskExecutor(cluster.scheduler_address) as ex:

@@ -1,0 +1,15 @@
+"""What every worker of a local process pool needs, loaded once, in the fork server.
+
+:class:`~shearzone_graph.executor.LocalExecutor` starts its workers from a fork
+server that imports this module first. Importing it runs two bands of the
+engines a sweep's ``"auto"`` picks (free and directed) on a tiny scene and
+analyses them: the package and the libraries a run uses are imported, and numba
+is set up and its cached kernels loaded (about 1 s of CPU that each worker
+would otherwise spend for itself). The workers forked afterwards start with all
+of it. The results are thrown away; nothing here changes what a run computes,
+and a failure here (numba missing) only leaves the loading to the workers.
+"""
+
+from ._warmup import FORKSERVER_RUNS, run_engines
+
+run_engines(FORKSERVER_RUNS, bands=2)
