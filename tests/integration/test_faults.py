@@ -33,7 +33,7 @@ GRID = """
 R_s = [10, 12, 14, 16]
 H = [4, 6]
 alpha = 0.5
-bands = 500
+bands = 300
 seed = 3
 """
 N_RUNS = 8
