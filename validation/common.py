@@ -279,7 +279,8 @@ class Entry:
     title: str
     caption: str
     build: Callable        # build(form) -> list[Point]
-    analyse: Callable      # analyse(form, table, arrays, outdir) -> (claims, csv_df, params)
+    analyse: Callable      # analyse(form, table, arrays, outdir) -> (claims, csv_df, params);
+    #                        outdir None: the claims alone, no figure
 
 
 REGISTRY: dict[str, Entry] = {}

@@ -78,6 +78,10 @@ def unique_points(points):
 
 
 def _save(fig, outdir, name):
+    """``outdir/name.png``; with ``outdir`` None (a regrade: the claims alone) nothing is drawn."""
+    if outdir is None:
+        plt.close(fig)
+        return
     from matplotlib.ticker import NullFormatter
 
     for ax in fig.axes:   # log axes: label decades only, not every minor tick

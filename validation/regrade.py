@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 from pathlib import Path
 
 import pandas as pd
@@ -35,12 +34,9 @@ def regrade(name: str, form: str, src: Path = DOCS_DATA, out: Path | None = None
     """Claims of ``name`` recomputed from ``src/name.csv``; written to ``out`` if given."""
     e = REGISTRY[name]
     table = read_table(src, name)
-    if out is None:   # figures drawn into a scratch folder: nothing committed is touched
-        with tempfile.TemporaryDirectory() as tmp:
-            claims, csv_df, params = e.analyse(form, table, None, Path(tmp))
-    else:
-        target = Path(out)
-        claims, csv_df, params = e.analyse(form, table, None, target)
+    # without ``out`` the claims alone: no figure is drawn, nothing committed is touched
+    target = None if out is None else Path(out)
+    claims, csv_df, params = e.analyse(form, table, None, target)
     old = Path(src) / f"{name}.json"
     rec = json.loads(old.read_text()) if old.exists() else {
         "entry": name, "title": e.title, "caption": e.caption, "form": form,
