@@ -28,15 +28,15 @@ SHARED_UNITS: dict[str, str] = {}
 # The longest units are handed out first, so that the last unit to start is a short one and
 # neither worker is left running a long file alone at the end. Listed by measured duration;
 # files not listed follow in collection order.
-LONGEST_FIRST = ["tests/integration/test_cli.py", "tests/integration/test_validation.py",
-                 "tests/integration/test_faults.py", "tests/integration/test_docs.py",
-                 "tests/integration/test_benchmarks.py", "tests/integration/test_dynamics.py",
-                 "tests/unit/test_continuum.py", "tests/integration/test_figures.py",
-                 "tests/unit/test_incremental.py", "tests/integration/test_sweep.py",
-                 "tests/unit/test_engines.py", "tests/unit/test_band_rule.py",
-                 "tests/unit/test_store.py", "tests/unit/test_observables.py",
-                 "tests/integration/test_conformance_corpus.py", "tests/unit/test_hostile.py",
-                 "tests/unit/test_extremes.py"]
+LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_validation.py",
+                 "tests/integration/test_cli.py", "tests/integration/test_docs.py",
+                 "tests/unit/test_incremental.py", "tests/integration/test_benchmarks.py",
+                 "tests/integration/test_dynamics.py", "tests/integration/test_figures.py",
+                 "tests/integration/test_sweep.py", "tests/unit/test_engines.py",
+                 "tests/unit/test_band_rule.py", "tests/unit/test_continuum.py",
+                 "tests/integration/test_conformance_corpus.py", "tests/unit/test_observables.py",
+                 "tests/unit/test_store.py", "tests/unit/test_extremes.py",
+                 "tests/unit/test_hostile.py"]
 
 
 def _unit(item) -> str:
