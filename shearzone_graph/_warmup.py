@@ -47,10 +47,11 @@ def run_engines(pairs, bands: int = 20) -> list[str]:
 
     done = []
     for engine, paths in pairs:
+        t = time.perf_counter()
         try:
             simulate(Scene(split_radius=10, fill_height=6, disorder=0.5, paths=paths),
                      bands=bands, engine=engine, rng=1, progress=False)
-            done.append(f"{engine}/{paths}")
+            done.append(f"{engine}/{paths} {time.perf_counter() - t:.1f} s")
         except Exception as exc:     # numba missing: that engine is compiled (or refused) later
             done.append(f"{engine}/{paths} skipped ({exc})")
     return done
