@@ -156,16 +156,18 @@ def test_replicas_independent_of_jobs():
 
 
 @pytest.mark.slow
-def test_scipy_and_dag_statistically_equal(full):
-    """Independent runs on two engines: R_c, W and m agree within 4 combined errors.
+def test_independent_runs_agree_within_their_errors(full):
+    """Two seeds: R_c, W and m agree within 4 combined errors.
 
     Tolerance: |a - b| < 4 sqrt(err_a^2 + err_b^2) (false alarm ~6e-5 per
-    quantity if the errors are right).
+    quantity if the errors are right). The fastest engine: every engine gives the
+    same bands, exactly (tests/unit/test_band_rule.py), so the engine is not what
+    is tested here.
     """
     n = 20000 if full else 3000
     s = Scene(split_radius=30, fill_height=15, disorder=0.43, paths="directed")
-    a = simulate(s, bands=n, engine="scipy", rng=100)
-    b = simulate(s, bands=n, engine="dag", rng=200)
+    a = simulate(s, bands=n, engine="auto", rng=100)
+    b = simulate(s, bands=n, engine="auto", rng=200)
     for f in ("position", "width"):
         va, vb = getattr(a.surface, f), getattr(b.surface, f)
         ea, eb = getattr(a.surface, f + "_err"), getattr(b.surface, f + "_err")
