@@ -80,12 +80,13 @@ def test_every_engine_passes_the_corpus(corpus):
 
 def test_external_engines_through_the_protocol(corpus):
     folder, names = corpus
-    picked = names[::4] + [n for n in names if "zeros" in n or "integer-ties" in n]
-    sub = _subset(folder, sorted(set(picked)))
+    ties = [n for n in names if "zeros" in n or "integer-ties" in n]
+    sub = _subset(folder, sorted(set(names[::4] + ties)))
     good = check_corpus(sub, f"{sys.executable} {ENGINE}")
     assert all(r.ok for r in good), [(r.name, r.message) for r in good if not r.ok][:3]
     assert sum(r.exact_cost for r in good) == len(good)      # forward sums: bit for bit
-    bad = check_corpus(sub, f"{sys.executable} {ENGINE} --other-side")
+    # an engine that takes the other side of every tie: caught on the cases with ties
+    bad = check_corpus(_subset(folder, ties + names[:2]), f"{sys.executable} {ENGINE} --other-side")
     failed = [r for r in bad if not r.ok]
     assert failed and all("expected" in r.message for r in failed)
     assert any("tied ends" in r.message for r in failed)     # the tie is named
