@@ -29,15 +29,15 @@ def machine_info() -> dict:
             "memory_GiB": round(machine_memory() / GiB, 1),
             "available_GiB": round(available_memory() / GiB, 1),
             "python": platform.python_version(), "platform": platform.platform()}
-    import numpy
-    import scipy
+    # the installed versions, read from the packages' metadata: importing numba to ask it
+    # would cost a run that does not use it half a second
+    from importlib.metadata import PackageNotFoundError, version
 
-    info["numpy"], info["scipy"] = numpy.__version__, scipy.__version__
-    try:
-        import numba
-        info["numba"] = numba.__version__
-    except ImportError:
-        info["numba"] = None
+    for name in ("numpy", "scipy", "numba"):
+        try:
+            info[name] = version(name)
+        except PackageNotFoundError:
+            info[name] = None
     from shearzone_graph._version import __version__
     info["shearzone_graph"] = __version__
     return info
