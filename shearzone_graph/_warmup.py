@@ -23,10 +23,11 @@ import multiprocessing
 
 #: (engine, paths) pairs whose kernels are compiled, in two halves that share nothing: the
 #: first compiles the kernels every engine uses (weights, band rule, observables, the redraw)
-#: and the free incremental engine; the second imports the libraries meanwhile, waits for the
-#: shared kernels to be on disk, then compiles the directed engines.
-ENGINE_RUNS = ((("scipy", "free"), ("incremental", "free")),
-               (("dag-numba", "directed"), ("incremental", "directed")))
+#: and the incremental engine (free, then directed: the same kernels, and the repair that the
+#: tiny free scene never reaches); the second imports the libraries meanwhile, waits for the
+#: shared kernels to be on disk, then compiles the directed sweep.
+ENGINE_RUNS = ((("scipy", "free"), ("incremental", "free"), ("incremental", "directed")),
+               (("dag-numba", "directed"),))
 
 #: Modules whose byte code is written in the second half (the test extras are optional).
 IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "scipy.stats", "scipy.integrate", "pandas",
