@@ -21,7 +21,7 @@ unexport PYTHONDONTWRITEBYTECODE
 # pip, an index uv cannot reach) pip does the same install. Either way the dependencies are not
 # byte-compiled up front (pip: --no-compile): a module is compiled when first imported. Then
 # numba's kernels and the dependencies' byte code are compiled once, on both cores
-# (shearzone_graph/_warmup.py, about 15 s), not again by every process that starts later.
+# (shearzone_graph/_warmup.py, 15-25 s), not again by every process that starts later.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv --without-pip $(VENV)
 	@echo "installing shearzone-graph and its dependencies into $(VENV)"
