@@ -31,7 +31,6 @@ NaN is written as ``null`` in JSON, an empty CSV cell and SQL ``NULL``.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -40,7 +39,7 @@ import numpy as np
 from ._typing import ArrayLike
 from .stats import block_jackknife
 
-__all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks"]
+__all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks", "least_squares_erf"]
 
 # A profile value within this of 0 or 1 counts as "reached" (one band in 200).
 _EDGE_TOL = 0.005
@@ -92,7 +91,7 @@ class ZoneFit:
 
 def erf_profile(x, position, width):
     """``(1 - erf((x - position)/width)) / 2``."""
-    from scipy.special import erf   # here, as curve_fit in fit_profile: reading results imports no scipy
+    from scipy.special import erf   # here, as in the fit: reading results imports no scipy
 
     return 0.5 * (1.0 - erf((np.asarray(x, dtype=float) - position) / width))
 
@@ -127,6 +126,116 @@ def _step_position(x, y):
     return float(np.interp(0.5, y[::-1], np.asarray(x, float)[::-1]))
 
 
+#: The fit stops when a step changes both parameters by less than this, relative.
+_XTOL = 1e-12
+
+#: ... or lowers the sum of squares by less than this, relative.
+_FTOL = 1e-15
+
+#: The fit stops once the width falls below this fraction of the data's spacing.
+_STEP_WIDTH = 1e-2
+
+#: ... or once the residuals' root mean square is below this (an exact fit: a profile of
+#: band fractions has a resolution of one band in the run, far coarser).
+_EXACT_RMS = 1e-9
+
+#: Iterations after which a fit that has not stopped counts as failed.
+_MAX_ITER = 500
+
+
+def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares fit of :func:`erf_profile` to ``(x, y)`` from ``p0 = (position, width)``.
+
+    Levenberg-Marquardt with the analytic Jacobian on the two parameters. It finds the
+    minimum ``scipy.optimize.curve_fit`` finds (the unweighted least squares, tested
+    against it: a sum of squares no higher), without importing scipy.optimize (0.5 s a
+    process, for the one model the package fits).
+
+    Returns
+    -------
+    p : ndarray, shape (2,)
+        The fitted position and width (the width may come out negative: the model
+        depends on it only through ``erf((x - position)/width)``).
+    cov : ndarray, shape (2, 2)
+        ``(J^T J)^-1 s^2`` at the minimum, ``s^2`` the residual variance (curve_fit's
+        ``absolute_sigma=False``); infinite with fewer than three points or a singular
+        ``J^T J``.
+
+    Raises
+    ------
+    ValueError
+        Non-finite data or start, or fewer than two points.
+    RuntimeError
+        No convergence within ``_MAX_ITER`` iterations.
+    """
+    from scipy.special import erfc
+
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    c, w = (float(v) for v in p0)
+    if x.size < 2 or x.shape != y.shape:
+        raise ValueError(f"an erf fit needs at least two points (got {x.size})")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.isfinite(c)
+            and np.isfinite(w) and w != 0):
+        raise ValueError("an erf fit needs finite data and a finite start with nonzero width")
+    k = 1.0 / np.sqrt(np.pi)
+    spacing = float(np.min(np.abs(np.diff(x)))) if x.size > 1 else 1.0
+
+    def residual(c, w):
+        z = (x - c) / w
+        return 0.5 * erfc(z) - y, z
+
+    r, z = residual(c, w)
+    S = float(r @ r)
+    lam = 1e-3
+    for _ in range(_MAX_ITER):
+        g = k * np.exp(-z * z) / w          # d model / d position; times z: d / d width
+        jw = z * g
+        a11, a12, a22 = float(g @ g), float(g @ jw), float(jw @ jw)
+        b1, b2 = float(g @ r), float(jw @ r)
+        if a11 == 0.0 and a22 == 0.0:        # the model is flat over the data: a stationary point
+            return np.array([c, w]), np.full((2, 2), np.inf)
+        scale = max(a11, a22)
+        while True:
+            d11 = a11 + lam * max(a11, 1e-12 * scale)
+            d22 = a22 + lam * max(a22, 1e-12 * scale)
+            det = d11 * d22 - a12 * a12
+            if det > 0:
+                dc = -(d22 * b1 - a12 * b2) / det
+                dw = -(d11 * b2 - a12 * b1) / det
+                cn, wn = c + dc, w + dw
+            if det > 0 and np.isfinite(cn) and np.isfinite(wn) and wn != 0:
+                rn, zn = residual(cn, wn)
+                Sn = float(rn @ rn)
+                if Sn <= S:
+                    break
+            lam *= 10.0
+            if lam > 1e20:          # no step lowers the sum any more: this is the minimum
+                return np.array([c, w]), _covariance(x, c, w, S, k)
+        small = (abs(dc) <= _XTOL * (abs(c) + _XTOL) and abs(dw) <= _XTOL * (abs(w) + _XTOL))
+        flat = S - Sn <= _FTOL * S
+        c, w, r, z, S = cn, wn, rn, zn, Sn
+        lam = max(lam * 0.1, 1e-12)
+        # a width far below the spacing: the profile is a step, which the erf approaches
+        # without end (the caller reports a width under one site as not resolved)
+        step = abs(w) < _STEP_WIDTH * spacing
+        exact = S <= x.size * _EXACT_RMS ** 2
+        if small or flat or step or exact:
+            return np.array([c, w]), _covariance(x, c, w, S, k)
+    raise RuntimeError(f"the erf fit did not converge in {_MAX_ITER} iterations")
+
+
+def _covariance(x, c, w, S, k):
+    z = (x - c) / w
+    g = k * np.exp(-z * z) / w
+    J = np.stack([g, z * g], axis=1)
+    dof = x.size - 2
+    A = J.T @ J
+    if dof <= 0 or not np.isfinite(np.linalg.cond(A)) or np.linalg.cond(A) > 1e15:
+        return np.full((2, 2), np.inf)
+    return np.linalg.inv(A) * (S / dof)
+
+
 def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:
     """Fit one profile (no error estimate beyond the fit itself).
 
@@ -158,17 +267,10 @@ def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:
         return _nan(status)
     if status == "narrower_than_lattice":
         return _nan(status, _step_position(x, y))
-    # imported here: scipy.optimize takes about 0.7 s to import, and a process that reads
-    # results (shearzone export, the store, validate list) fits nothing
-    from scipy.optimize import OptimizeWarning, curve_fit
-
     try:
         x = np.asarray(x, float)
         y = np.asarray(y, float)
-        with warnings.catch_warnings():
-            # an exact fit through few points has no covariance: handled below (NaN errors)
-            warnings.simplefilter("ignore", OptimizeWarning)
-            p, cov = curve_fit(erf_profile, x, y, p0=_initial(x, y), maxfev=5000)
+        p, cov = least_squares_erf(x, y, _initial(x, y))
         err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else (np.nan, np.nan)
     except (RuntimeError, ValueError):
         return _nan("fit_failed")

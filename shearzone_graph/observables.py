@@ -54,7 +54,6 @@ import importlib.util
 from typing import Iterable
 
 import numpy as np
-from scipy import ndimage
 
 from ._numba_args import readonly
 from .rules import Stencil
@@ -68,7 +67,10 @@ OBSERVABLES = ("omega", "occurrence", "ends", "costs")
 #: Fields a :class:`BlockAccumulator` can hold.
 FIELDS = ("omega", "occurrence")
 
-_FOUR = ndimage.generate_binary_structure(2, 1)
+#: The 4-neighbour connectivity of the flood fill (scipy.ndimage's
+#: ``generate_binary_structure(2, 1)``; ndimage itself is imported by the flood fill only, the
+#: reference the compiled accumulation is checked against: 0.2 s a process otherwise).
+_FOUR = np.array([[False, True, False], [True, True, True], [False, True, False]])
 _EIGHT = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)],
                   dtype=np.int64)
 
@@ -125,6 +127,8 @@ def band_omega2_flood(scene: Scene, sites: np.ndarray) -> np.ndarray:
     kb, _ = _knight_blockers(sites)
     if len(kb):
         wall[kb[:, 0], kb[:, 1]] = True
+    from scipy import ndimage
+
     labels, _ = ndimage.label(~wall, structure=_FOUR)
     seeds = labels[: scene.split_radius, 0]
     seeds = np.unique(seeds[seeds > 0])

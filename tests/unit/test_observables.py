@@ -77,6 +77,73 @@ def test_fit_recovers_synthetic_erf(offset, width, seed):
     assert abs(f.width - width) < T15_BOUND * f.width_err + 0.02
 
 
+def test_erf_fit_is_the_least_squares_fit_curve_fit_finds():
+    """The package's own Levenberg-Marquardt (no scipy.optimize import) against
+    ``scipy.optimize.curve_fit`` on the same start, through ``fit_profile``: profiles of band
+    fractions (binomial counts of an erf, 50 to 10^4 bands, centres anywhere on the lattice,
+    surface and axis). Every status and every withheld number is the same, and where both
+    give numbers they agree to 1e-3 of their error bar (the two stop at their own
+    tolerances; a profile narrower than the lattice is a step, whose fit runs down a flat
+    valley towards zero width: there the jump's position agrees to 0.05 site); the sum of
+    squares is no higher than curve_fit's."""
+    import warnings
+
+    from scipy.optimize import OptimizeWarning, curve_fit
+
+    from shearzone_graph import fits
+
+    def by_curve_fit(x, y, p0):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", OptimizeWarning)
+            return curve_fit(erf_profile, x, y, p0=p0, maxfev=5000)
+
+    rng = np.random.default_rng(11)
+    compared = fitted = 0
+    for _ in range(400):
+        n = int(rng.integers(3, 150))
+        x = np.arange(float(n))
+        truth = erf_profile(x, rng.uniform(-0.1 * n, 1.1 * n), rng.uniform(0.3, 0.5 * n))
+        bands = int(rng.choice([50, 200, 1000, 10000]))
+        y = rng.binomial(bands, truth) / bands
+        kind = str(rng.choice(["surface", "axis"]))
+        ours = fit_profile(x, y, kind)
+        p_ours = fits.least_squares_erf(x, y, fits._initial(x, y))[0] if ours.status not in (
+            "no_open_bands", "no_closed_bands", "narrower_than_lattice") else None
+        real = fits.least_squares_erf
+        try:
+            fits.least_squares_erf = by_curve_fit
+            ref = fit_profile(x, y, kind)
+        finally:
+            fits.least_squares_erf = real
+        assert ours.status == ref.status and ours.reason.split(" = ")[0] == ref.reason.split(
+            " = ")[0], (ours, ref)
+        for a, b, ea in ((ours.position, ref.position, ref.position_err),
+                         (ours.width, ref.width, ref.width_err)):
+            assert np.isnan(a) == np.isnan(b), (ours, ref)
+            if np.isfinite(a) and ours.status == "narrower_than_lattice":
+                assert abs(a - b) <= 0.05, (ours, ref)
+            elif np.isfinite(a):
+                fitted += 1
+                assert abs(a - b) <= 1e-3 * ea + 1e-9 * abs(b), (ours, ref)
+        if p_ours is not None:
+            compared += 1
+            p_ref = by_curve_fit(x, y, fits._initial(x, y))[0]
+            s_ours, s_ref = (float(np.sum((erf_profile(x, *p) - y) ** 2)) for p in (p_ours, p_ref))
+            assert s_ours <= s_ref * (1 + 1e-9) + n * fits._EXACT_RMS ** 2, (s_ours, s_ref)
+    assert compared > 300 and fitted > 500     # most cases are fitted: the check has teeth
+
+
+def test_erf_fit_refuses_what_it_cannot_fit():
+    from shearzone_graph.fits import least_squares_erf
+
+    with pytest.raises(ValueError, match="two points"):
+        least_squares_erf([1.0], [0.5], (1.0, 1.0))
+    with pytest.raises(ValueError, match="finite"):
+        least_squares_erf([0.0, 1.0, 2.0], [1.0, np.nan, 0.0], (1.0, 1.0))
+    p, cov = least_squares_erf([0.0, 1.0], [0.9, 0.1], (0.5, 1.0))  # two points: no error
+    assert np.all(np.isinf(cov)) and abs(p[0] - 0.5) < 1e-9
+
+
 def test_fit_statuses():
     x = np.arange(30.0)
     assert fit_profile(x, (x < 12.0).astype(float)).status == "narrower_than_lattice"
