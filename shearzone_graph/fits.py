@@ -139,6 +139,10 @@ _STEP_WIDTH = 1e-2
 #: band fractions has a resolution of one band in the run, far coarser).
 _EXACT_RMS = 1e-9
 
+#: ... or once the position or the width lies this many lattice extents away (a fit with
+#: its minimum at infinity: the caller withholds such numbers).
+_AWAY = 1e6
+
 #: Iterations after which a fit that has not stopped counts as failed.
 _MAX_ITER = 500
 
@@ -179,7 +183,8 @@ def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
             and np.isfinite(w) and w != 0):
         raise ValueError("an erf fit needs finite data and a finite start with nonzero width")
     k = 1.0 / np.sqrt(np.pi)
-    spacing = float(np.min(np.abs(np.diff(x)))) if x.size > 1 else 1.0
+    spacing = float(np.min(np.abs(np.diff(x))))
+    centre, extent = 0.5 * float(x.min() + x.max()), max(float(np.ptp(x)), spacing)
 
     def residual(c, w):
         z = (x - c) / w
@@ -220,7 +225,10 @@ def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
         # without end (the caller reports a width under one site as not resolved)
         step = abs(w) < _STEP_WIDTH * spacing
         exact = S <= x.size * _EXACT_RMS ** 2
-        if small or flat or step or exact:
+        # a profile with no erf-like crossing (flat, or rising) has its least squares at
+        # infinity: the fit runs off, and its numbers lie far outside the lattice
+        away = abs(c - centre) > _AWAY * extent or abs(w) > _AWAY * extent
+        if small or flat or step or exact or away:
             return np.array([c, w]), _covariance(x, c, w, S, k)
     raise RuntimeError(f"the erf fit did not converge in {_MAX_ITER} iterations")
 
@@ -287,7 +295,8 @@ def _possible(f: ZoneFit, x, kind: str) -> ZoneFit:
     """``f`` with the numbers the lattice cannot hold withheld (NaN), and the reason."""
     lo, hi = float(np.min(x)), float(np.max(x))
     pos_name, width_name, coord = _NAMES.get(kind, ("position", "width", "x"))
-    if np.isfinite(f.position) and not lo <= f.position <= hi:
+    tol = 1e-9 * max(hi - lo, 1.0)        # a centre on the edge, to rounding, is on the lattice
+    if np.isfinite(f.position) and not lo - tol <= f.position <= hi + tol:
         return ZoneFit(np.nan, np.nan, np.nan, np.nan, f.status,
                        f"fitted {pos_name} = {f.position:.2f} lies outside the lattice "
                        f"({lo:g} <= {coord} <= {hi:g}); no fit")

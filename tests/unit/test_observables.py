@@ -142,6 +142,14 @@ def test_erf_fit_refuses_what_it_cannot_fit():
         least_squares_erf([0.0, 1.0, 2.0], [1.0, np.nan, 0.0], (1.0, 1.0))
     p, cov = least_squares_erf([0.0, 1.0], [0.9, 0.1], (0.5, 1.0))  # two points: no error
     assert np.all(np.isinf(cov)) and abs(p[0] - 0.5) < 1e-9
+    # a flat profile has its least squares at infinity: the fit stops far away, and the
+    # numbers are withheld with the reason (as curve_fit's were), not a failed fit
+    flat = fit_profile(np.arange(2.0), np.array([0.1, 0.1]))
+    assert flat.status == "at_boundary" and np.isnan(flat.position), flat
+    assert flat.reason.startswith("fitted R_c = ") and "outside the lattice" in flat.reason
+    # a jump on the lattice's edge, to rounding, is on the lattice
+    edge = fit_profile(np.arange(2.0), np.array([0.5, 0.0]))
+    assert edge.status == "narrower_than_lattice" and abs(edge.position) < 1e-6, edge
 
 
 def test_fit_statuses():
