@@ -284,8 +284,9 @@ def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:
         return _nan("fit_failed")
     if abs(p[1]) < 1.0:
         # also under at_boundary: a fitted width below one site (0.22 for a
-        # profile 1, 1, 0.5 at H = 1) is not a measurement
-        return _possible(ZoneFit(float(p[0]), np.nan, float(err[0]), np.nan,
+        # profile 1, 1, 0.5 at H = 1) is not a measurement, and the position is the
+        # jump, known to within a site (as for a profile classified narrower): no error
+        return _possible(ZoneFit(float(p[0]), np.nan, np.nan, np.nan,
                                  "narrower_than_lattice"), x, kind)
     return _possible(ZoneFit(float(p[0]), float(abs(p[1])), float(err[0]), float(err[1]),
                              status), x, kind)
