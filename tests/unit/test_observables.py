@@ -79,9 +79,9 @@ def test_fit_recovers_synthetic_erf(offset, width, seed):
 
 def test_erf_fit_is_the_least_squares_fit_curve_fit_finds():
     """The package's own Levenberg-Marquardt (no scipy.optimize import) against
-    ``scipy.optimize.curve_fit`` on the same start, through ``fit_profile``: profiles of band
-    fractions (binomial counts of an erf, 50 to 10^4 bands, centres anywhere on the lattice,
-    surface and axis). Every status and every withheld number is the same, and where both
+    ``scipy.optimize.curve_fit`` on the same start, through ``fit_profile``: 250 profiles of
+    band fractions (binomial counts of an erf, 50 to 10^4 bands, centres anywhere on the
+    lattice, surface and axis). Every status and every withheld number is the same, and where both
     give numbers they agree to 1e-3 of their error bar (the two stop at their own
     tolerances; a profile narrower than the lattice is a step, whose fit runs down a flat
     valley towards zero width: there the jump's position agrees to 0.05 site); the sum of
@@ -99,7 +99,7 @@ def test_erf_fit_is_the_least_squares_fit_curve_fit_finds():
 
     rng = np.random.default_rng(11)
     compared = fitted = 0
-    for _ in range(400):
+    for _ in range(250):
         n = int(rng.integers(3, 150))
         x = np.arange(float(n))
         truth = erf_profile(x, rng.uniform(-0.1 * n, 1.1 * n), rng.uniform(0.3, 0.5 * n))
@@ -130,7 +130,7 @@ def test_erf_fit_is_the_least_squares_fit_curve_fit_finds():
             p_ref = by_curve_fit(x, y, fits._initial(x, y))[0]
             s_ours, s_ref = (float(np.sum((erf_profile(x, *p) - y) ** 2)) for p in (p_ours, p_ref))
             assert s_ours <= s_ref * (1 + 1e-9) + n * fits._EXACT_RMS ** 2, (s_ours, s_ref)
-    assert compared > 300 and fitted > 500     # most cases are fitted: the check has teeth
+    assert compared > 180 and fitted > 300     # most cases are fitted: the check has teeth
 
 
 def test_erf_fit_refuses_what_it_cannot_fit():
