@@ -250,7 +250,7 @@ def _k_backward(rs, nh, sink, ptr, head, w, R, succ):
 def _k_update(pos, rs, nh, sink, ptr, head, in_ptr, in_pos, tail, w, R, succ, queued, heap):
     # sweep rank of site r * nh + h is (rs - r) nh + h; the heap holds negated ranks
     # (reverse sweep order first), and the sink never changes
-    size = 0
+    size = np.int64(0)      # int64 from the start: one signature of _k_push and _k_pop
     for i in range(pos.size):
         x = tail[pos[i]]
         if x != sink and queued[x] == 0:

@@ -285,6 +285,8 @@ class IncrementalEngine(Engine):
 
 
 # --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
+# Integer arguments between kernels are passed as int64 (node numbers are int32 in the arrays,
+# counters int64, literals Literal[int]): one compiled signature per helper, not four.
 # The queue is an indexed 4-ary heap: hkey[i], hnode[i] for slot i, where[x] the slot of
 # node x (-1 if not queued), hkey[where[x]] == D[x]; children of slot i: 4i+1 .. 4i+4.
 def _k_sift_up(hkey, hnode, where, i, key, node):
@@ -331,12 +333,12 @@ def _k_queue(hkey, hnode, where, size, node, key):
     """Queue ``node`` with ``key`` (its new value), or move it if queued; the new size."""
     i = where[node]
     if i < 0:
-        _k_sift_up(hkey, hnode, where, size, key, node)
+        _k_sift_up(hkey, hnode, where, np.int64(size), key, np.int64(node))
         return size + 1
     if key < hkey[i]:
-        _k_sift_up(hkey, hnode, where, i, key, node)
+        _k_sift_up(hkey, hnode, where, np.int64(i), key, np.int64(node))
     else:
-        _k_sift_down(hkey, hnode, where, size, i, key, node)
+        _k_sift_down(hkey, hnode, where, np.int64(size), np.int64(i), key, np.int64(node))
     return size
 
 
@@ -356,7 +358,8 @@ def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
         where[x] = -1
         size -= 1
         if size > 0:      # move the last entry down from the root
-            _k_sift_down(hkey, hnode, where, size, 0, hkey[size], hnode[size])
+            _k_sift_down(hkey, hnode, where, np.int64(size), np.int64(0), hkey[size],
+                         np.int64(hnode[size]))
         settled += 1
         for kk in range(rptr[x], rptr[x + 1]):
             y = rtail[kk]
@@ -366,10 +369,10 @@ def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
                 succ[y] = x
                 i = where[y]     # a decrease: the node moves up from its slot, or enters
                 if i < 0:
-                    _k_sift_up(hkey, hnode, where, size, nd, y)
+                    _k_sift_up(hkey, hnode, where, np.int64(size), nd, np.int64(y))
                     size += 1
                 else:
-                    _k_sift_up(hkey, hnode, where, i, nd, y)
+                    _k_sift_up(hkey, hnode, where, np.int64(i), nd, np.int64(y))
     out = np.empty(2, dtype=np.int64)
     out[0] = settled
     out[1] = size
@@ -382,7 +385,7 @@ def _k_full_solve(rptr, rtail, rw, sink, stop, rtol, D, succ, hkey, hnode, where
     D[:] = np.inf
     succ[:] = -1
     D[sink] = 0.0
-    size = _k_queue(hkey, hnode, where, 0, sink, 0.0)
+    size = _k_queue(hkey, hnode, where, np.int64(0), np.int64(sink), 0.0)
     return _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
 
 
@@ -457,7 +460,7 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
         D[x] = best
         succ[x] = bz
         if bz >= 0 or where[x] >= 0:     # a queued node without a value sinks to the bottom
-            size = _k_queue(hkey, hnode, where, size, x, best)
+            size = _k_queue(hkey, hnode, where, size, np.int64(x), best)
     for i in range(nq):
         invalid[order[i]] = 0
     # 3. decreases, then propagate from every seed at once
@@ -469,7 +472,7 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
         if c < D[u]:
             D[u] = c
             succ[u] = v
-            size = _k_queue(hkey, hnode, where, size, u, c)
+            size = _k_queue(hkey, hnode, where, size, np.int64(u), c)
     res = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
     out = np.empty(3, dtype=np.int64)
     out[0] = nq
