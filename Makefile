@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 EXTRAS := .[test,fast,dask,peers]
 
-.PHONY: run test test-full venv clean
+.PHONY: run test test-full test-baseline-cpu venv clean
 
 # Bytecode is what makes the later imports fast: with --no-compile below, a module is compiled
 # when it is first imported and its .pyc written then. An environment that sets
@@ -49,6 +49,12 @@ test: $(STAMP)
 
 test-full: $(STAMP)
 	$(PYTEST) --full
+
+# The suite with every run-time CPU dispatch forced down to its baseline (numpy's SIMD targets,
+# OpenBLAS's kernel, numba's target CPU, glibc's function selection): the pasted outputs and
+# the results hold there too (docs/reproducibility.md). Kernels compile again for that CPU.
+test-baseline-cpu: $(STAMP)
+	eval "$$($(BIN)/python -m shearzone_graph.reproducibility)" && $(PYTEST)
 
 clean:
 	rm -rf $(VENV) out

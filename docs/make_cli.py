@@ -17,8 +17,10 @@ first: the ```toml blocks of docs/cli.md whose first line is
     python docs/make_cli.py --check    # exit 1 if a page's output differs
 
 Timings (``3.4 s``, ``880 bands/s``) differ from machine to machine and are not
-compared; every other character is. tests/integration/test_cli.py runs the same check, one
-test per block.
+compared. A number printed in full (10 significant digits or more) is compared to the
+precision that docs/reproducibility.md promises across CPUs
+(``shearzone_graph.reproducibility.printout_difference``); every other character is compared
+exactly. tests/integration/test_cli.py runs the same check, one test per block.
 """
 
 from __future__ import annotations
@@ -178,12 +180,21 @@ def masked(text: str) -> str:
     return _TIMING.sub("# ", text)
 
 
+def difference(got: str, pasted: str) -> str | None:
+    """``None`` if the output ``got`` is what is ``pasted``, timings aside and full-precision
+    numbers to the cross-CPU contract; else the first difference."""
+    from shearzone_graph.reproducibility import printout_difference
+
+    return printout_difference(masked(got), masked(pasted))
+
+
 def _rewrite(page: str, got: dict) -> str:
-    """The page with the outputs ``got``; an output that differs only in its timings is kept
-    as pasted (a rerun on a busy machine does not churn the page)."""
+    """The page with the outputs ``got``; an output that agrees with the pasted one (timings
+    aside, full-precision numbers to the contract) is kept as pasted (a rerun on a busy
+    machine or another CPU does not churn the page)."""
     text = (ROOT / page).read_text()
     for b in reversed(blocks(page, text)):
-        body = "".join(f"$ {e.command}\n" + (e.output if masked(out) == masked(e.output) else out)
+        body = "".join(f"$ {e.command}\n" + (e.output if difference(out, e.output) is None else out)
                        for e, out in zip(b.examples, got[b.name]))
         body = "".join(b.indent + ln + "\n" if ln else "\n" for ln in body.splitlines())
         text = text[:b.start] + body + text[b.end:]
@@ -202,7 +213,7 @@ def main(argv=None) -> int:
     for page in PAGES:
         for b in blocks(page):
             for e, out in zip(b.examples, got[b.name]):
-                if masked(out) != masked(e.output):
+                if difference(out, e.output) is not None:
                     bad += 1
                     print(f"{page}:{e.line}: $ {e.command}\n  pasted:\n{e.output}  now:\n{out}")
         if not a.check:

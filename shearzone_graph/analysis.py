@@ -12,6 +12,7 @@ combination of replicas are generated from it.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -265,6 +266,13 @@ class SimulationResult:
 
 
 
+def _weighted_mean(values, weights) -> float:
+    """``sum(w v) / sum(w)``, the sum correctly rounded (the same on every CPU: a BLAS ``ddot``
+    sums in the order of the kernel the CPU selects; docs/reproducibility.md)."""
+    w = np.asarray(weights, dtype=float)
+    return math.fsum((w * np.asarray(values, dtype=float)).tolist()) / math.fsum(w.tolist())
+
+
 def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     """Analyse what has run: burn-in, ensemble fields, fits, errors.
 
@@ -333,7 +341,7 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         m = float(omega[0, -1])
         w = np.asarray(lens, dtype=float)
         # the length-weighted mean of omega(0, H) over blocks
-        _, m_err = block_jackknife(surf_blocks[:, 0], lambda mb, wts: np.dot(wts, mb) / wts.sum(),
+        _, m_err = block_jackknife(surf_blocks[:, 0], _weighted_mean,
                                    weights=w)
         m_err = float(m_err)
         bands_used = int(w.sum())

@@ -332,18 +332,6 @@ def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[P
     return written
 
 
-def _refuse_unused_lattice_flags(cfg) -> None:
-    """``margin``/``outer_radius`` shape the free lattice only: refuse them on directed paths."""
-    sc = cfg.scene
-    if sc.paths != "directed":
-        return
-    for field, flag in (("margin", "--margin"), ("outer_radius", "--outer-radius")):
-        v = getattr(sc, field)
-        if v is not None:
-            raise InputError(f"{flag} {v}: directed paths stop at r = R_s, so {field} has no "
-                             f"effect; drop it or use --paths free")
-
-
 def cmd_run(args) -> int:
     from .config import run_config
     from .dynamics import Simulation
@@ -354,7 +342,6 @@ def cmd_run(args) -> int:
     flags.update({"bands": args.bands, "seed": args.seed, "engine": args.engine})
     cfg = run_config(args.config, flags, defaults=DEFAULT_SCENE,
                      default_height_ratio=DEFAULT_HEIGHT_RATIO)
-    _refuse_unused_lattice_flags(cfg)
     replicas = args.replicas if args.replicas is not None else (1 if args.checkpoint else
                                                                  DEFAULT_REPLICAS)
     if replicas > 1 and args.checkpoint:
@@ -870,8 +857,11 @@ def _parent_death_signal():
 
 
 def _run_tool(tool: str, command: str, argv: list[str]) -> int:
-    """``python -m TOOL ARGV`` in the checkout, with the program name ``shearzone COMMAND``.
+    """``python -m TOOL ARGV`` of the checkout, with the program name ``shearzone COMMAND``.
 
+    The tool runs in the caller's working folder, so its relative paths (``--out o/b``) are
+    the user's, as for every other subcommand; the checkout is found through ``PYTHONPATH``,
+    and ``-P`` keeps a folder of the same name in the working folder from shadowing it.
     The tool runs in its own process group, so an interrupt reaches this
     process alone, which passes it on: to a tool that is ready (it answers
     with its own one line), or, while the tool is still starting up, by
@@ -887,6 +877,7 @@ def _run_tool(tool: str, command: str, argv: list[str]) -> int:
     ready = Path(ready_name)
     ready.unlink()
     env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(root), *filter(None, [env.get("PYTHONPATH")])])
     env[PROG_ENV] = f"shearzone {command}"
     env[READY_ENV] = str(ready)
     proc = None
@@ -896,7 +887,7 @@ def _run_tool(tool: str, command: str, argv: list[str]) -> int:
             # the exec, or in an at-fork handler) would leave a started child unknown to
             # this process, to run to its end after "interrupted". Held, it acts below.
             with held():
-                proc = subprocess.Popen([sys.executable, "-m", tool, *argv], cwd=root,
+                proc = subprocess.Popen([sys.executable, "-P", "-m", tool, *argv],
                                         env=env, process_group=0,
                                         preexec_fn=_parent_death_signal())
             rc = proc.wait()
@@ -1083,7 +1074,10 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         # inside the try: a signal that lands while the handlers are (re)installed, just
         # after a caller's ready file appeared, still gets the one line
         _install_signal_handlers()
-        return int(fn() or 0)
+        status = int(fn() or 0)
+        if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
+            sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line
+        return status
     except KeyboardInterrupt as exc:
         global _stopping
         _stopping = True
@@ -1097,9 +1091,18 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         return 128 + int(signum)
     except BrokenPipeError:  # `shearzone export s.sqlite | head`
         # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _stdout_to_devnull()
         return 0
+    except OSError as exc:
+        # a stream or a file that cannot be written (`> /dev/full`, a full disk): one line,
+        # status 1; what was written before stays written
+        stream = isinstance(exc, _StreamError)
+        where = "standard output" if stream else (f"{exc.filename!r}" if exc.filename
+                                                   else "a file")
+        _say(f"{prog}: error: cannot write {where}: {exc.strerror or exc}")
+        if stream:
+            _stdout_to_devnull()
+        return 1
     except Exception as exc:
         try:
             user = _user_errors() + tuple(errors)
@@ -1109,6 +1112,51 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return 2
         raise
+
+
+class _StreamError(OSError):
+    """Standard output could not take what was written to it."""
+
+
+class _GuardedStdout:
+    """``sys.stdout`` of the console script: a failed write or flush raises
+    :class:`_StreamError`, so :func:`guarded` can tell it from a file that failed."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise _StreamError(exc.errno, exc.strerror) from exc
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except OSError as exc:
+            raise _StreamError(exc.errno, exc.strerror) from exc
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _stdout_to_devnull() -> None:
+    """Point stdout at /dev/null, so that the interpreter's flush at exit is quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
+
+
+def _say(line: str) -> None:
+    """``line`` on stderr, if stderr can take it (``2> /dev/full`` cannot)."""
+    try:
+        print(line, file=sys.stderr)
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def _leave_after_interrupt() -> None:
@@ -1142,6 +1190,14 @@ def main(argv=None) -> int:
 
         atexit.register(_leave_after_interrupt)   # first registered, so run last
     _install_signal_handlers(announce=False)      # guarded() below says when it is ready
+    if owns_process:
+        # an ASCII-only terminal or PYTHONIOENCODING=ascii: what cannot be encoded is escaped,
+        # not a UnicodeEncodeError after the work is done
+        for stream in (sys.stdout, sys.stderr):
+            if hasattr(stream, "reconfigure"):
+                stream.reconfigure(errors="backslashreplace")
+        if not isinstance(sys.stdout, _GuardedStdout) and sys.stdout is not None:
+            sys.stdout = _GuardedStdout(sys.stdout)
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv[0] if argv and not argv[0].startswith("-") else None
 
@@ -1165,6 +1221,15 @@ def main(argv=None) -> int:
     if not owns_process:   # called from Python, which carries on after an interrupt
         global _stopping, _interrupt_status
         _stopping, _interrupt_status = False, None
+    else:
+        # The work is done and its status known. A signal from now on would find the
+        # interpreter's teardown, which puts the default action back for every handler set
+        # from Python (not for SIG_IGN), and kill the process with no line (status -15): it
+        # is ignored instead, and the command leaves with its own status, as if it had ended
+        # a moment before the signal. (Masking would not do: numpy's BLAS threads would
+        # take the signal.)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
     return status
 
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from numbers import Integral, Real
@@ -88,11 +89,18 @@ def load_toml(path) -> dict:
     """Parse a TOML file; unreadable, oversized or malformed files raise :class:`ConfigError`."""
     p = Path(path)
     try:
-        size = p.stat().st_size
-        if size > MAX_TOML_BYTES:
-            raise ConfigError(f"{str(p)!r} is {size} bytes, more than a scene or sweep file can "
-                              f"be (limit {MAX_TOML_BYTES})")
-        text = p.read_bytes()
+        mode = p.stat().st_mode
+        if not stat.S_ISREG(mode):
+            # a device (/dev/zero) or a pipe has no size to trust, and a fifo blocks until
+            # something writes to it: a scene or sweep file is a file
+            kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a device, a " \
+                "pipe or a socket)"
+            raise ConfigError(f"{str(p)!r} is {kind}; give a TOML file")
+        with open(p, "rb") as fh:           # read with a bound: the size may have changed
+            text = fh.read(MAX_TOML_BYTES + 1)
+        if len(text) > MAX_TOML_BYTES:
+            raise ConfigError(f"{str(p)!r} is more than {MAX_TOML_BYTES} bytes, more than a "
+                              f"scene or sweep file can be (limit {MAX_TOML_BYTES})")
     except OSError as exc:
         raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
     try:

@@ -34,7 +34,8 @@ from .executor import LocalExecutor
 from .persist import read_checkpoint, write_checkpoint
 from .rules import refresh_rule
 from .scene import Scene
-from .state import TIE_CONVENTIONS, TIE_WEIGHT, BandState, seed_sequence
+from .state import (MAX_BANDS, TIE_CONVENTIONS, TIE_WEIGHT, BandState, check_count,
+                    seed_sequence)
 from .step import step as band_step
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -144,9 +145,11 @@ class Simulation:
         checkpoint_every : float
             Seconds between checkpoints.
         """
-        bands = int(bands)
-        if bands < 0:
-            raise ValueError(f"bands must be >= 0, got {bands}")
+        bands = check_count("bands", bands, 0, MAX_BANDS)
+        if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, float)) \
+                or not checkpoint_every > 0:
+            raise ValueError(f"checkpoint_every must be a number of seconds > 0, "
+                             f"got {checkpoint_every!r}")
         if self.deterministic:
             # alpha = 1: every refresh redraws the same strengths; one band is the answer.
             bands = 1 if self.n == 0 and bands > 0 else 0
@@ -199,9 +202,7 @@ class Simulation:
         int
             Bands this call ran.
         """
-        bands = int(bands)
-        if bands < 1:
-            raise ValueError(f"bands must be >= 1, got {bands}")
+        bands = check_count("bands", bands, 1, MAX_BANDS)
         if self.resumed_at is not None and not self.deterministic and self.n >= bands:
             self.notes.append(
                 f"the checkpoint already holds {self.n} bands"
@@ -324,10 +325,19 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
     >>> res.bands, res.deterministic, res.m
     (1, True, 1.0)
     """
+    bands = check_count("bands", bands, 1, MAX_BANDS)
     if resume and checkpoint and os.path.exists(checkpoint):
         sim = Simulation.load(checkpoint, engine=engine)
         if sim.scene != scene:
             raise ValueError(f"checkpoint {checkpoint!r} holds another scene: {sim.scene}")
+        if rng is not None:
+            asked = seed_sequence(rng)
+            held_seed = (sim.seedseq.entropy, tuple(sim.seedseq.spawn_key))
+            if (asked.entropy, tuple(asked.spawn_key)) != held_seed:
+                raise ValueError(
+                    f"checkpoint {checkpoint!r} holds a run of another seed (entropy "
+                    f"{sim.seedseq.entropy}, spawn key {list(sim.seedseq.spawn_key)}), not "
+                    f"rng={rng!r}; pass rng=None to continue it, or another checkpoint")
     else:
         sim = Simulation(scene, engine=engine, seed=rng, observe=observe, max_blocks=max_blocks)
     sim.run_to(bands, progress=progress, checkpoint=checkpoint)
@@ -379,8 +389,12 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
     -----
     Results do not depend on ``jobs``, the executor or scheduling.
     """
+    bands = check_count("bands", bands, 1, MAX_BANDS)
+    replicas = check_count("replicas", replicas, 1, 10**6)
+    if executor is None:
+        jobs = check_count("jobs", jobs, 1, 10**4)
     ss = seed_sequence(rng)
-    children = ss.spawn(int(replicas))
+    children = ss.spawn(replicas)
     args = [(scene.to_dict(), bands, engine if isinstance(engine, str) else engine.name, c,
              tuple(observe)) for c in children]
     if executor is None:

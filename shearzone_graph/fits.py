@@ -31,6 +31,7 @@ NaN is written as ``null`` in JSON, an empty CSV cell and SQL ``NULL``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -147,13 +148,36 @@ _AWAY = 1e6
 _MAX_ITER = 500
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``sum(a * b)``, correctly rounded (``math.fsum``).
+
+    The fit's sums are exact functions of their terms, not of the BLAS kernel a CPU
+    selects: ``a @ b`` goes through OpenBLAS's ``ddot``, whose summation order differs
+    between kernels (on one AMD EPYC, forcing OpenBLAS's generic kernel moved a fitted
+    ``R_c`` in its 12th digit). docs/reproducibility.md states the contract.
+    """
+    return math.fsum((a * b).tolist())
+
+
+def _gauss(z: np.ndarray) -> np.ndarray:
+    """``exp(-z^2)`` through the C library's ``exp``, element by element.
+
+    numpy's ``exp`` has SIMD implementations chosen by the CPU at run time (AVX-512 on
+    one CPU, the C library's on another), which may differ in the last bit; the C
+    library's ``exp`` is the same function on every CPU.
+    """
+    return np.array([math.exp(-v * v) for v in z.tolist()], dtype=float)
+
+
 def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares fit of :func:`erf_profile` to ``(x, y)`` from ``p0 = (position, width)``.
 
     Levenberg-Marquardt with the analytic Jacobian on the two parameters. It finds the
     minimum ``scipy.optimize.curve_fit`` finds (the unweighted least squares, tested
     against it: a sum of squares no higher), without importing scipy.optimize (0.5 s a
-    process, for the one model the package fits).
+    process, for the one model the package fits). Its arithmetic does not depend on
+    the CPU: sums are correctly rounded and no BLAS, LAPACK or SIMD transcendental is
+    used (docs/reproducibility.md).
 
     Returns
     -------
@@ -191,13 +215,13 @@ def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
         return 0.5 * erfc(z) - y, z
 
     r, z = residual(c, w)
-    S = float(r @ r)
+    S = _dot(r, r)
     lam = 1e-3
     for _ in range(_MAX_ITER):
-        g = k * np.exp(-z * z) / w          # d model / d position; times z: d / d width
+        g = k * _gauss(z) / w          # d model / d position; times z: d / d width
         jw = z * g
-        a11, a12, a22 = float(g @ g), float(g @ jw), float(jw @ jw)
-        b1, b2 = float(g @ r), float(jw @ r)
+        a11, a12, a22 = _dot(g, g), _dot(g, jw), _dot(jw, jw)
+        b1, b2 = _dot(g, r), _dot(jw, r)
         if a11 == 0.0 and a22 == 0.0:        # the model is flat over the data: a stationary point
             return np.array([c, w]), np.full((2, 2), np.inf)
         scale = max(a11, a22)
@@ -211,7 +235,7 @@ def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
                 cn, wn = c + dc, w + dw
             if det > 0 and np.isfinite(cn) and np.isfinite(wn) and wn != 0:
                 rn, zn = residual(cn, wn)
-                Sn = float(rn @ rn)
+                Sn = _dot(rn, rn)
                 if Sn <= S:
                     break
             lam *= 10.0
@@ -234,14 +258,22 @@ def least_squares_erf(x, y, p0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _covariance(x, c, w, S, k):
+    """``(J^T J)^-1 S / dof``, the 2 x 2 inverse written out (no LAPACK: see :func:`_dot`)."""
     z = (x - c) / w
-    g = k * np.exp(-z * z) / w
-    J = np.stack([g, z * g], axis=1)
+    g = k * _gauss(z) / w
+    jw = z * g
     dof = x.size - 2
-    A = J.T @ J
-    if dof <= 0 or not np.isfinite(np.linalg.cond(A)) or np.linalg.cond(A) > 1e15:
+    a11, a12, a22 = _dot(g, g), _dot(g, jw), _dot(jw, jw)
+    det = a11 * a22 - a12 * a12
+    # the condition number of the symmetric A: its eigenvalues' ratio
+    half_trace = 0.5 * (a11 + a22)
+    big = half_trace + math.hypot(0.5 * (a11 - a22), a12)
+    small = det / big if big > 0 else 0.0
+    if dof <= 0 or not (det > 0 and small > 0) or not math.isfinite(big / small) \
+            or big / small > 1e15:
         return np.full((2, 2), np.inf)
-    return np.linalg.inv(A) * (S / dof)
+    s = S / dof
+    return np.array([[a22 / det * s, -a12 / det * s], [-a12 / det * s, a11 / det * s]])
 
 
 def fit_profile(x: ArrayLike, y: ArrayLike, kind: str = "surface") -> ZoneFit:

@@ -26,7 +26,6 @@ rewrites the arcs touching the redrawn sites in one compiled pass (numba, the
 from __future__ import annotations
 
 import functools
-import importlib.util
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,6 +34,7 @@ import scipy.sparse as sp
 from .rules import cost_rule as _cost_rule
 from .scene import Scene
 from .strength import validate_strength
+from ._jit import jit as _jit_decorator, numba_missing
 
 if TYPE_CHECKING:  # pragma: no cover
     import networkx as nx
@@ -174,7 +174,7 @@ def topology(scene: Scene) -> Topology:
 
 def numba_available() -> bool:
     """Whether the compiled kernels can be used (numba importable)."""
-    return importlib.util.find_spec("numba") is not None
+    return numba_missing() is None
 
 
 class RadialCutGraph:
@@ -456,9 +456,7 @@ def _kernels():
     ``tf == 0``), the expression of :meth:`shearzone_graph.rules.CostRule.weights`,
     in the same order of operations, so numpy and numba agree to the bit.
     """
-    from numba import njit
-
-    jit = njit(cache=True, nogil=True, boundscheck=False)
+    jit = _jit_decorator()
     g = globals()
     for name in ('_k_weight', '_k_all_weights', '_k_update'):   # callees first
         if not hasattr(g[name], "py_func"):

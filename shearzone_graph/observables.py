@@ -50,7 +50,6 @@ are exact and a resumed run reproduces an uninterrupted one bit for bit.
 from __future__ import annotations
 
 import functools
-import importlib.util
 from typing import Iterable
 
 import numpy as np
@@ -58,6 +57,7 @@ import numpy as np
 from ._numba_args import readonly
 from .rules import Stencil
 from .scene import Scene
+from ._jit import jit, numba_missing
 
 __all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAccumulator",
            "OBSERVABLES"]
@@ -290,11 +290,10 @@ def _omega2_kernel():
     (each row's few toggles sorted by insertion) instead of one global sort;
     the updates come in another order, with the same sums.
     """
-    if importlib.util.find_spec("numba") is None:
+    if numba_missing():
         return None
-    from numba import njit
 
-    @njit(cache=True, nogil=True, boundscheck=False)
+    @jit()
     def omega2(sites, kb, n_r, n_h):
         k = sites.shape[0]
         end_r = sites[k - 1, 0]
@@ -378,11 +377,10 @@ _NO_BLOCKERS.setflags(write=False)
 @functools.lru_cache(maxsize=None)
 def _knight_kernel():
     """Whether a path has a knight step (``rules.Stencil.is_knight``), compiled; None without numba."""
-    if importlib.util.find_spec("numba") is None:
+    if numba_missing():
         return None
-    from numba import njit
 
-    @njit(cache=True, nogil=True, boundscheck=False)
+    @jit()
     def has_knight(sites):
         for i in range(sites.shape[0] - 1):
             dr = abs(sites[i + 1, 0] - sites[i, 0])
@@ -397,11 +395,10 @@ def _knight_kernel():
 @functools.lru_cache(maxsize=None)
 def _kernels():
     """The compiled :meth:`_BandGeometry.touches_itself` (numba), or None without numba."""
-    if importlib.util.find_spec("numba") is None:
+    if numba_missing():
         return None
-    from numba import njit
 
-    @njit(cache=True, nogil=True, boundscheck=False)
+    @jit()
     def touches_itself(st, wall):
         n = wall.shape[0]
         hit = False

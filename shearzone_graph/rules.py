@@ -24,11 +24,11 @@ ValueError: cost_rule must be one of 'midpoint', 'arrival'; got 'average'
 from __future__ import annotations
 
 import functools
-import importlib.util
 from dataclasses import dataclass, field
 import numpy as np
 
 from ._numba_args import readonly
+from ._jit import jit, numba_missing
 
 __all__ = ["CostRule", "RefreshRule", "Stencil", "StrengthRule", "COST_RULES", "REFRESH_RULES",
            "STENCILS", "PATHS", "cost_rule", "refresh_rule", "stencil", "strength_rule",
@@ -167,11 +167,10 @@ class RefreshRule:
 @functools.lru_cache(maxsize=None)
 def _sites_kernel():
     """:meth:`RefreshRule.sites` compiled (numba; the same sorted unique numbers), or None."""
-    if importlib.util.find_spec("numba") is None:
+    if numba_missing():
         return None
-    from numba import njit
 
-    @njit(cache=True, nogil=True, boundscheck=False)
+    @jit()
     def sites(band, offsets, n_r, n_h):
         # the candidates, then a two-pass counting sort (by h, then stably by r: node
         # order, O(candidates + n_r + n_h), no comparison sort), then the repeats dropped

@@ -263,6 +263,14 @@ class Scene:
             if self.margin is not None:
                 raise ValueError("give margin or outer_radius, not both "
                                  f"(margin={self.margin!r}, outer_radius={o!r})")
+        if self.paths == "directed":
+            # one lattice, one scene: a directed lattice ends at R_s whatever these say, and a
+            # second spelling of it would get another hash, another run key, another scene
+            for f in SCENE_FIELDS:
+                v = getattr(self, f.name)
+                if f.free_only and v is not None:
+                    raise ValueError(f"{f.name}={v!r} shapes the free lattice only: directed "
+                                     "paths stop at r = R_s; drop it or use paths='free'")
         set_("_moves", _moves(self.stencil, self.paths))
         # before anything is allocated: a lattice this machine cannot hold is refused here
         _sizing.refuse_if_too_large(self)

@@ -14,6 +14,9 @@ measured is :func:`shearzone_graph.analysis.analyse`.
 
 from __future__ import annotations
 
+import math
+from numbers import Integral
+
 import numpy as np
 
 from .analysis import seed_record
@@ -23,7 +26,13 @@ from .observables import OBSERVABLES, BlockAccumulator
 from .scene import Scene
 from .strength import strength_from_xi
 
-__all__ = ["BandState", "seed_sequence", "SERIES", "TIE_WEIGHT", "TIE_CONVENTIONS"]
+__all__ = ["BandState", "seed_sequence", "check_count", "MAX_BANDS", "SERIES", "TIE_WEIGHT",
+           "TIE_CONVENTIONS"]
+
+#: The most bands one run is asked for. A band costs at least tens of microseconds on the
+#: smallest lattice, so 10^9 bands are days of work: a larger number is a mistake (10**12
+#: typed for 10**2), not a run.
+MAX_BANDS = 10**9
 
 #: The per-band series every run records (the observables add to these).
 SERIES = ("mean_xi", "cost", "end_r", "end_h", "open_share", "wall")
@@ -35,6 +44,36 @@ TIE_WEIGHT = 2520
 #: ``outer``: only the last tied end (the mirror of ``canonical``; for measuring the side's effect).
 TIE_CONVENTIONS = ("share", "canonical", "outer")
 _TIMINGS = ("solve", "refresh", "observe")
+
+
+def check_count(name: str, value, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int, or a ``ValueError`` naming ``name`` and the value.
+
+    An integral float (``2000.0``, as TOML or a computation may give it) is taken; ``2.5``,
+    ``"10"``, ``True``, NaN and infinities are not.
+
+    Examples
+    --------
+    >>> check_count("bands", 2000.0, 1)
+    2000
+    >>> check_count("bands", 2.5, 1)
+    Traceback (most recent call last):
+    ...
+    ValueError: bands must be an integer, got 2.5
+    """
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        if isinstance(value, (float, np.floating)) and math.isfinite(value) \
+                and float(value).is_integer():
+            value = int(value)
+        else:
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    value = int(value)
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        shown = value if value.bit_length() < 200 else f"an integer of {value.bit_length()} bits"
+        raise ValueError(f"{name} must be <= {maximum}, got {shown}")
+    return value
 
 
 def seed_sequence(rng) -> np.random.SeedSequence:
@@ -106,7 +145,7 @@ class BandState:
         self.scene = scene
         self.engine = get_engine(engine, scene)
         self.engine.check(scene)
-        if ties not in TIE_CONVENTIONS:
+        if not isinstance(ties, str) or ties not in TIE_CONVENTIONS:
             raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
                              f"got {ties!r}")
         self.observe = tuple(observe)
@@ -149,6 +188,10 @@ class BandState:
         if ties not in TIE_CONVENTIONS:
             raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
                              f"got {ties!r}")
+        max_blocks = check_count("max_blocks", max_blocks, 2, 10**4)
+        if isinstance(observe, str):
+            raise ValueError(f"observe must be a collection of names, not the string {observe!r}; "
+                             f"e.g. observe=({observe!r},)")
         bad = [o for o in observe if o not in OBSERVABLES]
         if bad:
             raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")

@@ -23,6 +23,7 @@ import io
 import json
 import math
 import sqlite3
+import stat
 import time
 from hashlib import sha256
 from pathlib import Path
@@ -176,7 +177,20 @@ class ResultStore:
                  timeout: float = 60.0):
         self.path = Path(path)
         self._timeout = timeout
-        exists = self.path.exists() and self.path.stat().st_size > 0
+        try:
+            mode = self.path.stat().st_mode
+        except FileNotFoundError:
+            mode = None
+        except OSError as exc:
+            raise StoreError(f"store {str(self.path)!r} cannot be read: "
+                             f"{exc.strerror or exc}") from None
+        if mode is not None and not stat.S_ISREG(mode):
+            # /dev/null, a fifo, a folder: SQLite cannot keep a database there, and would
+            # write its journal beside it (/dev/null-journal)
+            kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+            raise StoreError(f"store {str(self.path)!r} is {kind}; give a file name "
+                             "(a new one, or a store written before)")
+        exists = mode is not None and self.path.stat().st_size > 0
         if exists:
             self._inspect()
         elif not create or readonly:

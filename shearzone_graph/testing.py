@@ -39,7 +39,7 @@ import numpy as np
 
 from .band import Band, path_cost
 from .engines import engines_for, get_engine, minimal_band
-from .scene import COST_RULES, PATHS, STENCILS, Scene
+from .scene import COST_RULES, PATHS, SCENE_FIELDS, STENCILS, Scene
 from .strength import as_rng, strength_field, validate_strength
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -307,13 +307,15 @@ def random_cases(n: int = 50, rng: SeedLike = None, max_radius: int = 12, max_he
     paths : {"free", "directed"}, optional
         Fix the paths (default: drawn).
     **fixed
-        Further scene fields to fix.
+        Further scene fields to fix. The free lattice's own (``margin``,
+        ``outer_radius``) apply to the cases with free paths.
 
     Returns
     -------
     list of (Scene, ndarray)
         Scenes with a drawn strength field each.
     """
+    free_only = {f.name for f in SCENE_FIELDS if f.free_only}
     rng = as_rng(rng)
     out = []
     for _ in range(n):
@@ -324,6 +326,8 @@ def random_cases(n: int = 50, rng: SeedLike = None, max_radius: int = 12, max_he
                   paths=paths or str(rng.choice(PATHS)),
                   cost_rule=str(rng.choice(COST_RULES)))
         kw.update(fixed)
+        if kw["paths"] == "directed":
+            kw = {k: v for k, v in kw.items() if k not in free_only}
         s = Scene(**kw)
         out.append((s, strength_field(s, rng)))
     return out
@@ -400,17 +404,22 @@ def scenes(max_radius: int = 8, max_height: int = 6, **fixed) -> SearchStrategy:
         v = fixed.get(name, default)
         return v if hasattr(v, "example") or hasattr(v, "map") else st.just(v)
 
-    return st.builds(
-        Scene,
-        split_radius=strat("split_radius", st.integers(1, max_radius)),
-        fill_height=strat("fill_height", st.integers(1, max_height)),
-        disorder=strat("disorder", st.one_of(st.sampled_from([0.0, 0.43, 1.0]),
-                                              st.floats(0.0, 1.0))),
-        stencil=strat("stencil", st.sampled_from(STENCILS)),
-        paths=strat("paths", st.sampled_from(PATHS)),
-        cost_rule=strat("cost_rule", st.sampled_from(COST_RULES)),
-        margin=strat("margin", st.one_of(st.none(), st.integers(1, 4))),
-    )
+    def with_paths(paths: str):
+        # a margin shapes the free lattice only (a directed Scene refuses one)
+        margin = st.one_of(st.none(), st.integers(1, 4)) if paths == "free" else st.none()
+        return st.builds(
+            Scene,
+            split_radius=strat("split_radius", st.integers(1, max_radius)),
+            fill_height=strat("fill_height", st.integers(1, max_height)),
+            disorder=strat("disorder", st.one_of(st.sampled_from([0.0, 0.43, 1.0]),
+                                                  st.floats(0.0, 1.0))),
+            stencil=strat("stencil", st.sampled_from(STENCILS)),
+            paths=st.just(paths),
+            cost_rule=strat("cost_rule", st.sampled_from(COST_RULES)),
+            margin=strat("margin", margin),
+        )
+
+    return strat("paths", st.sampled_from(PATHS)).flatmap(with_paths)
 
 
 def strength_fields(scene: Scene) -> SearchStrategy:

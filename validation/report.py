@@ -21,7 +21,7 @@ from pathlib import Path
 from .common import K_SIGMA, REGISTRY
 from . import entries  # noqa: F401
 
-DOCS_DATA = Path("docs") / "figures" / "validation"
+DOCS_DATA = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 
 
 def fmt(v, e=None):

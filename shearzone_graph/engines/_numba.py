@@ -1,27 +1,11 @@
-"""Shared helpers of the compiled engines: whether numba is there, and one way to compile."""
+"""Shared helpers of the compiled engines: whether numba is there, one way to compile
+(both from :mod:`shearzone_graph._jit`), and the path reader their kernels share."""
 
 from __future__ import annotations
 
-import functools
-import importlib.util
+from .._jit import jit, numba_missing
 
 __all__ = ["numba_missing", "jit", "read_path"]
-
-
-def numba_missing() -> str | None:
-    """``None`` if numba can be imported, else a sentence saying how to get it."""
-    if importlib.util.find_spec("numba") is None:
-        return ("it needs numba, which is not installed "
-                "(pip install 'shearzone-graph[fast]' or pip install numba)")
-    return None
-
-
-@functools.lru_cache(maxsize=None)
-def jit():
-    """The decorator every kernel of the package is compiled with (cached on disk, no GIL)."""
-    from numba import njit
-
-    return njit(cache=True, nogil=True, boundscheck=False)
 
 
 def read_path(succ, source, sink, nodes):

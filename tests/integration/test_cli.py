@@ -130,8 +130,8 @@ BAD = [
     (["--disorder", "lots"], "--disorder", "lots"),
     (["--bands", "0"], "bands", "0"),
     (["--engine", "dag"], "dag", "directed"),
-    (["--paths", "directed", "--margin", "5"], "--margin 5", "directed"),
-    (["--paths", "directed", "--outer-radius", "20"], "--outer-radius 20", "directed"),
+    (["--paths", "directed", "--margin", "5"], "margin=5", "directed"),
+    (["--paths", "directed", "--outer-radius", "20"], "outer_radius=20", "directed"),
 ]
 
 
@@ -309,6 +309,23 @@ def test_bench_subcommand_passes_through(tmp_path, capfd):
     rc = main(["bench", "--sizes", "0", "--out", str(tmp_path / "b")])
     _check_refused(rc, capfd.readouterr().err, "shearzone bench: error:", "--sizes", "0")
     assert not (tmp_path / "b").exists()
+
+
+def test_tools_resolve_relative_paths_against_the_users_folder(tmp_path, monkeypatch, capfd):
+    """``shearzone bench/validate --out REL`` write into the folder the command is typed in,
+    and their "checked before any work" looks there; a folder named like the tool in the
+    user's folder does not shadow the checkout's."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "benchmarks").mkdir()               # the user's own folder of that name
+    (tmp_path / "benchmarks" / "__main__.py").write_text("raise SystemExit(99)\n")
+    before = sorted(p.name for p in REPO.iterdir())
+    assert main(["bench", "--quick", "--sizes", "10", "--out", "o/b"]) == 0
+    assert "wrote o/b/bench_engines.json" in capfd.readouterr().out
+    assert json.loads((tmp_path / "o" / "b" / "bench_engines.json").read_text())
+    (tmp_path / "blocker").write_text("keep\n")
+    rc = main(["validate", "run", "fig1", "--out", "blocker/v"])
+    _check_refused(rc, capfd.readouterr().err, "--out", "blocker")
+    assert sorted(p.name for p in REPO.iterdir()) == before
 
 
 def test_help_and_version(capsys):
@@ -595,11 +612,12 @@ def test_every_shell_example_of_the_docs_is_run():
 @pytest.mark.parametrize("name", [b.name for b in make_cli.all_blocks()])
 def test_doc_example_prints_what_is_pasted(doc_session, name):
     """docs/cli.md and README.md show what the commands print now (`python docs/make_cli.py`
-    pastes it); only timings may differ."""
+    pastes it); only timings may differ, and full-precision numbers to the cross-CPU
+    contract of docs/reproducibility.md."""
     block = next(b for b in doc_session.order if b.name == name)
     for example, got in zip(block.examples, doc_session.outputs(name)):
-        assert make_cli.masked(got) == make_cli.masked(example.output), \
-            f"{example.page}:{example.line}: $ {example.command}\n{got}"
+        why = make_cli.difference(got, example.output)
+        assert why is None, f"{example.page}:{example.line}: $ {example.command}: {why}\n{got}"
 
 
 def test_after_an_interrupt_finalisers_are_quiet(monkeypatch):

@@ -5,7 +5,8 @@
   a budget here fails on a loaded machine and passes a regression on a fast one);
 * docs/api.md is what docs/make_api.py generates from the current docstrings;
 * the runnable examples pasted into docs/reproducibility.md and
-  docs/conformance.md still print exactly the output pasted below them;
+  docs/conformance.md still print the output pasted below them (exactly, but for
+  full-precision numbers, which agree to the cross-CPU contract of that page);
 * the doctests of the public modules pass (as ``python -m doctest`` would run
   them, one test per docstring).
 """
@@ -25,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from shearzone_graph.reproducibility import printout_difference
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
@@ -61,8 +64,9 @@ def test_walkthrough_script(tmp_path, capsys):
     # the committed page is the one the script writes (same seed, same numbers)
     committed = (DOCS / "teaching.md").read_text()
     strip = lambda t: re.sub(r"\]\((?:teaching/)?([0-9a-z_]+\.png)\)", r"](\1)", t)  # noqa: E731
-    assert strip(page) == strip(committed), \
-        "docs/teaching.md is stale: run `python docs/teaching/make_walkthrough.py`"
+    why = printout_difference(strip(page), strip(committed))
+    assert why is None, \
+        f"docs/teaching.md is stale ({why}): run `python docs/teaching/make_walkthrough.py`"
 
 
 def test_api_page_in_sync():
@@ -92,13 +96,14 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
         buf = io.StringIO()
         with redirect_stdout(buf):
             exec(compile(code, f"docs/{page}", "exec"), namespace)
-        assert buf.getvalue() == want, f"docs/{page}: example output changed:\n{buf.getvalue()}"
+        why = printout_difference(buf.getvalue(), want)
+        assert why is None, f"docs/{page}: example output changed ({why}):\n{buf.getvalue()}"
 
 
 # --- doctests ------------------------------------------------------------------------------
 MODULES = ["scene", "rules", "strength", "graph", "engines.registry", "testing", "fits", "stats",
            "dynamics", "config", "store", "sweep", "observables", "continuum.rays",
-           "continuum.discretised", "continuum.asymptotes", "cli"]
+           "continuum.discretised", "continuum.asymptotes", "cli", "reproducibility"]
 
 # Docstring examples that are wrong in the package (reported, not edited here).
 

@@ -386,10 +386,15 @@ def test_store_under_a_file_is_reported(grid, tmp_path, capsys):
 # --- interrupts at start-up and mid-work, every subcommand ----------------------------------
 def _command(name, tmp_path, grid):
     cli = [sys.executable, "-m", "shearzone_graph.cli"]
+    # the sweep of the fault tests' grid can end within 1.5 s on a fast machine: here its
+    # runs are long enough to be interrupted mid-work
+    long_grid = tmp_path / "long.toml"
+    long_grid.write_text(GRID.replace("bands = 300", "bands = 100000"))
     return {
         "run": [*cli, "run", "--split-radius", "12", "--fill-height", "6", "--bands", "100000",
                 "--out", str(tmp_path / "run")],
-        "sweep": [*cli, "sweep", str(grid), "--store", str(tmp_path / "s.sqlite"), "--jobs", "2"],
+        "sweep": [*cli, "sweep", str(long_grid), "--store", str(tmp_path / "s.sqlite"),
+                  "--jobs", "2"],
         "continuum": [*cli, "continuum", "--out", str(tmp_path / "c.csv"), "--jobs", "1"],
         "validate": [*cli, "validate", "run", "fig2", "--out", str(tmp_path / "v"), "--jobs",
                      "1"],

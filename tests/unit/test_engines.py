@@ -82,7 +82,8 @@ def test_hand_solved_closed():
     u[0, :] = 0.0
     u[1, 0] = u[2, 0] = 1.0
     for paths in ["directed", "free"]:
-        s = Scene(split_radius=3, fill_height=2, paths=paths, cost_rule="arrival", margin=1)
+        s = Scene(split_radius=3, fill_height=2, paths=paths, cost_rule="arrival",
+                  margin=1 if paths == "free" else None)
         uu = u if paths == "directed" else np.vstack([u, np.full((1, 3), 100.0)])
         for e, b in all_bands(s, uu).items():
             assert b.cost == 2.0 and b.kind == "closed" and b.end in [(0, 0), (0, 1)], (paths, e)
@@ -170,7 +171,7 @@ def test_raising_off_band_keeps_cost_lowering_never_raises(case, data):
 @given(scenes_and_fields(paths="free"))
 def test_free_le_directed_and_16_le_8(case):
     scene, u = case
-    directed = scene.replace(paths="directed")
+    directed = scene.replace(paths="directed", margin=None, outer_radius=None)
     ud = u[: directed.shape[0]]
     assert minimal_band(scene, u).cost <= minimal_band(directed, ud).cost * (1 + 1e-12)
     s8, s16 = scene.replace(stencil=8), scene.replace(stencil=16)

@@ -246,3 +246,79 @@ def test_store_write_locked_by_another_writer_is_a_store_error(good_store, tmp_p
         finally:
             other.execute("ROLLBACK")
             other.close()
+
+
+# --- run options at the API boundary ---------------------------------------------------------
+TINY = Scene(split_radius=4, fill_height=2)
+
+
+def _valid_count(value, lo, hi):
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, np.integer)):
+        return lo <= int(value) <= hi
+    if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        return lo <= int(value) <= hi
+    return False
+
+
+@settings(max_examples=60, deadline=None)
+@given(field=st.sampled_from(["bands", "max_blocks"]), value=junk)
+def test_simulate_refuses_junk_run_options_naming_the_field(field, value):
+    """``bands=2.5`` ran 2 bands, ``"10"`` and ``True`` were taken, NaN said "cannot convert
+    float NaN to integer", ``max_blocks=-3`` moved the burn-in: each is a ValueError naming
+    the field now, and a valid value runs."""
+    kw = {"bands": 3, field: value}
+    lo, hi = (1, 5) if field == "bands" else (2, 10**4)
+    if _valid_count(value, lo, hi):
+        assert simulate(TINY, progress=False, rng=0, **kw).bands == (int(value) if field ==
+                                                                      "bands" else 3)
+        return
+    if field == "bands" and _valid_count(value, 6, 10**9):
+        return                                  # valid, but too long to run in a test
+    with pytest.raises(ValueError, match=field):
+        simulate(TINY, progress=False, rng=0, **kw)
+
+
+def test_run_options_refused_at_every_entry_point():
+    from shearzone_graph import Simulation, run_replicas
+
+    for call, field in [(lambda: simulate(TINY, bands=10**30, progress=False), "bands"),
+                        (lambda: Simulation(TINY, seed=0).run(2.5), "bands"),
+                        (lambda: Simulation(TINY, seed=0).run_to(float("nan")), "bands"),
+                        (lambda: Simulation(TINY, seed=0).run(2, checkpoint_every=-1),
+                         "checkpoint_every"),
+                        (lambda: Simulation(TINY, seed=0, max_blocks=1.5), "max_blocks"),
+                        (lambda: simulate(TINY, bands=3, observe="omega"), "observe"),
+                        (lambda: run_replicas(TINY, bands=3, replicas=0), "replicas"),
+                        (lambda: run_replicas(TINY, bands=3, replicas=2, jobs=True), "jobs"),
+                        (lambda: run_replicas(TINY, bands="3"), "bands")]:
+        with pytest.raises(ValueError, match=field):
+            call()
+
+
+def test_resume_with_another_seed_is_refused(tmp_path):
+    from shearzone_graph import Simulation
+
+    ck = str(tmp_path / "ck.npz")
+    sim = Simulation(TINY, seed=1)
+    sim.run(10, progress=False)
+    sim.save(ck)
+    with pytest.raises(ValueError, match="another seed"):
+        simulate(TINY, bands=20, rng=2, checkpoint=ck, resume=True, progress=False)
+    # the same seed, or none, continues it
+    assert simulate(TINY, bands=20, rng=1, checkpoint=ck, resume=True, progress=False).bands == 20
+    assert simulate(TINY, bands=25, checkpoint=ck, resume=True, progress=False).bands == 25
+
+
+def test_config_that_is_a_device_a_fifo_or_a_folder_is_refused_unread(tmp_path):
+    """``run -c /dev/zero`` was OOM-killed (the size cap trusted st_size, 0 for a device), and
+    a fifo with no writer blocks its reader: each is refused by its kind, before any read."""
+    import os
+
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    for path, words in [("/dev/zero", "not a regular file"), ("/dev/null", "not a regular file"),
+                        (str(fifo), "not a regular file"), (str(tmp_path), "a folder")]:
+        with pytest.raises(ConfigError, match=words):
+            load_toml(path)

@@ -332,7 +332,7 @@ def test_fused_reverse_rule_equals_its_parts(nb, paths, rule, stencil):
     n_tied = n_fallback = 0
     for alpha in (0.0, 0.5, 1.0):
         s = Scene(split_radius=12, fill_height=7, disorder=alpha, paths=paths, cost_rule=rule,
-                  stencil=stencil, margin=2)
+                  stencil=stencil, margin=2 if paths == "free" else None)
         for _ in range(5):
             g = RadialCutGraph(s, strength_field(s, rng))
             eng = IncrementalEngine()

@@ -11,6 +11,14 @@ from shearzone_graph.observables import BlockAccumulator
 from shearzone_graph.testing import scenes_and_fields
 
 
+def _scene(**fields) -> Scene:
+    """A Scene from drawn fields; a margin drawn for directed paths is dropped (it shapes the
+    free lattice only, and a directed Scene refuses it)."""
+    if fields.get("paths") == "directed":
+        fields["margin"] = None
+    return Scene(**fields)
+
+
 @given(scenes_and_fields(paths="directed", max_radius=12, max_height=10))
 def test_directed_rule_equals_flood_fill(case):
     scene, u = case
@@ -215,7 +223,7 @@ def test_accumulation_equals_flood_fill_on_engine_bands_brute_force():
     rng = np.random.default_rng(11)
     kinds = {"open": 0, "closed": 0, "wall": 0}
     for _ in range(120):
-        s = Scene(split_radius=int(rng.integers(2, 30)), fill_height=int(rng.integers(1, 40)),
+        s = _scene(split_radius=int(rng.integers(2, 30)), fill_height=int(rng.integers(1, 40)),
                   disorder=float(rng.choice([0.0, 0.5, 1.0])),
                   paths=str(rng.choice(["free", "directed"])), stencil=int(rng.choice([8, 16])),
                   cost_rule=str(rng.choice(["midpoint", "arrival"])),
@@ -273,7 +281,7 @@ def test_accumulation_equals_flood_fill_on_random_walks():
     rng = np.random.default_rng(3)
     row_rule = 0
     for _ in range(600):
-        s = Scene(split_radius=int(rng.integers(2, 9)), fill_height=int(rng.integers(1, 7)),
+        s = _scene(split_radius=int(rng.integers(2, 9)), fill_height=int(rng.integers(1, 7)),
                   stencil=int(rng.choice([8, 16])), paths=str(rng.choice(["free", "directed"])),
                   margin=int(rng.integers(1, 4)))
         p = _random_walk_band(s, rng)

@@ -15,8 +15,17 @@ def test_defaults_and_derived_lattice():
 
 
 def test_directed_lattice_stops_at_split_radius():
-    s = Scene(split_radius=20, fill_height=10, paths="directed", margin=7)
+    s = Scene(split_radius=20, fill_height=10, paths="directed")
     assert s.r_max == 20 and s.shape == (21, 11)
+
+
+@pytest.mark.parametrize("field, value", [("margin", 3), ("outer_radius", 25)])
+def test_a_directed_scene_refuses_the_free_lattice_s_fields(field, value):
+    """The same directed lattice with and without a margin would be two scenes (two hashes,
+    two run keys, two rows of a sweep): refused, naming the field and the value."""
+    with pytest.raises(ValueError, match=rf"{field}={value}.*directed paths stop at r = R_s"):
+        Scene(split_radius=20, fill_height=10, paths="directed", **{field: value})
+    assert Scene(split_radius=20, fill_height=10, **{field: value}).paths == "free"
 
 
 def test_outer_wall_and_margin():
