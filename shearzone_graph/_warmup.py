@@ -32,7 +32,11 @@ ENGINE_RUNS = ((("scipy", "free"), ("incremental", "free"), ("incremental", "dir
 #: Modules whose byte code is written in the second half (the test extras are optional).
 IMPORTS = ("scipy.optimize", "scipy.sparse.csgraph", "scipy.stats", "scipy.integrate", "pandas",
            "matplotlib.pyplot", "networkx", "tqdm", "hypothesis", "pyarrow.parquet", "psutil",
-           "dask.distributed", "skimage.graph", "pytest", "xdist")
+           "dask.distributed", "skimage.graph", "pytest", "xdist",
+           # the teaching notebook's run (tests/integration/test_docs.py): the executor and its
+           # kernel, which starts in a process of its own
+           "jupytext", "nbclient", "ipykernel.ipkernel", "ipykernel.zmqshell",
+           "matplotlib_inline.backend_inline")
 
 
 #: What the fork server of a local pool runs before it forks its workers
