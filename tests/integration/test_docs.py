@@ -1,8 +1,11 @@
 """The docs are generated from code: check that the generators run and the examples hold.
 
-* the teaching walk-through script runs (into a temporary folder) and writes
-  non-empty PNGs and its page (its time is a benchmark's business, not a test's:
-  a budget here fails on a loaded machine and passes a regression on a fast one);
+* the teaching walk-through, a notebook kept as jupytext's percent format
+  (docs/teaching/walkthrough.py), runs in a Jupyter kernel of this interpreter
+  without an error, writes non-empty PNGs (into a temporary folder), and the
+  committed docs/teaching.md is the page written from it (its time is a
+  benchmark's business, not a test's: a budget here fails on a loaded machine
+  and passes a regression on a fast one);
 * docs/api.md is what docs/make_api.py generates from the current docstrings;
 * the runnable examples pasted into docs/reproducibility.md and
   docs/conformance.md still print exactly the output pasted below them;
@@ -19,7 +22,6 @@ import io
 import re
 import subprocess
 import sys
-import warnings
 from contextlib import redirect_stdout
 from pathlib import Path
 
@@ -39,26 +41,46 @@ def _run(*args, timeout=120):
                                "MPLBACKEND": "Agg"})
 
 
-def test_walkthrough_script(tmp_path, capsys):
-    # in this process: the script's imports are this suite's, and the figures are its work
+def _load_generator():
     spec = importlib.util.spec_from_file_location("make_walkthrough",
                                                   DOCS / "teaching" / "make_walkthrough.py")
     script = importlib.util.module_from_spec(spec)
-    with warnings.catch_warnings():
-        # the page teaches the public API: nothing the package calls deprecated
-        warnings.filterwarnings("error", message="shearzone_graph", category=DeprecationWarning)
-        spec.loader.exec_module(script)
-        assert script.main(["--out", str(tmp_path)]) == 0
-    assert capsys.readouterr().out.startswith(f"wrote 5 PNGs to {tmp_path}")
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_walkthrough_kernel_is_this_interpreter():
+    # not whatever "python3" kernelspec the machine has: the kernel is ipykernel on the
+    # interpreter (and so the environment) running the tests
+    km = _load_generator()._kernel_manager_class()()
+    assert km.kernel_spec.argv[:3] == [sys.executable, "-m", "ipykernel_launcher"]
+
+
+def test_walkthrough_notebook(tmp_path, capsys):
+    # the notebook docs/teaching/walkthrough.py, converted by jupytext and run by nbclient in a
+    # kernel of this interpreter (the package's DeprecationWarnings are errors there: the page
+    # teaches the public API); the generator writes the PNGs, the page and the executed notebook
+    import nbformat
+
+    script = _load_generator()
+    executed = tmp_path / "walkthrough.ipynb"
+    assert script.main(["--out", str(tmp_path), "--ipynb", str(executed)]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote 5 PNGs to {tmp_path.resolve()}")
+    nb = nbformat.read(executed, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert code and all(c.execution_count for c in code), "a code cell did not run"
+    errors = [o for c in code for o in c.outputs if o.output_type == "error"]
+    assert not errors, errors
     for name in PNGS:
         p = tmp_path / name
         assert p.exists(), f"{name} not written"
         assert p.stat().st_size > 1000, f"{name} is (nearly) empty"
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{name} is not a PNG"
+    assert script.pictures(nb) == PNGS, "the notebook does not show the pictures it saves"
     page = (tmp_path / "teaching.md").read_text()
     for name in PNGS:
         assert f"]({name})" in page, f"the page does not show {name}"
-    # the committed page is the one the script writes (same seed, same numbers)
+    # the committed page is the one written from the notebook (same seed, same numbers)
     committed = (DOCS / "teaching.md").read_text()
     strip = lambda t: re.sub(r"\]\((?:teaching/)?([0-9a-z_]+\.png)\)", r"](\1)", t)  # noqa: E731
     assert strip(page) == strip(committed), \
