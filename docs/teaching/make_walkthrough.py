@@ -17,7 +17,7 @@ errors (the page teaches the public API), and writes the page from the run:
   each saved file with its name and text alternative in the output's metadata).
 
 Standard error (a library's first-run notice, say) is not part of the page. A cell that raises
-stops the run with the cell and its traceback. It takes a few seconds (matplotlib Agg, no display).
+stops the run with the cell and its traceback. It takes a few seconds and needs no display.
 """
 
 from __future__ import annotations
@@ -55,7 +55,8 @@ def read_notebook(source: Path = SOURCE):
 def _kernel_manager_class():
     """A kernel manager whose kernel is ipykernel on this interpreter, not a kernelspec found on
     the machine (a ``python3`` spec may name another Python, or none); on Linux it talks to the
-    kernel over Unix sockets in Jupyter's private runtime folder rather than over local TCP."""
+    kernel over Unix sockets in Jupyter's private runtime folder rather than over local TCP
+    (where their path is short enough)."""
     from ipykernel.kernelspec import RESOURCES, get_kernel_dict
     from jupyter_client.kernelspec import KernelSpec
     from jupyter_client.manager import AsyncKernelManager
@@ -64,13 +65,13 @@ def _kernel_manager_class():
     class ThisInterpreter(AsyncKernelManager):
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
-            if sys.platform.startswith("linux"):
-                # the sockets beside the connection file, by absolute path (the kernel runs
-                # in the notebook's folder); removed at shutdown
-                runtime = jupyter_runtime_dir()
-                os.makedirs(runtime, mode=0o700, exist_ok=True)
+            # the sockets in the runtime folder, by absolute path (the kernel runs in the
+            # notebook's folder), removed at shutdown; a Unix socket's path has at most 107 bytes
+            ipc = os.path.join(jupyter_runtime_dir(), f"kernel-{uuid.uuid4().hex[:12]}-ipc")
+            if sys.platform.startswith("linux") and len(os.fsencode(ipc)) < 100:
+                os.makedirs(os.path.dirname(ipc), mode=0o700, exist_ok=True)
                 self.transport = "ipc"
-                self.ip = os.path.join(runtime, f"kernel-{uuid.uuid4()}-ipc")
+                self.ip = ipc
 
         @property
         def kernel_spec(self):
