@@ -45,9 +45,8 @@ def run(rs, bands, stencil, engine, seed):
 def recommend(df):
     """Cheapest (stencil, R_s, bands) meeting each relative accuracy in R_c/R_s, robustly.
 
-    A configuration qualifies only if every engine's run of it and every longer
-    run at the same R_s and stencil meet the target (single runs can be lucky:
-    engines that break exact ties differently give different band sequences).
+    A configuration qualifies only if every run of it and every longer run at the
+    same R_s and stencil meet the target (a single run can be lucky).
     """
     rec = []
     trials = df[df["role"] == "trial"]

@@ -152,3 +152,22 @@ def test_doctest(test):
         np.set_printoptions(**state)
     res = runner.summarize(verbose=False)
     assert res.failed == 0, buf.getvalue()
+
+
+# --- statements that the band rule made false ------------------------------------------------
+#: Phrases saying that engines break ties on their own, or give other trajectories: the model
+#: defines one band per field, and every engine returns it (docs/model.md).
+STALE = [r"engines?\s+(?:that\s+)?breaks?\s+(?:exact\s+)?ties\s+differently",
+         r"break\s+them\s+differently", r"same\s+ensemble,\s+not\s+the\s+same\s+trajectory",
+         r"compared\s+by\s+cost,\s+never\s+by\s+node\s+lists",
+         r"different\s+\(equally\s+valid\)\s+realisations"]
+
+
+def test_no_page_says_engines_break_ties_differently():
+    assert re.search(STALE[0], "engines that break exact ties differently give", re.I)
+    texts = [ROOT / "README.md", *DOCS.glob("*.md"), *DOCS.glob("teaching/*.py"),
+             *(ROOT / "shearzone_graph").rglob("*.py"), *(ROOT / "benchmarks").glob("*.py"),
+             *(ROOT / "validation").glob("*.py"), *(ROOT / "validation").glob("*.md")]
+    found = [f"{p.relative_to(ROOT)}: {m.group(0)!r}" for p in texts
+             for pat in STALE for m in re.finditer(pat, p.read_text(), re.I | re.S)]
+    assert found == []
