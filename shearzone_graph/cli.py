@@ -44,6 +44,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from . import budget
 from ._signals import held
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE", "InputError", "Parser", "tool_prog",
@@ -187,7 +188,46 @@ def writable_folder(path, flag: str, create: bool = True) -> Path:
     return p
 
 
-def writable_file(path, flag: str, suffixes: Sequence[str] | None = None) -> Path:
+#: What :func:`file_kind` calls each kind of file, for messages.
+FILE_KINDS = {"empty": "an empty file", "sqlite": "an SQLite database (a result store?)",
+              "zip": "a zip or .npz archive (a checkpoint?)", "png": "a PNG image",
+              "parquet": "a Parquet table", "json": "a JSON document", "text": "a text file",
+              "binary": "a binary file"}
+
+
+def file_kind(path) -> str:
+    """What an existing regular file is, from its first bytes: a key of :data:`FILE_KINDS`."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if not head:
+        return "empty"
+    for magic, kind in ((b"SQLite format 3\x00", "sqlite"), (b"PK\x03\x04", "zip"),
+                        (b"\x89PNG\r\n\x1a\n", "png"), (b"PAR1", "parquet")):
+        if head.startswith(magic):
+            return kind
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:      # not merely a character cut at the 4096th byte
+            return "binary"
+        text = head[:exc.start].decode("utf-8")
+    if "\x00" in text:
+        return "binary"
+    return "json" if text.lstrip().startswith(("{", "[")) else "text"
+
+
+def _same_path(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.abspath(a) == os.path.abspath(b)
+
+
+def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
+                  replaces: Sequence[str] | None = None,
+                  others: dict | None = None) -> Path:
     """Make sure a file can be written at ``path`` (its folder is created if missing).
 
     Parameters
@@ -197,6 +237,13 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None) -> Pat
         The option the path came from, named in the error.
     suffixes : sequence of str, optional
         Accepted file name endings (``".csv"``); anything else is refused.
+    replaces : sequence of str, optional
+        The kinds of existing file (:func:`file_kind`) the command may write over, e.g.
+        ``("json",)``; an existing file of another kind is refused and left as it is.
+        ``None``: any regular file.
+    others : dict, optional
+        ``{description: path}`` of the command's other inputs and outputs; ``path`` may be
+        none of them (``--json`` pointed at the run's own ``result.json``).
 
     Returns
     -------
@@ -212,6 +259,22 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None) -> Pat
                          f"({str(p)!r}); use {' or '.join(suffixes)}")
     if p.exists() and p.is_dir():
         raise InputError(f"{flag}: {str(p)!r} is a folder, not a file")
+    if p.exists() and not p.is_file():
+        # a device or a fifo: the atomic rename would replace the node itself (/dev/null)
+        raise InputError(f"{flag}: {str(p)!r} is not a regular file (a device or a pipe); "
+                         "give a file name")
+    for what, q in (others or {}).items():
+        if q is not None and _same_path(p, Path(q)):
+            raise InputError(f"{flag}: {str(p)!r} is also {what}; give another path")
+    if replaces is not None and p.is_file():
+        try:
+            kind = file_kind(p)
+        except OSError as exc:
+            raise InputError(f"{flag}: cannot read {str(p)!r}: {exc.strerror or exc}") from None
+        if kind != "empty" and kind not in replaces:
+            want = " or ".join(FILE_KINDS[k].split(" (")[0] for k in replaces)
+            raise InputError(f"{flag}: {str(p)!r} exists and is {FILE_KINDS[kind]}, not "
+                             f"{want}; it is left as it is: give another path")
     writable_folder(p.parent if str(p.parent) else Path("."), flag)
     return p
 
@@ -285,6 +348,21 @@ def format_summary(res, wall: float) -> str:
     return "\n".join(lines)
 
 
+#: The files ``shearzone run`` writes into ``--out`` (and into each ``replica_i``).
+RUN_FILES = ("result.json", "surface_profile.csv", "axis_profile.csv", "field.csv", "bands.csv",
+             "figure.png")
+
+
+def _run_outputs(out: Path, replicas: int) -> dict:
+    """``{description: path}`` of every file ``shearzone run --out OUT`` writes."""
+    outs = {f"the run's {name} (--out)": out / name for name in RUN_FILES}
+    if replicas > 1:
+        for i in range(replicas):
+            outs.update({f"replica {i}'s {name} (--out)": out / f"replica_{i}" / name
+                         for name in RUN_FILES})
+    return outs
+
+
 def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[Path]:
     """result.json, the CSV tables and figure.png, each written atomically."""
     import numpy as np
@@ -349,8 +427,12 @@ def cmd_run(args) -> int:
     if replicas > 1 and cfg.bands // replicas < 2:
         raise InputError(f"--bands: {cfg.bands} bands cannot be split into {replicas} replicas "
                          "of at least 2 bands; give more bands or fewer --replicas")
-    json_path = writable_file(args.json, "--json") if args.json else None
-    ckpt = writable_file(args.checkpoint, "--checkpoint") if args.checkpoint else None
+    outputs = _run_outputs(Path(args.out), replicas)
+    json_path = writable_file(args.json, "--json", replaces=("json",),
+                              others={**outputs, "the --checkpoint": args.checkpoint}
+                              ) if args.json else None
+    ckpt = writable_file(args.checkpoint, "--checkpoint", replaces=("zip",),
+                         others=outputs) if args.checkpoint else None
     made_out = not Path(args.out).exists()
     out = writable_folder(args.out, "--out")
     if replicas > 1:
@@ -368,8 +450,10 @@ def cmd_run(args) -> int:
             log.info("resuming %s at band %d", ckpt, sim.n)
         else:
             sim = Simulation(cfg.scene, engine=cfg.engine, seed=cfg.seed)
-        log.info("running %s bands on %s", cfg.bands, cfg.engine)
         t0 = time.perf_counter()
+        if not sim.deterministic:
+            _weigh(args, budget.probe(sim, max(cfg.bands - sim.n, 0)))
+        log.info("running %s bands on %s", cfg.bands, cfg.engine)
         try:
             sim.run_to(cfg.bands, progress=_show_progress(args),
                        checkpoint=str(ckpt) if ckpt else None)
@@ -402,6 +486,32 @@ def cmd_run(args) -> int:
 DEFAULT_REPLICAS = 4
 
 
+class _LazySimulation:
+    """A :class:`~shearzone_graph.Simulation` built on first use (a probe of a certainly short
+    run never builds one); ``scene`` and ``engine`` without building."""
+
+    def __init__(self, make):
+        self._make, self._sim = make, None
+
+    def __getattr__(self, name):
+        if self._sim is None:
+            self._sim = self._make()
+        return getattr(self._sim, name)
+
+
+def _weigh(args, cost) -> None:
+    """Refuse a run estimated beyond ``budget.LIMIT_HOURS`` unless ``--long``; say the
+    estimate of one beyond ``budget.SAY_SECONDS``."""
+    if not cost.measured:
+        return
+    if cost.seconds > budget.LIMIT_HOURS * 3600 and not args.long:
+        raise InputError(f"--bands: this run would take {cost.describe()}, more than "
+                         f"{budget.LIMIT_HOURS:g} h; ask for fewer bands, or pass --long to run "
+                         "it anyway (with --checkpoint an interrupted run loses nothing)")
+    if cost.seconds > budget.SAY_SECONDS and args.verbosity >= 0:
+        print(f"estimate {cost.describe()}", file=sys.stderr, flush=True)
+
+
 def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path) -> int:
     """``shearzone run`` with independent replicas: means and the replicas' spread.
 
@@ -417,6 +527,14 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
              args.jobs)
     t0 = time.perf_counter()
     try:
+        if cfg.scene.disorder < 1:
+            from .dynamics import Simulation
+
+            # a run like the replicas', timed and thrown away (it builds only when needed)
+            probe = _LazySimulation(lambda: Simulation(cfg.scene, engine=cfg.engine,
+                                                       seed=cfg.seed))
+            _weigh(args, budget.probe(probe, per, runs=replicas, workers=args.jobs))
+            del probe
         comb, results = run_replicas(cfg.scene, bands=per, replicas=replicas, engine=cfg.engine,
                                      rng=cfg.seed, jobs=args.jobs)
     except BaseException:
@@ -507,6 +625,10 @@ def _add_run(sub, common) -> None:
                         "short runs (up to ~1.5x, docs/accuracy.md)")
     g.add_argument("--jobs", type=int_at_least(1), default=1, metavar="J",
                    help="worker processes for the replicas (default 1)")
+    g.add_argument("--long", action="store_true",
+                   help="run even if the run is estimated to take more than "
+                        f"{budget.LIMIT_HOURS:g} h (the estimate is printed before a run "
+                        f"of more than {budget.SAY_SECONDS:g} s)")
     g.add_argument("--checkpoint", metavar="PATH",
                    help="checkpoint file: written during the run, continued if it exists "
                         "(one run: --replicas 1)")
@@ -600,7 +722,9 @@ def cmd_export(args) -> int:
                 raise InputError(f"--out: cannot export to {suffix or 'a file without a suffix'}"
                                  f" ({args.out!r}); use .csv or .parquet")
             fmt = EXPORT_FORMATS[suffix]
-        out = writable_file(args.out, "--out")
+        out = writable_file(args.out, "--out",
+                            replaces=("parquet",) if fmt == "parquet" else ("text",),
+                            others={"the store being exported": store_path})
     fmt = fmt or "csv"
     if fmt == "parquet":
         if out is None:
@@ -674,7 +798,7 @@ def cmd_continuum(args) -> int:
     if args.min == args.max and args.num > 1:
         raise InputError(f"--min = --max = {args.min:g} is an empty range for --num "
                          f"{args.num}; give --num 1 or a wider range")
-    out = writable_file(args.out, "--out", suffixes=(".csv",))
+    out = writable_file(args.out, "--out", suffixes=(".csv",), replaces=("text",))
     heights = [float(h) for h in np.linspace(args.min, args.max, args.num)]
     bar = None
     if _show_progress(args):

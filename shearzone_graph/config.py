@@ -141,8 +141,13 @@ def _check_seed(seed, where: str) -> int:
 
 
 def _check_bands(bands, where: str) -> int:
+    from .state import MAX_BANDS
+
     if isinstance(bands, bool) or not isinstance(bands, Integral) or bands < 1:
         raise ConfigError(f"{where}: bands must be an integer >= 1, got {bands!r}")
+    if bands > MAX_BANDS:
+        raise ConfigError(f"{where}: bands must be <= {MAX_BANDS} (days of work even on the "
+                          f"smallest lattice), got {bands}")
     return int(bands)
 
 

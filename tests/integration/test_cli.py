@@ -704,3 +704,93 @@ def test_a_read_only_output_folder_is_refused_before_any_work(readonly_dir, capf
         rc = main(argv)
         _check_refused(rc, capfd.readouterr().err, flag, ro)
     assert list(readonly_dir.iterdir()) == []
+
+
+# --- outputs that would overwrite another output ---------------------------------------------
+def test_an_output_path_that_is_another_output_or_another_kind_of_file_is_refused(tmp_path,
+                                                                                  capsys):
+    """``--json o/result.json`` replaced the full record with the headline numbers; ``--json``
+    could also destroy the run's checkpoint or a result store, and ``export -o`` the store it
+    reads. Each is refused before any work, naming the flag and the path, and nothing changes."""
+    import hashlib
+
+    store = tmp_path / "s.sqlite"
+    grid = tmp_path / "g.toml"
+    grid.write_text("[sweep]\nR_s = [6]\nH = 3\nbands = 20\n")
+    assert main(["sweep", str(grid), "--store", str(store), "-q"]) == 0
+    ck = tmp_path / "ck.npz"
+    assert main(["run", *SMALL, "--replicas", "1", "--out", str(tmp_path / "c"),
+                 "--checkpoint", str(ck), "-q", "--no-figure"]) == 0
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "result.json").write_text('{"earlier": true}\n')
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    digest = lambda: {p.name: hashlib.sha256(p.read_bytes()).hexdigest()  # noqa: E731
+                      for p in (store, ck, out / "result.json")}
+    before = digest()
+    o = ["--out", str(out)]
+    for argv, words in [
+            (["run", *SMALL, *o, "--json", str(out / "result.json")], ("--json", "result.json",
+                                                                       "--out")),
+            (["run", *SMALL, "--replicas", "2", *o, "--json",
+              str(out / "replica_1" / "field.csv")],
+             ("--json", "replica 1")),
+            (["run", *SMALL, *o, "--json", str(store)], ("--json", "SQLite")),
+            (["run", *SMALL, *o, "--json", str(ck)], ("--json", "zip")),
+            (["run", *SMALL, *o, "--json", str(fifo)], ("--json", "not a regular file")),
+            (["run", *SMALL, "--replicas", "1", *o, "--checkpoint", str(tmp_path / "k.npz"),
+              "--json", str(tmp_path / "k.npz")], ("--json", "--checkpoint")),
+            (["run", *SMALL, "--replicas", "1", *o, "--checkpoint", str(store)],
+             ("--checkpoint", "SQLite")),
+            (["run", *SMALL, "--replicas", "1", *o, "--checkpoint", str(out / "result.json")],
+             ("--checkpoint", "result.json")),
+            (["export", str(store), "-o", str(out / "result.json"), "--format", "csv"],
+             ("--out", "JSON")),
+            (["continuum", "--out", str(ck.with_suffix(".csv")), "--num", "1"], ()),
+    ]:
+        if argv[0] == "continuum":       # a CSV path that holds a store (renamed)
+            ck.with_suffix(".csv").write_bytes(store.read_bytes())
+            words = ("--out", "SQLite")
+        rc = main(argv)
+        _check_refused(rc, capsys.readouterr().err, *words)
+    assert digest() == before
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    # the same command's own kind of file is rewritten as before
+    assert main(["run", *SMALL, *o, "--json", str(tmp_path / "h.json"), "-q",
+                 "--no-figure"]) == 0
+    assert main(["run", *SMALL, *o, "--json", str(tmp_path / "h.json"), "-q",
+                 "--no-figure"]) == 0
+
+
+def test_a_run_of_days_is_refused_unless_asked_and_a_long_one_is_announced(tmp_path, capsys,
+                                                                           monkeypatch):
+    """``run --bands 10**12`` computed until it was killed: beyond MAX_BANDS the number is
+    refused; beyond budget.LIMIT_HOURS (measured on the run's first bands) the run is refused
+    unless --long; beyond budget.SAY_SECONDS the estimate is printed first."""
+    from shearzone_graph import budget
+
+    rc = main(["run", "--split-radius", "10", "--bands", str(10**12), "--out",
+               str(tmp_path / "a")])
+    _check_refused(rc, capsys.readouterr().err, "bands", str(10**12))
+    rc = main(["run", "--split-radius", "10", "--bands", str(10**9), "--out",
+               str(tmp_path / "b")])
+    _check_refused(rc, capsys.readouterr().err, "--bands", "more than 24 h", "--long")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    # a short run with the limits lowered: announced, refused, and run with --long
+    monkeypatch.setattr(budget, "CERTAINLY_SHORT", 0)
+    monkeypatch.setattr(budget, "SAY_SECONDS", 0.0)
+    assert main([*(["run"] + SMALL), "--out", str(tmp_path / "c"), "-q", "--no-figure"]) == 0
+    assert capsys.readouterr().err == ""           # -q: no estimate
+    assert main(["run", *SMALL, "--out", str(tmp_path / "c"), "--no-figure"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("estimate about ") and "measured on" in err
+    monkeypatch.setattr(budget, "LIMIT_HOURS", 1e-9)
+    rc = main(["run", *SMALL, "--out", str(tmp_path / "d"), "--no-figure"])
+    _check_refused(rc, capsys.readouterr().err, "--bands", "--long")
+    assert main(["run", *SMALL, "--out", str(tmp_path / "d"), "--no-figure", "--long",
+                 "-q"]) == 0
+    # the probe's bands are the run's own: the result is the run without a probe
+    a = json.loads((tmp_path / "c" / "result.json").read_text())
+    b = json.loads((tmp_path / "d" / "result.json").read_text())
+    assert a["costs"] == b["costs"] and a["surface"] == b["surface"]

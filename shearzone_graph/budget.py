@@ -1,0 +1,119 @@
+"""What a run will cost, said before it starts: its time, measured on its first bands, and memory.
+
+A run that is certainly short (fewer than :data:`CERTAINLY_SHORT` site-bands, at most a few
+seconds on any engine) is not probed. Otherwise :func:`probe` times a few bands of the run
+itself (its first band, which may compile kernels, is left out; the rate is the median of
+the later half of the bands timed) and extrapolates; the first bands after a fresh field
+are the slowest (the field relaxes), so the estimate errs long. Memory is :func:`shearzone_graph.sizing.estimate`.
+
+The CLI prints the estimate before a run of more than :data:`SAY_SECONDS`, and refuses one
+of more than :data:`LIMIT_HOURS` unless asked (``shearzone run --long``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+__all__ = ["RunBudget", "probe", "CERTAINLY_SHORT", "SAY_SECONDS", "LIMIT_HOURS"]
+
+#: Bands x sites below which a run is not probed: a band costs at least about one
+#: nanosecond a site on every engine (the incremental engine about 15 at R_s = 300), so this
+#: is a few seconds at most.
+CERTAINLY_SHORT = 3e9
+
+#: Runs estimated longer than this (seconds) have the estimate printed first.
+SAY_SECONDS = 60.0
+
+#: Runs estimated longer than this (hours) are refused unless asked for.
+LIMIT_HOURS = 24.0
+
+
+@dataclass(frozen=True)
+class RunBudget:
+    """The estimated cost of a run.
+
+    Attributes
+    ----------
+    seconds : float
+        Wall time of the whole run on ``workers`` cores.
+    per_band : float
+        Seconds a band, as measured.
+    measured : int
+        Bands timed (0: not probed, the run is certainly short).
+    peak_bytes : int
+        Memory of one run (the sizing estimate), times the runs held at once.
+    """
+
+    seconds: float
+    per_band: float
+    measured: int
+    peak_bytes: int
+
+    def describe(self) -> str:
+        """One line: ``about 3.2 h of work, 41 ms a band (measured on 3 bands), memory ...``."""
+        return (f"about {_duration(self.seconds)}, {_duration(self.per_band)} a band "
+                f"(measured on {self.measured} bands; the first bands are the slowest), "
+                f"memory about {_size(self.peak_bytes)}")
+
+
+def _size(b: float) -> str:
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20)):
+        if b >= size:
+            return f"{b / size:.3g} {unit}"
+    return f"{b / 2**10:.3g} KiB"
+
+
+def _duration(s: float) -> str:
+    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60),
+                       ("s", 1)):
+        if s >= size:
+            return f"{s / size:.3g} {unit}"
+    return f"{s * 1e3:.3g} ms"
+
+
+def probe(sim, bands_left: int, runs: int = 1, workers: int = 1, timed: int = 40,
+          max_seconds: float = 2.0) -> RunBudget:
+    """The cost of ``runs`` runs of ``bands_left`` bands each like ``sim``, on ``workers`` cores.
+
+    Parameters
+    ----------
+    sim : Simulation
+        A run at its start (or resumed); the bands timed here are bands of it.
+    bands_left : int
+        Bands each run still has to run.
+    runs, workers : int
+        Runs in all (replicas), and how many run at once.
+    timed : int
+        Bands to time after the first; the rate is the median of the later half.
+    max_seconds : float
+        Stop timing after this long, whatever ``timed`` says (at least one band is timed).
+
+    Returns
+    -------
+    RunBudget
+    """
+    from .sizing import estimate
+
+    sc = sim.scene
+    engine = getattr(sim.engine, "name", "scipy")
+    try:
+        mem = estimate(sc, engine).total
+    except ValueError:
+        mem = estimate(sc, "scipy").total
+    held = min(runs, workers)
+    if bands_left * runs * sc.n_sites < CERTAINLY_SHORT:
+        return RunBudget(0.0, 0.0, 0, mem * held)
+    sim.step()                          # compiles what it needs: not part of the rate
+    start = time.perf_counter()
+    times = []
+    while len(times) < timed and time.perf_counter() - start < max_seconds:
+        t0 = time.perf_counter()
+        sim.step()
+        times.append(time.perf_counter() - t0)
+    # the later half: the first repairs after a fresh field are the largest
+    later = sorted(times[len(times) // 2:])
+    per = later[len(later) // 2]
+    n = len(times)
+    rounds = -(-runs // max(workers, 1))
+    return RunBudget(per * bands_left * rounds, per, n, mem * held)
