@@ -15,34 +15,38 @@
 ``shearzone conformance check DIR --command "CMD"`` runs ``CMD CASE_DIR`` for each
 case (the case folder is appended as the last argument) and reads the band
 from the program's standard output: a line ``cost VALUE`` and then one line
-``r h`` per site, source first. A case passes when the sites are the expected
-sites exactly and the cost agrees within a relative ``1e-12`` (bit equality is
-reported too). docs/conformance.md describes the protocol and the rule the
-bands follow.
+``r h`` per site, source first. A case passes when the program exits 0, its
+output is UTF-8, the sites are the expected sites exactly and the cost agrees
+within a relative ``1e-12`` (bit equality is reported too). Every file of the
+corpus is checked before the first case runs (``_conformance_corpus``: a
+damaged corpus raises :class:`CorpusError`), and each run is bounded in time
+and output, its process group killed when it is over (``_conformance_engine``).
+docs/conformance.md describes the protocol and the rule the bands follow.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import shlex
-import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._conformance_corpus import FORMAT, Case, CorpusError, read_corpus
+from ._conformance_engine import read_band_output, run_engine
 from ._version import __version__
 from .engines import minimal_band
 from .scene import Scene
 from .strength import strength_field
 
 __all__ = ["FORMAT", "export_corpus", "check_corpus", "corpus_cases", "CaseResult",
-           "read_band_output"]
+           "CorpusError", "read_band_output"]
 
-#: Version of the corpus files' layout.
-FORMAT = 1
+log = logging.getLogger("shearzone_graph.conformance")
 _VARIANTS = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
              for c in ("midpoint", "arrival") for s in (8, 16)]
 
@@ -142,26 +146,6 @@ class CaseResult:
     exact_cost: bool = False
 
 
-def read_band_output(text: str) -> tuple[float, list]:
-    """``(cost, sites)`` from an engine's output (``cost VALUE``, then ``r h`` lines)."""
-    cost, sites = None, []
-    for line in text.splitlines():
-        parts = line.split()
-        if not parts:
-            continue
-        if parts[0] == "cost":
-            if len(parts) != 2:
-                raise ValueError(f"bad cost line {line!r}")
-            cost = float.fromhex(parts[1]) if parts[1].startswith(("0x", "-0x")) else float(parts[1])
-        elif len(parts) == 2:
-            sites.append([int(parts[0]), int(parts[1])])
-        else:
-            raise ValueError(f"bad line {line!r} (want 'cost VALUE' or 'r h')")
-    if cost is None:
-        raise ValueError("no 'cost VALUE' line")
-    return cost, sites
-
-
 def _first_difference(want: list, got: list) -> str:
     for i, (a, b) in enumerate(zip(want, got)):
         if a != b:
@@ -169,27 +153,44 @@ def _first_difference(want: list, got: list) -> str:
     return f"expected {len(want)} sites, got {len(got)}"
 
 
+def _output_bound(scene: Scene) -> int:
+    """Bytes of output a band of ``scene`` can need: a site at most once, 64 bytes a line."""
+    return 4096 + 64 * scene.n_sites
+
+
 def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12,
-                 progress=None) -> list:
+                 progress=None, report=None) -> list:
     """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult.
 
+    Every file of the corpus is read and checked first: a damaged corpus raises
+    :class:`CorpusError` (naming the file and the case) before any engine runs.
+    A corpus written by another version of the package is run, with a warning
+    (logged).
+
     ``progress``: a bar over the cases on stderr (None: only on a terminal).
+    ``report``: called with each :class:`CaseResult` as soon as its case is done.
     """
-    root = Path(folder)
-    try:
-        index = json.loads((root / "corpus.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{str(root)!r} holds no readable corpus.json: {exc}") from None
-    if index.get("format") != FORMAT:
-        raise ValueError(f"corpus format {index.get('format')!r}; this version reads {FORMAT}")
+    corpus = read_corpus(folder)
+    others = sorted(corpus.versions() - {__version__})
+    if others:
+        log.warning("%s: written by version %s of the package, this is %s; the expected "
+                    "bands are that version's (export the corpus again to compare with this "
+                    "one's)", Path(folder) / "corpus.json", ", ".join(others), __version__)
     argv = shlex.split(command)
     if not argv:
         raise ValueError("command is empty")
     out = []
-    bar = _progress_bar(len(index["cases"]), progress)
+    bar = _progress_bar(len(corpus.cases), progress)
     try:
-        for name in index["cases"]:
-            out.append(_check_case(root, name, argv, timeout, rtol))
+        for case in corpus.cases:
+            result = _check_case(case, argv, timeout, rtol)
+            out.append(result)
+            if report is not None:
+                if bar is None:
+                    report(result)
+                else:
+                    with bar.external_write_mode():
+                        report(result)
             if bar is not None:
                 bar.update()
     finally:
@@ -198,30 +199,35 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
     return out
 
 
-def _check_case(root: Path, name: str, argv: list, timeout: float, rtol: float) -> CaseResult:
+def _check_case(case: Case, argv: list, timeout: float, rtol: float) -> CaseResult:
     """One case of :func:`check_corpus`: run the engine, compare its band and cost."""
-    exp = json.loads((root / name / "expected.json").read_text())
+    name = case.name
+    run = run_engine(argv, case.folder, timeout, _output_bound(case.scene))
+    failure = run.failure()
+    if failure:
+        return CaseResult(name, False, failure)
     try:
-        proc = subprocess.run(argv + [str(root / name)], capture_output=True, text=True,
-                              timeout=timeout)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return CaseResult(name, False, f"could not run the engine: {exc}")
-    if proc.returncode != 0:
-        err = (proc.stderr.strip().splitlines() or [""])[-1]
-        return CaseResult(name, False, f"engine exited {proc.returncode}: {err}")
+        text = run.stdout.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return CaseResult(name, False, f"output is not UTF-8 (byte {run.stdout[exc.start]:#04x} "
+                                       f"at offset {exc.start})")
     try:
-        cost, sites = read_band_output(proc.stdout)
+        cost, sites = read_band_output(text)
     except ValueError as exc:
         return CaseResult(name, False, f"unreadable output: {exc}")
-    want_cost = float.fromhex(exp["cost_hex"])
-    if sites != exp["sites"]:
-        tie = (" (tied ends " + ", ".join(map(str, map(tuple, exp["tied_ends"]))) + ")"
-               if len(exp["tied_ends"]) > 1 else "")
-        return CaseResult(name, False, _first_difference(exp["sites"], sites) + tie)
-    scale = max(abs(want_cost), np.finfo(float).tiny)
-    if not math.isfinite(cost) or abs(cost - want_cost) > rtol * scale:
-        return CaseResult(name, False, f"cost {cost!r}, expected {want_cost!r}")
-    return CaseResult(name, True, "", exact_cost=cost == want_cost)
+    if sites != case.sites:
+        tie = (" (tied ends " + ", ".join(map(str, map(tuple, case.tied_ends))) + ")"
+               if len(case.tied_ends) > 1 else "")
+        return CaseResult(name, False, _first_difference(case.sites, sites) + tie)
+    want = case.cost
+    if not math.isfinite(cost):
+        return CaseResult(name, False, f"cost {cost!r} is not finite, expected {want!r}")
+    scale = max(abs(want), np.finfo(float).tiny)
+    rel = abs(cost - want) / scale
+    if rel > rtol:
+        return CaseResult(name, False, f"cost {cost!r}, expected {want!r}: relative difference "
+                                       f"{rel:.1e}, more than {rtol:g}")
+    return CaseResult(name, True, "", exact_cost=cost == want)
 
 
 # --- the command line (``shearzone conformance``) -----------------------------------------
@@ -247,11 +253,18 @@ def run(args) -> int:
         return 0
     if not (args.timeout > 0):
         raise ValueError(f"--timeout must be > 0, got {args.timeout!r}")
-    results = check_corpus(args.folder, args.command, timeout=args.timeout)
-    bad = [r for r in results if not r.ok]
-    for r in results:
-        print(f"{'pass' if r.ok else 'FAIL'}  {r.name}" + (f"  {r.message}" if r.message else ""))
-    exact = sum(r.exact_cost for r in results)
-    print(f"{len(results) - len(bad)} of {len(results)} cases pass "
-          f"({exact} with the cost bit for bit)")
+    verbosity = getattr(args, "verbosity", 0)
+
+    def report(r: CaseResult) -> None:   # each case as it is done; -q: the failures only
+        if verbosity >= 0 or not r.ok:
+            print(f"{'pass' if r.ok else 'FAIL'}  {r.name}" + (f"  {r.message}" if r.message
+                                                               else ""), flush=True)
+
+    results = check_corpus(args.folder, args.command, timeout=args.timeout,
+                           progress=None if verbosity >= 0 else False, report=report)
+    bad = sum(not r.ok for r in results)
+    if verbosity >= 0:
+        exact = sum(r.exact_cost for r in results)
+        print(f"{len(results) - bad} of {len(results)} cases pass "
+              f"({exact} with the cost bit for bit)")
     return 1 if bad else 0

@@ -506,9 +506,15 @@ def test_conformance_bad_paths_and_values(tmp_path, capsys):
             (tmp_path / "corpus.json").write_text('{"format": 1, "cases": []}')
         rc = main(["conformance", *argv])
         _check_refused(rc, capsys.readouterr().err, *words)
-    (tmp_path / "corpus.json").write_text('{"format": 99, "cases": []}')
-    rc = main(["conformance", "check", str(tmp_path), "--command", engine])
-    _check_refused(rc, capsys.readouterr().err, "FOLDER", "format 99")
+    index = tmp_path / "corpus.json"
+    for text, words in [('{"format": 99, "cases": []}', ("format 99",)),
+                        ("[]", ("must hold a JSON object, got an array",)),
+                        ('{"format": 1, "version": "0.1.0"}', ("'cases' is missing",)),
+                        ('{"format": 1, "version": "0.1.0", "cases": ["gone"]}',
+                         ("gone (case 'gone')", "missing"))]:
+        index.write_text(text)
+        rc = main(["conformance", "check", str(tmp_path), "--command", engine])
+        _check_refused(rc, capsys.readouterr().err, "FOLDER", str(tmp_path), *words)
     assert blocker.read_text() == "keep\n" and sorted(p.name for p in full.iterdir()) == \
         ["mine.txt"]
 

@@ -7,6 +7,9 @@ same, but ending on the other side of every tie) must be rejected.
 """
 
 import json
+import os
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -14,8 +17,8 @@ import numpy as np
 import pytest
 
 from shearzone_graph import Scene, minimal_band
-from shearzone_graph.conformance import (FORMAT, check_corpus, corpus_cases, export_corpus,
-                                         read_band_output)
+from shearzone_graph.conformance import (FORMAT, CorpusError, check_corpus, corpus_cases,
+                                         export_corpus, read_band_output)
 from shearzone_graph.engines import engines_for
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -119,8 +122,24 @@ def test_checker_reports_broken_engines(corpus, tmp_path):
 
 def test_read_band_output():
     assert read_band_output("cost 0x1.8p+1\n3 0\n2 1\n") == (3.0, [[3, 0], [2, 1]])
-    with pytest.raises(ValueError, match="no 'cost"):
-        read_band_output("1 2\n")
+    assert read_band_output("\ncost 2.5\r\n\n3 0\r\n") == (2.5, [[3, 0]])
+    for text, msg in [
+            ("", "no 'cost VALUE' line"),
+            ("1 2\n", "line 1: expected 'cost VALUE' (a decimal or float.hex number), got '1 2'"),
+            ("cost two\n", "line 1: expected 'cost VALUE'"),
+            ("cost 1\n3 0\n2 x\n", "line 3: expected 'r h' (two integers), got '2 x'"),
+            ("cost 1\n3 0\n2 1.0\n", "line 3: expected 'r h' (two integers), got '2 1.0'"),
+            ("cost 1\n3 0 1\n", "line 2: expected 'r h'"),
+            ("cost 1\n\u0663 0\n", "line 2: expected 'r h'"),     # int() would read it
+            ("cost 1\n3 0\ncost 2\n", "line 3: expected 'r h' (two integers), got a second "
+                                      "'cost' line")]:
+        with pytest.raises(ValueError) as err:
+            read_band_output(text)
+        assert msg in str(err.value), (text, str(err.value))
+    with pytest.raises(ValueError) as err:     # a long line is cut in the message
+        read_band_output("cost 1\n" + "7" * 100_000 + "\n")
+    assert "line 2" in str(err.value) and "(100000 characters)" in str(err.value)
+    assert len(str(err.value)) < 200
 
 
 def test_full_corpus_reaches_large_lattices():
@@ -146,3 +165,320 @@ def test_whole_quick_corpus_through_the_protocol(corpus, full):
     assert all(r.ok and r.exact_cost for r in good)
     page = (ROOT / "docs" / "conformance.md").read_text()
     assert f"rejects it on {n_bad} of the {len(names)} quick cases" in page
+
+
+# --- a damaged corpus, a misbehaving engine -----------------------------------------------------
+FAKE = r'''
+"""A fake engine: argv MODE TARGET CASE_DIR; the expected band, or MODE on the case TARGET."""
+import json, os, resource, subprocess, sys, time
+
+mode, target, case = sys.argv[1], sys.argv[2], sys.argv[-1]
+name = os.path.basename(case)
+if os.environ.get("FAKE_LOG"):
+    with open(os.environ["FAKE_LOG"], "a") as f:
+        f.write(name + "\n")
+exp = json.load(open(os.path.join(case, "expected.json")))
+
+
+def band(cost=exp["cost_hex"]):
+    print("cost", cost)
+    for r, h in exp["sites"]:
+        print(r, h)
+
+
+if target not in ("*", name):
+    band()
+elif mode == "not-utf8":
+    sys.stdout.buffer.write(b"cost 1\n\xff\xfe 0\n")
+elif mode == "hang":     # a child that outlives its parent, and a parent that never answers
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    with open(os.environ["FAKE_PIDS"], "a") as f:
+        f.write(f"{os.getpid()} {child.pid}\n")
+    time.sleep(30)
+elif mode == "abort":
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    sys.stderr.write("engine: lost in the lattice\n")
+    sys.stderr.flush()
+    os.abort()
+elif mode == "huge":
+    sys.stdout.write("cost 1\n" + "7" * 50_000_000 + "\n")
+elif mode == "long-line":
+    print("cost 1")
+    print("x" * 3000)
+elif mode == "bad-site":
+    print("cost", exp["cost_hex"])
+    print(*exp["sites"][0])
+    print("2 x")
+elif mode == "off-cost":
+    band(repr(float.fromhex(exp["cost_hex"]) * (1 + 1e-9)))
+elif mode == "exit":
+    sys.exit("first\nsecond\nboom")
+elif mode == "watch":    # the checker has printed the case before this one by now
+    cases = json.load(open(os.path.join(case, "..", "corpus.json")))["cases"]
+    i = cases.index(name)
+    shown = open(os.environ["FAKE_STDOUT"]).read()
+    if i and f"pass  {cases[i - 1]}" not in shown:
+        sys.exit(f"case {cases[i - 1]} not reported yet: {shown!r}")
+    band()
+else:
+    band()
+'''
+
+
+@pytest.fixture(scope="module")
+def fake(tmp_path_factory):
+    path = tmp_path_factory.mktemp("engine") / "fake_engine.py"
+    path.write_text(FAKE)
+    return lambda mode="good", target="*": f"{sys.executable} {path} {mode} {target}"
+
+
+@pytest.fixture
+def small(corpus, tmp_path):
+    """Three tiny cases, copied (not linked), to be damaged."""
+    folder, names = corpus
+    picked = [names[0], names[1], "free-midpoint-8-H1"]
+    d = tmp_path / "small"
+    d.mkdir()
+    for name in picked:
+        shutil.copytree(folder / name, d / name)
+    index = json.loads((folder / "corpus.json").read_text())
+    (d / "corpus.json").write_text(json.dumps({**index, "cases": picked}))
+    return d, picked
+
+
+def _edit_json(path, fn):
+    d = json.loads(path.read_text())
+    fn(d)
+    path.write_text(json.dumps(d))
+
+
+def _edit_lines(path, fn):
+    lines = path.read_text().split("\n")
+    fn(lines)
+    path.write_text("\n".join(lines))
+
+
+def _set(**kw):
+    return lambda d: d.update(kw)
+
+
+def _scene(**kw):
+    return lambda d: d["scene"].update(kw)
+
+
+def _double_cost(d):
+    c = 2 * float.fromhex(d["cost_hex"])
+    d.update(cost=f"{c:.17g}", cost_hex=c.hex())
+
+
+def _replace_value(lines):
+    row = lines[2].split()
+    row[0] = "1.5"
+    lines[2] = " ".join(row)
+
+
+def _link_to_device(p):
+    p.unlink()
+    p.symlink_to("/dev/zero")
+
+
+# damage done to the corpus (folder d, the last case c) -> the file blamed, words of the message
+DAMAGES = {
+    "case folder missing": (lambda d, c: shutil.rmtree(d / c), "", ["listed in corpus.json",
+                                                                     "missing"]),
+    "corpus.json an array": (lambda d, c: (d / "corpus.json").write_text("[]"), "corpus.json",
+                             ["a JSON object", "array"]),
+    "corpus.json not JSON": (lambda d, c: (d / "corpus.json").write_text("{"), "corpus.json",
+                             ["not JSON"]),
+    "corpus.json without cases": (lambda d, c: _edit_json(d / "corpus.json",
+                                                          lambda j: j.pop("cases")),
+                                  "corpus.json", ["'cases' is missing"]),
+    "corpus.json cases not names": (lambda d, c: _edit_json(d / "corpus.json",
+                                                            _set(cases=[1])),
+                                    "corpus.json", ["'cases'[0] = 1", "not a case folder"]),
+    "corpus.json case outside": (lambda d, c: _edit_json(d / "corpus.json",
+                                                         _set(cases=["../x"])),
+                                 "corpus.json", ["'../x'", "not a case folder"]),
+    "corpus.json case twice": (lambda d, c: _edit_json(d / "corpus.json",
+                                                       _set(cases=[c, c])),
+                               "corpus.json", ["listed twice"]),
+    "corpus.json other format": (lambda d, c: _edit_json(d / "corpus.json", _set(format=2)),
+                                 "corpus.json", ["format 2", "reads format 1"]),
+    "expected.json without cost": (lambda d, c: _edit_json(d / c / "expected.json",
+                                                           lambda j: j.pop("cost")),
+                                   "expected.json", ["'cost' is missing"]),
+    "expected.json cost not a number": (lambda d, c: _edit_json(d / c / "expected.json",
+                                                                _set(cost="cheap")),
+                                        "expected.json", ["'cost' must be a decimal number",
+                                                          "'cheap'"]),
+    "expected.json cost and cost_hex differ": (lambda d, c: _edit_json(d / c / "expected.json",
+                                                                       _set(cost="1.5")),
+                                               "expected.json", ["'cost' 1.5 and 'cost_hex'"]),
+    "expected.json site not a pair": (lambda d, c: _edit_json(
+        d / c / "expected.json", lambda j: j["sites"].__setitem__(1, [1, "a"])),
+        "expected.json", ["'sites'[1] must be an [r, h] pair", "[1, 'a']"]),
+    "expected.json site off the lattice": (lambda d, c: _edit_json(
+        d / c / "expected.json", lambda j: j["sites"].__setitem__(1, [1, 99])),
+        "expected.json", ["'sites'[1] = [1, 99] lies off the lattice"]),
+    "expected.json band not of this field": (lambda d, c: _edit_json(d / c / "expected.json",
+                                                                     _double_cost),
+                                             "expected.json", ["not the cost of 'sites'"]),
+    "expected.json other format": (lambda d, c: _edit_json(d / c / "expected.json",
+                                                           _set(format=2)),
+                                   "expected.json", ["format 2"]),
+    "expected.json a device": (lambda d, c: _link_to_device(d / c / "expected.json"),
+                               "expected.json", ["not a regular file"]),
+    "scene.json without a field": (lambda d, c: _edit_json(d / c / "scene.json",
+                                                           lambda j: j["scene"].pop("stencil")),
+                                   "scene.json", ["'scene' lacks 'stencil'"]),
+    "scene.json bad value": (lambda d, c: _edit_json(d / c / "scene.json", _scene(stencil=7)),
+                             "scene.json", ["stencil must be 8 or 16, got 7"]),
+    "scene.json r_max": (lambda d, c: _edit_json(d / c / "scene.json", _scene(r_max=99)),
+                         "scene.json", ["'r_max' is 99", "r_max 12"]),
+    "scene.json other format": (lambda d, c: _edit_json(d / c / "scene.json", _set(format="1")),
+                                "scene.json", ["format '1'"]),
+    "strength.txt edited": (lambda d, c: _edit_lines(d / c / "strength.txt", _replace_value),
+                            "strength.txt", ["line 3, value 1 (r = 1, h = 0): '1.5'",
+                                             "strength.npy holds"]),
+    "strength.txt header": (lambda d, c: _edit_lines(d / c / "strength.txt",
+                                                     lambda ln: ln.__setitem__(0, "9 9")),
+                            "strength.txt", ["line 1: expected 'n_r n_h' = '13 2'", "'9 9'"]),
+    "strength.txt short": (lambda d, c: _edit_lines(d / c / "strength.txt",
+                                                    lambda ln: ln.__delitem__(slice(-3, None))),
+                           "strength.txt", ["expected 13 lines of values", "got 11"]),
+    "strength.npy missing": (lambda d, c: (d / c / "strength.npy").unlink(), "strength.npy",
+                             ["missing"]),
+    "strength.npy other shape": (lambda d, c: np.save(d / c / "strength.npy", np.zeros((2, 2))),
+                                 "strength.npy", ["shape (2, 2)", "(13, 2)"]),
+    "strength.npy not an array": (lambda d, c: (d / c / "strength.npy").write_text("hello"),
+                                  "strength.npy", ["not a .npy array"]),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_corpus_is_named_and_nothing_runs(small, fake, tmp_path, damage, capsys,
+                                                    monkeypatch):
+    from shearzone_graph.cli import main
+
+    folder, names = small
+    fn, file, words = DAMAGES[damage]
+    fn(folder, names[-1])
+    on_case = file not in ("corpus.json",)
+    blamed = folder / names[-1] / file if on_case else folder / file
+    blamed = str(blamed).rstrip("/")
+    log = tmp_path / "ran.txt"
+    monkeypatch.setenv("FAKE_LOG", str(log))
+    with pytest.raises(CorpusError) as err:
+        check_corpus(folder, fake())
+    assert err.value.file == blamed and err.value.case == (names[-1] if on_case else None)
+    for w in words:
+        assert w in err.value.message, (w, err.value.message)
+    rc = main(["conformance", "check", str(folder), "--command", fake()])
+    out, msg = capsys.readouterr()
+    assert rc == 2 and out == "" and msg.count("\n") == 1 and "Traceback" not in msg, msg
+    assert msg.startswith("shearzone conformance: error: FOLDER: " + blamed)
+    assert (f"(case {names[-1]!r})" in msg) == on_case
+    assert not log.exists()          # checked before any engine runs
+
+
+def test_a_corpus_of_another_version_warns(small, fake, capsys):
+    from shearzone_graph.cli import main
+
+    folder, names = small
+    _edit_json(folder / "corpus.json", _set(version="0.0.1"))
+    assert main(["conformance", "check", str(folder), "--command", fake()]) == 0
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and "corpus.json: written by version 0.0.1" in err, err
+    assert out.splitlines()[-1].startswith("3 of 3 cases pass")
+    assert main(["conformance", "check", str(folder), "--command", fake(), "-q"]) == 0
+    assert capsys.readouterr() == ("", "")
+
+
+def _gone(pid, wait=10.0):
+    """Has ``pid`` ended (or is it a zombie waiting to be reaped by init)?"""
+    import time
+
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return True
+        except (OSError, IndexError):
+            pass
+        time.sleep(0.02)
+    return False
+
+
+# engine misbehaviour on the first case -> words of its FAIL message (the other cases pass)
+ENGINES = {
+    "not-utf8": ["output is not UTF-8 (byte 0xff at offset 7)"],
+    "abort": ["engine killed by SIGABRT (status -6): engine: lost in the lattice"],
+    "exit": ["engine exited 1: first | second | boom"],
+    "huge": ["more than", "bytes on stdout", "the engine was stopped"],
+    "long-line": ["unreadable output: line 2: expected 'r h' (two integers), got 'xxx",
+                  "(3000 characters)"],
+    "bad-site": ["unreadable output: line 3: expected 'r h' (two integers), got '2 x'"],
+    "off-cost": ["expected", "relative difference 1.0e-09, more than 1e-12"],
+}
+
+
+@pytest.mark.parametrize("mode", list(ENGINES))
+def test_a_misbehaving_engine_fails_its_case_and_the_check_goes_on(small, fake, mode):
+    folder, names = small
+    res = check_corpus(folder, fake(mode, names[0]), timeout=60)
+    assert [r.ok for r in res] == [False, True, True], res
+    msg = res[0].message
+    for w in ENGINES[mode]:
+        assert w in msg, (w, msg)
+    assert len(msg) < 300 and "\n" not in msg
+
+
+def test_a_hanging_engine_is_killed_with_its_children(small, fake, tmp_path, monkeypatch,
+                                                      capsys):
+    from shearzone_graph.cli import main
+
+    folder, names = small
+    pids = tmp_path / "pids.txt"
+    monkeypatch.setenv("FAKE_PIDS", str(pids))
+    try:
+        rc = main(["conformance", "check", str(folder), "--command", fake("hang", names[1]),
+                   "--timeout", "1.5"])
+        out = capsys.readouterr().out.splitlines()
+        assert rc == 1
+        assert out[1] == (f"FAIL  {names[1]}  no answer within 1.5 s: the engine and every "
+                          "process in its group were killed")
+        assert out[0].startswith("pass") and out[2].startswith("pass")
+        engine, child = map(int, pids.read_text().split())
+        assert _gone(engine) and _gone(child)
+    finally:
+        for pid in map(int, pids.read_text().split() if pids.exists() else []):
+            try:
+                os.kill(pid, 9)
+            except ProcessLookupError:
+                pass
+
+
+def test_each_case_is_reported_as_it_is_done_and_q_is_quiet(small, fake, tmp_path):
+    folder, names = small
+    shown = tmp_path / "stdout.txt"
+    cmd = [sys.executable, "-m", "shearzone_graph.cli", "conformance", "check", str(folder),
+           "--command", fake("watch")]
+    env = {**os.environ, "FAKE_STDOUT": str(shown), "PYTHONPATH": str(ROOT)}
+    with open(shown, "w") as f:
+        proc = subprocess.run(cmd, stdout=f, stderr=subprocess.PIPE, text=True, env=env,
+                              timeout=120)
+    assert proc.returncode == 0, (proc.stderr, shown.read_text())
+    assert shown.read_text().splitlines() == [f"pass  {n}" for n in names] + [
+        "3 of 3 cases pass (3 with the cost bit for bit)"]
+    # -q: nothing for passing cases, only the FAIL lines; no summary
+    proc = subprocess.run(cmd + ["-q"], capture_output=True, text=True, env=env, timeout=120)
+    assert (proc.returncode, proc.stdout, proc.stderr) == (0, "", "")
+    proc = subprocess.run(cmd[:-1] + [fake("bad-site", names[1]), "-q"], capture_output=True,
+                          text=True, env=env, timeout=120)
+    assert proc.returncode == 1 and proc.stderr == ""
+    assert proc.stdout.splitlines() == [f"FAIL  {names[1]}  unreadable output: line 3: "
+                                        "expected 'r h' (two integers), got '2 x'"]
