@@ -519,6 +519,24 @@ def test_conformance_bad_paths_and_values(tmp_path, capsys):
         ["mine.txt"]
 
 
+def test_the_conformance_flags_in_the_docs_are_the_commands_flags(capsys):
+    """Every ``--flag`` on a ``shearzone conformance ACTION`` line of the docs is one of the
+    action's options (a page once named a ``--full`` that export does not have)."""
+    import re
+
+    found = {}
+    for page in ("cli.md", "conformance.md"):
+        for m in re.finditer(r"shearzone conformance (export|check)\b([^\n`]*)",
+                             (REPO / "docs" / page).read_text()):
+            found.setdefault(m.group(1), set()).update(re.findall(r"--[a-z][a-z-]*", m.group(2)))
+    assert found["export"] == {"--quick"} and {"--command", "--timeout"} <= found["check"]
+    for action, flags in found.items():
+        assert main(["conformance", action, "--help"]) == 0
+        text = capsys.readouterr().out
+        for flag in flags:
+            assert re.search(rf"(^|[ ,]){flag}\b", text, re.M), (action, flag)
+
+
 def test_the_package_metadata_uses_an_spdx_licence():
     """setuptools >= 77 reads ``license`` as an SPDX expression; the old table form prints a
     deprecation warning on every install."""

@@ -150,6 +150,22 @@ def test_full_corpus_reaches_large_lattices():
     assert f"The quick corpus has {quick} cases" in page and f"the full one {len(names)}." in page
 
 
+def test_the_page_names_every_field_of_the_corpus_files(corpus):
+    folder, names = corpus
+    page = (ROOT / "docs" / "conformance.md").read_text()
+    case = folder / names[0]
+    keys = set(json.loads((folder / "corpus.json").read_text()))
+    for f in ("scene.json", "expected.json"):
+        keys |= set(json.loads((case / f).read_text()))
+    keys |= set(json.loads((case / "scene.json").read_text())["scene"])
+    assert "r_max" in keys
+    for key in sorted(keys):
+        assert f"`{key}`" in page, key
+    for word in ("shlex.split", "not by a shell", "UTF-8", "exits with\nstatus 0",
+                 "process group", "warning line"):
+        assert word.replace("\n", " ") in " ".join(page.split()), word
+
+
 @pytest.mark.slow
 def test_whole_quick_corpus_through_the_protocol(corpus, full):
     """docs/conformance.md's counts: the reference engine passes every quick case and the
