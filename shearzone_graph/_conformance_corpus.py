@@ -163,7 +163,8 @@ def _pairs(d: dict, key: str, path, case, shape, nonempty: bool = True) -> list:
 
 
 def _case_name(v, i: int, path) -> str:
-    if not isinstance(v, str) or not v or v in (".", "..") or any(c in v for c in "/\\\0"):
+    if not isinstance(v, str) or not v.isprintable() or v in ("", ".", "..") or \
+            any(c in v for c in "/\\"):
         raise CorpusError(path, None, f"'cases'[{i}] = {_clip(v)} is not a case folder name")
     return v
 

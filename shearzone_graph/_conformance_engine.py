@@ -84,6 +84,8 @@ def clip(text: str, n: int = 80) -> str:
 def stderr_tail(data: bytes, lines: int = 3, n: int = 240) -> str:
     """The last few non-blank lines of ``data``, joined by `` | `` and cut to ``n`` characters.
 
+    Characters that do not print (terminal escapes, a carriage return) are shown escaped.
+
     Parameters
     ----------
     data : bytes
@@ -98,7 +100,7 @@ def stderr_tail(data: bytes, lines: int = 3, n: int = 240) -> str:
             if ln.strip()][-lines:]
     if not kept:
         return "nothing on stderr"
-    text = " | ".join(kept)
+    text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in " | ".join(kept))
     return text if len(text) <= n else "..." + text[-n:]
 
 

@@ -229,6 +229,9 @@ elif mode == "off-cost":
     band(repr(float.fromhex(exp["cost_hex"]) * (1 + 1e-9)))
 elif mode == "exit":
     sys.exit("first\nsecond\nboom")
+elif mode == "escapes":
+    sys.stderr.write("\x1b[31mred\x1b[0m\r\n")
+    sys.exit(2)
 elif mode == "watch":    # the checker has printed the case before this one by now
     cases = json.load(open(os.path.join(case, "..", "corpus.json")))["cases"]
     i = cases.index(name)
@@ -315,6 +318,9 @@ DAMAGES = {
     "corpus.json case outside": (lambda d, c: _edit_json(d / "corpus.json",
                                                          _set(cases=["../x"])),
                                  "corpus.json", ["'../x'", "not a case folder"]),
+    "corpus.json case of two lines": (lambda d, c: _edit_json(d / "corpus.json",
+                                                              _set(cases=["a\nb"])),
+                                      "corpus.json", ["'a\\nb'", "not a case folder"]),
     "corpus.json case twice": (lambda d, c: _edit_json(d / "corpus.json",
                                                        _set(cases=[c, c])),
                                "corpus.json", ["listed twice"]),
@@ -434,6 +440,7 @@ ENGINES = {
     "not-utf8": ["output is not UTF-8 (byte 0xff at offset 7)"],
     "abort": ["engine killed by SIGABRT (status -6): engine: lost in the lattice"],
     "exit": ["engine exited 1: first | second | boom"],
+    "escapes": ["engine exited 2: \\x1b[31mred\\x1b[0m"],
     "huge": ["more than", "bytes on stdout", "the engine was stopped"],
     "long-line": ["unreadable output: line 2: expected 'r h' (two integers), got 'xxx",
                   "(3000 characters)"],
