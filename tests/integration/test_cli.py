@@ -523,11 +523,35 @@ def test_conformance_bad_paths_and_values(tmp_path, capsys):
             (tmp_path / "corpus.json").write_text('{"format": 1, "cases": []}')
         rc = main(["conformance", *argv])
         _check_refused(rc, capsys.readouterr().err, *words)
-    (tmp_path / "corpus.json").write_text('{"format": 99, "cases": []}')
-    rc = main(["conformance", "check", str(tmp_path), "--command", engine])
-    _check_refused(rc, capsys.readouterr().err, "FOLDER", "format 99")
+    index = tmp_path / "corpus.json"
+    for text, words in [('{"format": 99, "cases": []}', ("format 99",)),
+                        ("[]", ("must hold a JSON object, got an array",)),
+                        ('{"format": 1, "version": "0.1.0"}', ("'cases' is missing",)),
+                        ('{"format": 1, "version": "0.1.0", "cases": ["gone"]}',
+                         ("gone (case 'gone')", "missing"))]:
+        index.write_text(text)
+        rc = main(["conformance", "check", str(tmp_path), "--command", engine])
+        _check_refused(rc, capsys.readouterr().err, "FOLDER", str(tmp_path), *words)
     assert blocker.read_text() == "keep\n" and sorted(p.name for p in full.iterdir()) == \
         ["mine.txt"]
+
+
+def test_the_conformance_flags_in_the_docs_are_the_commands_flags(capsys):
+    """Every ``--flag`` on a ``shearzone conformance ACTION`` line of the docs is one of the
+    action's options (a page once named a ``--full`` that export does not have)."""
+    import re
+
+    found = {}
+    for page in ("cli.md", "conformance.md"):
+        for m in re.finditer(r"shearzone conformance (export|check)\b([^\n`]*)",
+                             (REPO / "docs" / page).read_text()):
+            found.setdefault(m.group(1), set()).update(re.findall(r"--[a-z][a-z-]*", m.group(2)))
+    assert found["export"] == {"--quick"} and {"--command", "--timeout"} <= found["check"]
+    for action, flags in found.items():
+        assert main(["conformance", action, "--help"]) == 0
+        text = capsys.readouterr().out
+        for flag in flags:
+            assert re.search(rf"(^|[ ,]){flag}\b", text, re.M), (action, flag)
 
 
 def test_the_package_metadata_uses_an_spdx_licence():
