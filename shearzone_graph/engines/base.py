@@ -54,10 +54,16 @@ class ForwardField:
 
 @dataclass
 class ReverseField:
-    """Costs-to-go to the sink, node order, and the engine's own path (source first, sink excluded)."""
+    """Costs-to-go to the sink, node order, and the engine's own path (source first, sink excluded).
+
+    ``exact_below``: every cost-to-go whose true value is below it is exact in ``D``,
+    every other entry an upper bound (``inf`` for a complete field; the default 0 states
+    nothing). The band rule's fallback uses it to direct its forward search.
+    """
 
     D: np.ndarray
     nodes: np.ndarray
+    exact_below: float = 0.0
 
 
 @dataclass
@@ -85,8 +91,8 @@ class Engine:
     requires : tuple of str
         Optional modules it needs (for example ``("numba",)``).
     stats : dict
-        What the last solve did; ``tie_fallback`` is true when the canonical
-        band had to be recomputed by the reference procedure.
+        What the last solve did; ``tie_fallback`` is true when the engine's path
+        was not certified and the band rule decided on forward costs.
     """
 
     name = "engine"

@@ -27,9 +27,11 @@ from the final step (far above any rounding: a forward and a reverse sum of the
 same path differ by about ``length * 2**-52``). Then the forward sum along the
 path is ``D`` on it, and steps 2 and 4 follow from the exit site alone. If the
 certificate fails (a near tie anywhere before the final step: alpha = 1,
-equal or zero strengths), the band is recomputed by the reference procedure
-(scipy Dijkstra from the source, then steps 2-4). Either way the band, its
-cost (bit for bit) and its tied ends are the ones the rule defines.
+equal or zero strengths), steps 1-4 are applied to forward costs from
+:func:`near_forward_costs`: a search from the source directed by the reverse
+field, exact on every path within the band's cost (all that steps 2-4 read),
+a few hundred nodes instead of the lattice. Either way the band, its cost
+(bit for bit) and its tied ends are the ones the rule defines.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from ._numba import numba_missing
 from .base import ForwardField, PathOnly, ReverseField
 
 __all__ = ["band_from_field", "canonical_from_forward", "canonical_from_reverse",
-           "reference_band", "forward_costs", "TIE_RTOL"]
+           "reference_band", "forward_costs", "near_forward_costs", "TIE_RTOL"]
 
 #: Relative distance to the optimum within which a reverse engine's path counts as tied.
 TIE_RTOL = 1e-10
@@ -174,6 +176,100 @@ def _reverse_py(nodes, m, D, ptr, head, weight, is_target, tol, n_h, r_max, site
     return n_e, c, touched
 
 
+def _near_forward_py(ptr, head, weight, to_go, exact_below, source, sink, limit, F, final):
+    """Rule 1's forward costs on every node of a path from the split point costing <= ``limit``.
+
+    A forward search from the source keyed by ``F[v] + h(v)`` with the potential
+    ``h(v) = min(to_go[v], exact_below)``: a lower bound on the cost-to-go when
+    every true cost-to-go below ``exact_below`` is exact in ``to_go`` and every
+    other entry at least ``exact_below`` (``exact_below = 0``: ``h = 0``, a plain
+    Dijkstra). A node improved after it was taken is taken again (the potential
+    may be inconsistent by rounding), so the values taken are the minimum over
+    paths of the forward sums, as a full Dijkstra gives them, and ``final``
+    marks every node whose key is below ``limit``. ``F`` (all ``inf`` on entry)
+    keeps only those. Returns the number of such nodes, or -1 if the sink's key
+    exceeds ``limit``.
+    """
+    cap = 1024
+    hk = np.empty(cap)
+    hg = np.empty(cap)
+    hn = np.empty(cap, dtype=np.int64)
+    touched = np.empty(cap, dtype=np.int64)
+    n_t = 0
+    size = 0
+    F[source] = 0.0
+    hk[0] = min(to_go[source], exact_below)
+    hg[0] = 0.0
+    hn[0] = source
+    size = 1
+    touched[0] = source
+    n_t = 1
+    n_final = 0
+    while size > 0:
+        key = hk[0]
+        if key > limit:
+            break
+        g = hg[0]
+        x = hn[0]
+        size -= 1
+        if size > 0:              # binary heap: the last entry sifts down from the root
+            lk, lg, ln = hk[size], hg[size], hn[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hk[c + 1] < hk[c]:
+                    c += 1
+                if hk[c] >= lk:
+                    break
+                hk[i], hg[i], hn[i] = hk[c], hg[c], hn[c]
+                i = c
+            hk[i], hg[i], hn[i] = lk, lg, ln
+        if g != F[x]:
+            continue              # an entry of a value improved since
+        if final[x] == 0:
+            final[x] = 1
+            n_final += 1
+        for q in range(ptr[x], ptr[x + 1]):
+            y = head[q]
+            ng = g + weight[q]
+            if ng < F[y]:
+                if F[y] == np.inf:
+                    if n_t == touched.size:
+                        t2 = np.empty(2 * n_t, dtype=np.int64)
+                        t2[:n_t] = touched
+                        touched = t2
+                    touched[n_t] = y
+                    n_t += 1
+                F[y] = ng
+                if size == hk.size:
+                    k2 = np.empty(2 * size)
+                    g2 = np.empty(2 * size)
+                    n2 = np.empty(2 * size, dtype=np.int64)
+                    k2[:size] = hk[:size]
+                    g2[:size] = hg[:size]
+                    n2[:size] = hn[:size]
+                    hk, hg, hn = k2, g2, n2
+                nk = ng + min(to_go[y], exact_below)
+                i = size
+                size += 1
+                while i > 0:
+                    par = (i - 1) >> 1
+                    if hk[par] <= nk:
+                        break
+                    hk[i], hg[i], hn[i] = hk[par], hg[par], hn[par]
+                    i = par
+                hk[i], hg[i], hn[i] = nk, ng, y
+    for i in range(n_t):          # values not taken below the limit: not kept
+        v = touched[i]
+        if final[v] == 0:
+            F[v] = np.inf
+    if final[sink] == 0:
+        return -1
+    return n_final
+
+
 @functools.lru_cache(maxsize=None)
 def _kernels():
     if numba_missing() is None:
@@ -181,13 +277,15 @@ def _kernels():
 
         j = jit()
         g = globals()
-        for name in ("_backtrack_py", "_certify_py", "_fold_py", "_reverse_py"):  # callees first
+        for name in ("_backtrack_py", "_certify_py", "_fold_py", "_reverse_py",
+                     "_near_forward_py"):  # callees first
             if not hasattr(g[name], "py_func"):
                 # module-level dispatchers: _reverse_py calls the compiled _certify_py and
                 # _fold_py by name, and is cached on disk like them
                 g[name] = j(g[name])
-        return g["_backtrack_py"], g["_certify_py"], g["_fold_py"], g["_reverse_py"]
-    return _backtrack_py, _certify_py, _fold_py, _reverse_py
+        return (g["_backtrack_py"], g["_certify_py"], g["_fold_py"], g["_reverse_py"],
+                g["_near_forward_py"])
+    return _backtrack_py, _certify_py, _fold_py, _reverse_py, _near_forward_py
 
 
 # --- the rule --------------------------------------------------------------------------
@@ -253,11 +351,37 @@ def reference_band(graph, name: str = "scipy") -> Band:
     return canonical_from_forward(graph, forward_costs(graph), name)
 
 
-def canonical_from_reverse(graph, D_to_go, nodes, name: str) -> tuple[Band, bool]:
+def near_forward_costs(graph, D_to_go, exact_below: float = 0.0, limit: float | None = None):
+    """Rule 1's ``D`` on every node of a path from the split point costing at most ``limit``.
+
+    ``inf`` elsewhere, or ``None`` if no path costs that little. ``limit`` defaults
+    to ``D_to_go[source] (1 + 4 TIE_RTOL)``. ``D_to_go`` and ``exact_below`` are a
+    reverse engine's field (:class:`~shearzone_graph.engines.ReverseField`): they
+    direct the search (only nodes whose forward cost plus a lower bound on their
+    cost-to-go is below ``limit`` are taken), and do not enter the values. Rules 2-4
+    read ``D`` only on tight arcs into the band, whose tails lie on optimal paths,
+    so :func:`canonical_from_forward` gives the band the complete field gives.
+    """
+    to_go = np.asarray(D_to_go, dtype=np.float64)
+    if limit is None:
+        limit = float(to_go[graph.source]) * (1.0 + 4 * TIE_RTOL)
+    F = np.full(graph.n_nodes, np.inf)
+    final = np.zeros(graph.n_nodes, dtype=np.uint8)
+    n = _kernels()[4](graph.indptr, graph.head, graph.weight, to_go, float(exact_below),
+                      graph.source, graph.sink, float(limit), F, final)
+    return None if n < 0 else F
+
+
+def canonical_from_reverse(graph, D_to_go, nodes, name: str,
+                           exact_below: float = 0.0) -> tuple[Band, bool]:
     """The canonical band from a reverse engine's costs-to-go and path.
 
     Returns ``(band, fell_back)``: ``fell_back`` is true when the path was not
-    certified unique and the reference procedure was used.
+    certified unique and the rule's own procedure was used: forward costs, then
+    rules 2-4. The forward costs come from :func:`near_forward_costs`, directed by
+    the field (``exact_below`` as in :class:`~shearzone_graph.engines.ReverseField`);
+    if it finds no path within the limit (a field that is not what it claims), from
+    the reference procedure.
     """
     nodes = np.ascontiguousarray(nodes, dtype=np.int64)
     D_to_go = np.asarray(D_to_go, dtype=np.float64)
@@ -273,7 +397,10 @@ def canonical_from_reverse(graph, D_to_go, nodes, name: str) -> tuple[Band, bool
                            graph.is_target, TIE_RTOL * total, scene.fill_height + 1,
                            scene.r_max, sites, ends)
     if n_e <= 0:
-        return reference_band(graph, name), True
+        F = near_forward_costs(graph, D_to_go, exact_below)
+        if F is None:
+            return reference_band(graph, name), True
+        return canonical_from_forward(graph, F, name), True
     # the Band of band_from_nodes(scene, body + [ends[0]], c, name, tied_ends), built directly
     n_h = scene.fill_height + 1
     tied = tuple((int(t) // n_h, int(t) % n_h) for t in ends[:n_e])
@@ -289,7 +416,7 @@ def band_from_field(graph, field, name: str) -> tuple[Band, bool]:
     if isinstance(field, ForwardField):
         return canonical_from_forward(graph, field.D, name), False
     if isinstance(field, ReverseField):
-        return canonical_from_reverse(graph, field.D, field.nodes, name)
+        return canonical_from_reverse(graph, field.D, field.nodes, name, field.exact_below)
     if isinstance(field, PathOnly):
         # No field to certify the path with: the rule's own procedure decides.
         return reference_band(graph, name), True

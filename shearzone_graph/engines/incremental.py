@@ -253,7 +253,7 @@ class IncrementalEngine(Engine):
         if m < 0 or not np.isfinite(cost):
             raise RuntimeError("no path from the split point to a target "
                                "(costs overflowed to inf?)")
-        return ReverseField(self.D, nodes[:m].copy())
+        return ReverseField(self.D, nodes[:m].copy(), self.exact_bound())
 
     # --- checks ---------------------------------------------------------------
     def cost_to_go(self) -> np.ndarray:

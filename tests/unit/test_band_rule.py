@@ -135,3 +135,44 @@ def test_model_page_shows_the_measured_tie_table():
         t = {k: g[g.ties == k].iloc[0] for k in ("share", "canonical", "outer")}
         assert abs(t["outer"].R_c - t["canonical"].R_c - 2.0) < 1e-6
         assert abs(t["share"].W ** 2 - t["canonical"].W ** 2 - 4 / 3) < 0.1, R_s
+
+
+def test_goal_directed_fallback_gives_the_reference_band():
+    """The reverse engine's fallback: forward costs found by a search directed by its field.
+
+    On fields full of exact ties (small integer strengths, alpha = 1) the kept
+    values are the full Dijkstra's, bit for bit, and the band from them is the
+    reference band; a field claiming nothing (``exact_below = 0``) gives the same.
+    """
+    pytest.importorskip("numba")
+    from shearzone_graph import RadialCutGraph
+    from shearzone_graph.engines import canonical as C
+
+    rng = np.random.default_rng(5)
+    n_fallback = 0
+    for v in VARIANTS:
+        for kind in ("integers", "alpha1", "alpha0"):
+            s = Scene(split_radius=14, fill_height=9, disorder=1.0 if kind == "alpha1" else 0.0,
+                      **v)
+            for _ in range(3):
+                if kind == "integers":
+                    u = rng.integers(0, 3, s.shape).astype(float)
+                    u[s.target_mask()] = 0.0
+                else:
+                    u = strength_field(s, rng)
+                g = RadialCutGraph(s, u)
+                eng = get_engine("incremental")
+                field = eng.compute(g)
+                want = C.reference_band(g, "incremental")
+                full = C.forward_costs(g)
+                for below in (field.exact_below, 0.0):
+                    F = C.near_forward_costs(g, field.D, below)
+                    kept = np.isfinite(F)
+                    np.testing.assert_array_equal(F[kept], full[kept])
+                    got = C.canonical_from_forward(g, F, "incremental")
+                    assert got.sites.tolist() == want.sites.tolist(), (v, kind)
+                    assert (got.cost, got.tied_ends) == (want.cost, want.tied_ends)
+                band, fell_back = C.band_from_field(g, field, "incremental")
+                n_fallback += fell_back
+                assert band.sites.tolist() == want.sites.tolist() and band.cost == want.cost
+    assert n_fallback > 0
