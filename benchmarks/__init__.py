@@ -6,6 +6,7 @@ Run from a checkout::
     python -m benchmarks scale --sizes 600 2400 [--out DIR]      # one band per engine, peak memory
     python -m benchmarks run --split-radius 1200 --fill-height 900 --bands 10000
     python -m benchmarks replicas --split-radius 300 --replicas 4   # 1 job against 2 jobs
+    python -m benchmarks transition --sizes 600 1200 --baseline dfc32c9   # alpha = 0, Fig. 5
     python -m benchmarks doc                # docs/speed.md from docs/figures/speed/*.json
 
 ``shearzone bench ...`` runs the same in a subprocess (program name
@@ -25,7 +26,7 @@ __all__ = ["SUBCOMMANDS", "main"]
 
 #: subcommand -> module of this package with ``build_parser(prog)`` and ``run(args, prog, argv)``
 SUBCOMMANDS = {"engines": "engines", "scale": "scale", "run": "longrun",
-               "replicas": "replicas", "doc": "speeddoc"}
+               "replicas": "replicas", "transition": "transition", "doc": "speeddoc"}
 
 
 def main(argv=None, prog: str | None = None) -> int:

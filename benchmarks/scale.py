@@ -33,12 +33,13 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # Linux: KiB
 
 
-def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: int = 0) -> dict:
+def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: int = 0,
+          alpha: float = 0.5) -> dict:
     """Measure one (scene, engine) in this process (called in a fresh process)."""
     from shearzone_graph import Scene, Simulation
     from shearzone_graph.sizing import estimate
 
-    scene = Scene(split_radius=R, fill_height=H, paths=paths)
+    scene = Scene(split_radius=R, fill_height=H, paths=paths, disorder=alpha)
     warm = Scene(split_radius=6, fill_height=4, paths=paths)    # compiled kernels loaded
     Simulation(warm, engine=engine, seed=0).run(2, progress=False)
     base = _rss_mib()
@@ -59,7 +60,9 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: 
     parts = {k: (sim.timings[k] - before[k]) / max(bands, 1)
              for k in ("solve", "observe", "refresh")}
     est = estimate(scene, engine)
+    bound = estimate(scene, engine, bands=1 + burn + bands, runtime=True)
     return {"R_s": R, "H": H, "paths": paths, "engine": engine, "n_sites": scene.n_sites,
+            "alpha": alpha, "upper_bound_MiB": bound.total / 2**20,
             "n_arcs": est.n_arcs, "setup_s": setup, "first_band_s": first,
             "band_step_s": float(np.median(steps)) if steps else None, "bands": bands,
             "burn_in": burn,
@@ -92,13 +95,17 @@ def _fit(pts):
 
 def build_parser(prog: str | None = None):
     """The parser of ``python -m benchmarks scale``."""
-    from shearzone_graph.cli import Parser, int_at_least, tool_prog
+    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
     from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks scale"),
                 description=__doc__.split("\n\n")[1])
     ap.add_argument("--sizes", type=int_at_least(4, 100_000), nargs="+", metavar="R_S",
-                    default=[300, 600, 1200, 2400], help="split radii (H = 0.75 R_s)")
+                    default=[300, 600, 1200, 2400], help="split radii (H = FILL_RATIO R_s)")
+    ap.add_argument("--fill-ratio", type=float_between(0.01, 10.0), default=0.75,
+                    metavar="H/R_S", help="H / R_s (default 0.75; the transition: 0.733)")
+    ap.add_argument("--alpha", type=float_between(0.0, 1.0), default=0.5,
+                    help="disorder (default 0.5)")
     ap.add_argument("--paths", nargs="+", default=["free", "directed"],
                     choices=["free", "directed"])
     ap.add_argument("--engines", nargs="+", default=None, choices=registered(), metavar="NAME",
@@ -112,7 +119,7 @@ def build_parser(prog: str | None = None):
     ap.add_argument("--out", default=None, metavar="DIR",
                     help="folder for bench_scale.json (checked before any work)")
     ap.add_argument("--markdown", default=None, metavar="FILE.md")
-    ap.add_argument("--child", nargs=7, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--child", nargs=8, default=None, help=argparse.SUPPRESS)
     return ap
 
 
@@ -122,17 +129,18 @@ def run(args, prog: str, argv) -> int:
     from shearzone_graph.engines import get_engine, registered
 
     if args.child:
-        R, H, paths, engine, bands, seed, burn = args.child
+        R, H, paths, engine, bands, seed, burn, alpha = args.child
         print(json.dumps(child(int(R), int(H), paths, engine, int(bands), int(seed),
-                               int(burn))))
+                               int(burn), float(alpha))))
         return 0
     out = writable_folder(args.out, "--out") if args.out is not None else None
     md = writable_file(args.markdown, "--markdown", (".md",)) if args.markdown else None
     plan = []
     for R in args.sizes:
-        H = round(0.75 * R)
+        H = round(args.fill_ratio * R)
         for paths in args.paths:
-            scene = scene_or_error("--sizes", split_radius=R, fill_height=H, paths=paths)
+            scene = scene_or_error("--sizes", split_radius=R, fill_height=H, paths=paths,
+                                   disorder=args.alpha)
             names = args.engines or [n for n in registered() if n != "networkx" or R <= 150]
             plan += [(R, H, paths, eng) for eng in names
                      if get_engine(eng, scene).unsupported(scene) is None]
@@ -140,11 +148,12 @@ def run(args, prog: str, argv) -> int:
     print(f"machine: {describe(info)}", flush=True)
     rows = []
     print(f"{'R_s':>5} {'H':>5} {'paths':>8} {'engine':<12} {'sites':>9} {'setup s':>8} "
-          f"{'1st band s':>10} {'band s':>8} {'peak MiB':>9} {'added':>7} {'estimate':>9}")
+          f"{'1st band s':>10} {'band s':>8} {'peak MiB':>9} {'added':>7} {'estimate':>9} "
+          f"{'bound':>7}")
     for i, (R, H, paths, eng) in enumerate(plan, 1):
         progress(prog, f"{i} of {len(plan)}: R_s = {R}, {paths} paths, {eng}")
         r = _run_child([str(R), str(H), paths, eng, str(args.bands), str(args.seed),
-                        str(args.burn)])
+                        str(args.burn), repr(args.alpha)])
         r.update({"R_s": R, "H": H, "paths": paths, "engine": eng})
         rows.append(r)
         if "error" in r:
@@ -154,7 +163,7 @@ def run(args, prog: str, argv) -> int:
         print(f"{R:>5} {H:>5} {paths:>8} {eng:<12} {r['n_sites']:>9} {r['setup_s']:>8.2f} "
               f"{r['first_band_s']:>10.3f} {bs if bs is not None else float('nan'):>8.4f} "
               f"{r['peak_MiB']:>9.0f} {r['peak_over_start_MiB']:>7.0f} "
-              f"{r['estimate_MiB']:>9.0f}", flush=True)
+              f"{r['estimate_MiB']:>9.0f} {r['upper_bound_MiB']:>7.0f}", flush=True)
     ex = exponents(rows)
     if not any(ex.values()):
         print("growth exponents: not fitted (they need 2 sizes of an engine and paths)")

@@ -14,7 +14,17 @@ and arc counts (both exact, computed without building anything):
   ``networkx``: Python objects, about 1 KiB per arc);
 * a run of the dynamics (:class:`~shearzone_graph.Simulation`): the variates,
   ``u_max`` and the block accumulators, ``2 max_blocks + 1`` int64 fields of
-  each observed kind at worst.
+  each observed kind at worst; the per-band series (``SERIES_BYTES`` a band,
+  Python objects in lists, and their arrays in the analysis); the analysis's
+  ensemble fields; the band rule's fallback (a forward search's two arrays and,
+  for a reverse engine whose field is not what it claims, a scipy solve);
+* the process itself (``runtime``): the interpreter with numpy, scipy, numba
+  and the compiled kernels loaded, ``RUNTIME_BYTES`` (measured about 185 MiB
+  on Linux x86-64 with Python 3.11), counted only when ``runtime=True``.
+
+With ``runtime=True`` and ``bands`` the run's length, the total is meant as an
+upper bound on a run's peak resident memory; ``docs/speed.md`` compares it with
+measured peaks.
 
 ``docs/speed.md`` compares the estimate with the peak memory measured at
 R_s = 600 and 2400 (``python -m benchmarks scale``).
@@ -31,9 +41,17 @@ import os
 from dataclasses import dataclass, field
 
 __all__ = ["MemoryEstimate", "estimate", "machine_memory", "available_memory",
-           "refuse_if_too_large", "lattice_counts", "ENGINE_BYTES"]
+           "refuse_if_too_large", "lattice_counts", "ENGINE_BYTES", "RUNTIME_BYTES",
+           "SERIES_BYTES"]
 
 GiB = 2.0 ** 30
+
+#: Resident memory of a process that has imported the package, numpy, scipy and numba and
+#: loaded the compiled kernels, rounded up (measured 180-190 MiB).
+RUNTIME_BYTES = 256 * 2**20
+#: Bytes per band of the per-band series: six list entries (an 8-byte slot and a float or
+#: int object each) and, in the analysis, their float64/int64 arrays and temporaries.
+SERIES_BYTES = 6 * (8 + 32) + 6 * 3 * 8
 
 #: Engine arrays as ``(bytes per node, bytes per arc)``; ``idx`` (4 or 8) is the
 #: index size. csgraph's Dijkstra holds a heap node (about 64 bytes) per node.
@@ -108,7 +126,8 @@ def _dag_bytes(scene) -> int:
 
 
 def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
-             max_blocks: int = 16, dynamics: bool = True) -> MemoryEstimate:
+             max_blocks: int = 16, dynamics: bool = True, bands: int = 0,
+             runtime: bool = False) -> MemoryEstimate:
     """Bytes that ``scene`` needs with ``engine``.
 
     Parameters
@@ -122,6 +141,11 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
     max_blocks : int
     dynamics : bool
         Count a run of the dynamics (False: one band of ``minimal_band``).
+    bands : int
+        Length of the run (its per-band series).
+    runtime : bool
+        Count the process itself (``RUNTIME_BYTES``): the estimate of a whole
+        process's peak resident memory.
 
     Returns
     -------
@@ -153,10 +177,19 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
                          f"got {engine!r}")
     eng += 8 * n                                                # the band rule's path buffer
     parts = {"topology": topo, "graph": graph, "engine": eng, "build": build}
+    if engine in ("incremental", "dag-numba"):
+        # a reverse engine's uncertified band: the directed forward search's costs and
+        # marks, and a scipy solve if the field were not what it claims (transient)
+        parts["fallback"] = 9 * n + ENGINE_BYTES["scipy"](idx)[0] * n
     if dynamics:
         fields = [f for f in observe if f in ("omega", "occurrence")]
         acc = len(fields) * (2 * int(max_blocks) + 1) * 8 * (n_sites + scene.shape[1])
         parts["dynamics"] = 8 * n_sites * 4 + acc               # xi, u_max, masks, stamp
+        parts["series"] = SERIES_BYTES * int(bands)
+        # the analysis: per field its int64 sum, the float64 mean and one temporary
+        parts["analysis"] = len(fields) * 3 * 8 * n_sites
+    if runtime:
+        parts["runtime"] = RUNTIME_BYTES
     return MemoryEstimate(n_sites=n_sites, n_arcs=n_arcs, parts=parts)
 
 
