@@ -189,7 +189,8 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
     for n in names:
         step = float(np.median(blocks[n]))
         out[n] = {"first_band_s": first[n], "transient_mean_s": float(np.mean(trans[n])),
-                  "steady_step_s": step, "ratio": med / step,
+                  "steady_step_s": step, "steady_mean_s": float(np.mean(blocks[n])),
+                  "ratio": med / step,
                   "transient_fallbacks": fallbacks[n], "steady_fallbacks": steady_fb[n]}
     if "old" in names:
         out["speedup_steady"] = out["old"]["steady_step_s"] / out["new"]["steady_step_s"]

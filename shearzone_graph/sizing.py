@@ -16,7 +16,7 @@ and arc counts (both exact, computed without building anything):
   ``u_max`` and the block accumulators, ``2 max_blocks + 1`` int64 fields of
   each observed kind at worst; the per-band series (``SERIES_BYTES`` a band,
   Python objects in lists, and their arrays in the analysis); the analysis's
-  ensemble fields; the band rule's fallback (a forward search's two arrays and,
+  blocks and ensemble fields; the band rule's fallback (a forward search's two arrays and,
   for a reverse engine whose field is not what it claims, a scipy solve);
 * the process itself (``runtime``): the interpreter with numpy, scipy, numba
   and the compiled kernels loaded, ``RUNTIME_BYTES`` (measured about 185 MiB
@@ -186,8 +186,13 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
         acc = len(fields) * (2 * int(max_blocks) + 1) * 8 * (n_sites + scene.shape[1])
         parts["dynamics"] = 8 * n_sites * 4 + acc               # xi, u_max, masks, stamp
         parts["series"] = SERIES_BYTES * int(bands)
-        # the analysis: per field its int64 sum, the float64 mean and one temporary
-        parts["analysis"] = len(fields) * 3 * 8 * n_sites
+        # bands held as their updates (up to a quarter of the lattice, positions and values,
+        # twice over while blocks merge) and the Python objects that hold them
+        parts["updates"] = 2**20 + len(fields) * 8 * n_sites
+        # the analysis: per field its blocks as dense int64 fields, their sum, the float64
+        # mean and a temporary (measured: 47 fields' worth for omega and occurrence)
+        parts["analysis"] = len(fields) * (2 * int(max_blocks) + 4) * 8 * (n_sites
+                                                                            + scene.shape[1])
     if runtime:
         parts["runtime"] = RUNTIME_BYTES
     return MemoryEstimate(n_sites=n_sites, n_arcs=n_arcs, parts=parts)

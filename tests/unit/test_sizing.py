@@ -59,3 +59,32 @@ def test_estimate_grows_with_engine_and_dynamics():
     assert estimate(s.replace(paths="directed"), "dag-numba").total < estimate(s, "scipy").total
     with pytest.raises(ValueError, match="engine must be one of"):
         estimate(s, "nope")
+
+
+@pytest.mark.parametrize("R_s,H,bands", [(30, 22, 1000), (30, 22, 5000), (60, 44, 3000),
+                                         (120, 88, 600)])
+def test_estimate_bounds_a_run_at_the_transition(R_s, H, bands):
+    """alpha = 0, H/R_s = 0.733: what a whole run allocates, its analysis included, stays
+    below the estimate for that run (the process's own start-up memory is counted apart)."""
+    from shearzone_graph import Simulation
+    from shearzone_graph.engines import get_engine
+    from shearzone_graph.sizing import RUNTIME_BYTES
+
+    s = Scene(R_s, H, disorder=0.0)
+    engine = "incremental" if get_engine("incremental").unsupported(s) is None else "scipy"
+    warm = Scene(8, 6, disorder=0.0)
+    w = Simulation(warm, engine=engine, seed=0)
+    w.run(50, progress=False)
+    w.result()
+    _topology.cache_clear()
+    tracemalloc.start()
+    try:
+        sim = Simulation(s, engine=engine, seed=3)
+        sim.run(bands, progress=False)
+        sim.result()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    e = estimate(s, engine, bands=bands)
+    assert peak <= e.total, (peak, e.parts)
+    assert estimate(s, engine, bands=bands, runtime=True).total == e.total + RUNTIME_BYTES
