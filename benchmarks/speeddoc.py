@@ -285,6 +285,9 @@ def render(data: Path = DATA) -> str:
                     "against it; worker start-up (imports, compiled kernels loaded from "
                     "disk, the topology built) is paid once per worker."]
         out.append("")
+    from .transition_doc import section
+
+    out += section(data, _machine)
     return "\n".join(out).rstrip() + "\n"
 
 

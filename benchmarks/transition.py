@@ -52,6 +52,9 @@ def build_parser(prog: str | None = None):
     ap.add_argument("--pairs", type=int_at_least(1), default=10, metavar="N")
     ap.add_argument("--check-every", type=int_at_least(1), default=25, metavar="N",
                     help="bands between checks against the oracle")
+    ap.add_argument("--lower-bound", type=int_at_least(0), default=0, metavar="N",
+                    help="then N bands counting the nodes the repair settles against the "
+                    "nodes whose cost-to-go changes (two full scipy solves each)")
     ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
     ap.add_argument("--baseline", default=None, metavar="COMMIT",
                     help="also run that commit's incremental engine, alternately")
@@ -120,7 +123,8 @@ def _same(a, b) -> bool:
     return a.cost == b.cost and a.sites.tolist() == b.sites.tolist()
 
 
-def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=None) -> dict:
+def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=None,
+            lower_bound: int = 0) -> dict:
     """Transient and steady state of the current engine (and the baseline's, alternately)."""
     from scipy.sparse import csgraph
 
@@ -180,12 +184,31 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
             band = sims["new"].engine.solve(g)
             checks += 1
             mismatches += not _same(band, reference_band(g))
+    # the work against its lower bound: nodes the repair settled, nodes whose exact
+    # cost-to-go changed (complete fields before and after, by scipy)
+    work = []
+    eng = sims["new"].engine
+    for _ in range(lower_bound):
+        before = eng.reference_cost_to_go()
+        sims["new"].step()
+        if "old" in sims:
+            sims["old"].step()
+        after_ = eng.reference_cost_to_go()   # the next band's field, which the next solve repairs
+        band = sims["new"].engine.solve(g)
+        total = after_[g.source]
+        changed = np.abs(after_ - before) > 1e-12 * np.abs(before)
+        near = changed & (np.minimum(before, after_) <= total * (1 + 4e-10))
+        work.append({"settled": int(eng.stats["settled"]),
+                     "invalidated": int(eng.stats["invalidated"]),
+                     "changed": int(changed.sum()), "changed_below_band_cost": int(near.sum())})
+        mismatches += not _same(band, reference_band(g))
+        checks += 1
     med = float(np.median(bares))
     out = {"R_s": scene.split_radius, "H": scene.fill_height, "n_sites": scene.n_sites,
            "n_nodes": int(g.n_nodes), "bare_s": med, "steps_per_block": k, "pairs": pairs,
            "steady_bands": steps, "burn": burn, "oracle_checks": checks,
            "mismatches": int(mismatches), "settled_transient_mean": float(np.mean(settled[1:])),
-           "settled_steady_last": steady_settled}
+           "settled_steady_last": steady_settled, "work": work}
     for n in names:
         step = float(np.median(blocks[n]))
         out[n] = {"first_band_s": first[n], "transient_mean_s": float(np.mean(trans[n])),
@@ -215,7 +238,8 @@ def run(args, prog: str, argv) -> int:
     rows = []
     for sc in scenes:
         progress(prog, f"R_s = {sc.split_radius}")
-        r = measure(sc, args.seed, args.burn, args.pairs, args.check_every, base)
+        r = measure(sc, args.seed, args.burn, args.pairs, args.check_every, base,
+                    args.lower_bound)
         rows.append(r)
         line = (f"R_s = {r['R_s']:>5} H = {r['H']:>5}: bare {1e3 * r['bare_s']:.1f} ms, "
                 f"step {1e3 * r['new']['steady_step_s']:.2f} ms, "
@@ -226,6 +250,10 @@ def run(args, prog: str, argv) -> int:
                      f"{r['speedup_steady']:.2f} steady, {r['speedup_transient']:.2f} "
                      f"over the first {r['burn']} bands")
         line += f"; bands differing: {r['mismatches']}"
+        if r["work"]:
+            w = {k: np.mean([x[k] for x in r["work"]]) for k in r["work"][0]}
+            line += (f"; per band: settled {w['settled']:.0f}, changed {w['changed']:.0f} "
+                     f"({w['changed_below_band_cost']:.0f} below the band's cost)")
         print(line, flush=True)
     finish(info)
     doc = {"command": " ".join([prog] + list(argv or [])), "machine": info,
