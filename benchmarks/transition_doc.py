@@ -95,11 +95,13 @@ def section(data: Path, machine) -> list:
                 "one at a time; `bound` is `sizing.estimate(scene, engine, bands=..., "
                 "runtime=True)`, the upper bound on a run's peak):", ""]
         tab = scale_table(sc["rows"])
-        out += [tab[0][:-1] + " bound (MiB) |", tab[1] + "---|"]
+        out += [tab[0] + " bound (MiB) |", tab[1] + "---|"]
         out += [t + f" {r['upper_bound_MiB']:.0f} |" for t, r in zip(tab[2:], sc["rows"])]
         ex = sc["exponents"]
-        cells = ", ".join(f"{q.replace('_s', '').replace('_', ' ')} k = {v:.2f}"
-                          for q, d in ex.items() for v in d.values())
+        names = {"band_step_s": "band step", "first_band_s": "first band",
+                 "peak_over_start_MiB": "peak memory over the start"}
+        cells = ", ".join(f"{names.get(q, q)} k = {v:.2f}" for q, d in ex.items()
+                          for v in d.values())
         out += ["", f"Growth in sites, y ~ n_sites^k over these sizes: {cells}.", ""]
     if points:
         c = campaign(points)
