@@ -98,9 +98,9 @@ def probe(sim, bands_left: int, runs: int = 1, workers: int = 1, timed: int = 40
     sc = sim.scene
     engine = getattr(sim.engine, "name", "scipy")
     try:
-        mem = estimate(sc, engine).total
+        mem = estimate(sc, engine, bands=bands_left, runtime=True).total
     except ValueError:
-        mem = estimate(sc, "scipy").total
+        mem = estimate(sc, "scipy", bands=bands_left, runtime=True).total
     held = min(runs, workers)
     if bands_left * runs * sc.n_sites < CERTAINLY_SHORT:
         return RunBudget(0.0, 0.0, 0, mem * held)

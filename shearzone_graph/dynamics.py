@@ -388,6 +388,11 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
     Notes
     -----
     Results do not depend on ``jobs``, the executor or scheduling.
+
+    With ``jobs > 1`` the workers import the calling script again: call this under
+    ``if __name__ == "__main__":`` in a script. A call from a script's top level outside
+    that guard runs the replicas in this process instead, with a ``RuntimeWarning``
+    (:func:`~shearzone_graph.executor.unguarded_main_call`).
     """
     bands = check_count("bands", bands, 1, MAX_BANDS)
     replicas = check_count("replicas", replicas, 1, 10**6)

@@ -11,13 +11,17 @@ results never depend on the executor, the number of workers or scheduling.
 
 from __future__ import annotations
 
+import ast
 import os
+import sys
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from functools import partial
 
 from ._signals import held
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "make_executor",
+           "unguarded_main_call",
            "available_cpus"]
 
 
@@ -89,6 +93,49 @@ def available_cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _is_main_test(test) -> bool:
+    """Whether an ``if`` tests ``__name__ == "__main__"`` (either way round)."""
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1
+            and isinstance(test.ops[0], ast.Eq)):
+        return False
+    sides = [test.left, test.comparators[0]]
+    return (any(isinstance(x, ast.Name) and x.id == "__name__" for x in sides)
+            and any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides))
+
+
+def unguarded_main_call() -> tuple[str, int] | None:
+    """``(script, line)`` if this call comes from a script's top-level code outside an
+    ``if __name__ == "__main__":`` block, else None.
+
+    A worker process started by the fork server (or by spawn) imports the main script
+    again; code at its top level that starts workers then runs once more in every
+    worker, which multiprocessing stops with "An attempt has been made to start a new
+    process before the current process has finished its bootstrapping phase". Notebooks,
+    ``python -c`` and guarded scripts give None.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or not path or not os.path.isfile(path):
+        return None
+    frame = sys._getframe(1)
+    while frame is not None and not (frame.f_code.co_name == "<module>"
+                                     and frame.f_globals is vars(main)):
+        frame = frame.f_back
+    if frame is None:
+        return None
+    line = frame.f_lineno
+    try:
+        with open(path, "rb") as fh:
+            tree = ast.parse(fh.read())
+    except (OSError, SyntaxError, ValueError):
+        return None
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and _is_main_test(node.test) \
+                and node.lineno <= line <= (node.end_lineno or node.lineno):
+            return None
+    return path, line
+
+
 class LocalExecutor(Executor):
     """A local process pool of ``jobs`` workers; ``jobs=1`` computes in this process.
 
@@ -108,7 +155,16 @@ class LocalExecutor(Executor):
 
     def imap_unordered(self, fn, items):
         items = list(items)
-        if self.jobs == 1 or len(items) <= 1:
+        serial = self.jobs == 1 or len(items) <= 1
+        where = None if serial else unguarded_main_call()
+        if where is not None:
+            script, line = where
+            warnings.warn_explicit(
+                "worker processes would run this script's top level again, so the jobs run "
+                "one after another in this process; to use several cores, put the work "
+                "under 'if __name__ == \"__main__\":'", RuntimeWarning, script, line)
+            serial = True
+        if serial:
             for it in items:
                 try:
                     v = fn(it)
