@@ -1238,6 +1238,13 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         raise
 
 
+def _subcommand_names(parser) -> list[str]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return list(action.choices)
+    return []
+
+
 class _StreamError(OSError):
     """Standard output could not take what was written to it."""
 
@@ -1335,8 +1342,9 @@ def main(argv=None) -> int:
         except SystemExit as exc:  # argparse: --help, --version, or a usage error (status 2)
             return int(exc.code or 0)
         if not getattr(args, "func", None):
-            parser.print_help(sys.stderr)
-            return 2
+            names = ", ".join(n for n in _subcommand_names(parser))
+            raise InputError(f"COMMAND: give one of {names} ('shearzone --help' says what "
+                             "each does)")
         args.verbosity = args.verbose - args.quiet
         _setup_logging(args.verbosity)
         return args.func(args)
