@@ -218,7 +218,8 @@ def _tree(*roots):
 
 
 def _inside(p: Path, named: set[Path]) -> bool:
-    return any(p == n or n in p.parents for n in named)
+    """``p`` is a named path, inside one, or a folder made on the way to one."""
+    return any(p == n or n in p.parents or p in n.parents for n in named)
 
 
 def _check(argv, rc, err, before, after, named):
@@ -251,6 +252,8 @@ def test_every_subcommand_survives_hostile_arguments_and_files(fixtures, tmp_pat
     repo_before = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=REPO,
                                  capture_output=True, text=True).stdout
 
+    seen = set()
+
     @settings(max_examples=_max_examples(request), deadline=None, derandomize=True,
               database=None, suppress_health_check=list(HealthCheck))
     @given(commands(fixtures))
@@ -261,9 +264,11 @@ def test_every_subcommand_survives_hostile_arguments_and_files(fixtures, tmp_pat
         rc = main(argv)       # the tools (validate, bench) print from their own process
         err = capfd.readouterr().err
         logging.getLogger().handlers.clear()
+        seen.add(rc)
         _check(argv, rc, err, before, _tree(scratch, fixture_dir), named)
 
     one()
+    assert {0, 2} <= seen, f"the fuzzer reached only statuses {sorted(seen)}"
     repo_after = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=REPO,
                                 capture_output=True, text=True).stdout
     assert repo_after == repo_before, "the checkout changed"
