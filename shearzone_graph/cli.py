@@ -486,6 +486,17 @@ def cmd_run(args) -> int:
 DEFAULT_REPLICAS = 4
 
 
+def _engine_help() -> str:
+    """``--engine``'s help: the package's engines, those installed distributions declare
+    (entry points, read without importing the engines), and ``auto``."""
+    from importlib.metadata import entry_points
+
+    plugins = sorted({ep.name for ep in entry_points(group="shearzone_graph.engines")}
+                     - {"scipy", "networkx", "dag", "incremental", "dag-numba", "auto"})
+    return ("scipy (default), networkx, dag, incremental, dag-numba, "
+            + "".join(f"{p}, " for p in plugins) + "or auto")
+
+
 class _LazySimulation:
     """A :class:`~shearzone_graph.Simulation` built on first use (a probe of a certainly short
     run never builds one); ``scene`` and ``engine`` without building."""
@@ -616,8 +627,7 @@ def _add_run(sub, common) -> None:
     g.add_argument("--bands", type=int, metavar="N", help="bands in all, burn-in included "
                    f"(default {DEFAULT_SCENE['bands']})")
     g.add_argument("--seed", type=int, metavar="N", help="root seed (default 2007)")
-    g.add_argument("--engine", metavar="NAME",
-                   help="scipy (default), networkx, dag, incremental, dag-numba or auto")
+    g.add_argument("--engine", metavar="NAME", help=_engine_help())
     g.add_argument("--replicas", type=int_at_least(1), metavar="N",
                    help=f"independent replicas sharing --bands (default {DEFAULT_REPLICAS}; 1 "
                         "with --checkpoint); +- is their spread, a calibrated error. With 1, "

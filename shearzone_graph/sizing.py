@@ -41,7 +41,7 @@ import os
 from dataclasses import dataclass, field
 
 __all__ = ["MemoryEstimate", "estimate", "machine_memory", "available_memory",
-           "refuse_if_too_large", "lattice_counts", "ENGINE_BYTES", "RUNTIME_BYTES",
+           "refuse_if_too_large", "lattice_counts", "RUNTIME_BYTES",
            "SERIES_BYTES"]
 
 GiB = 2.0 ** 30
@@ -52,21 +52,6 @@ RUNTIME_BYTES = 256 * 2**20
 #: Bytes per band of the per-band series: six list entries (an 8-byte slot and a float or
 #: int object each) and, in the analysis, their float64/int64 arrays and temporaries.
 SERIES_BYTES = 6 * (8 + 32) + 6 * 3 * 8
-
-#: Engine arrays as ``(bytes per node, bytes per arc)``; ``idx`` (4 or 8) is the
-#: index size. csgraph's Dijkstra holds a heap node (about 64 bytes) per node.
-ENGINE_BYTES = {
-    "scipy": lambda idx: (8 + 4 + 64 + 8, 0),
-    "networkx": lambda idx: (600, 1000),
-    "dag": None,              # depends on the skewed layout, see _dag_bytes
-    "dag-numba": lambda idx: (8 + 8 + 8 + idx + 1 + 8 + 8, 0),
-    # D, succ, invalid mark, subtree queue, reversed ptr, and the indexed heap (key, node,
-    # slot) per node; reversed tail, position map and weight copy per arc (its in-arc
-    # order is the topology's)
-    "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + idx + idx,
-                                idx + idx + 8),
-}
-
 
 @dataclass(frozen=True)
 class MemoryEstimate:
@@ -118,13 +103,6 @@ def lattice_counts(scene) -> tuple[int, int]:
     return n_r * n_h, n_arcs
 
 
-def _dag_bytes(scene) -> int:
-    n_d = scene.split_radius + scene.fill_height + 1
-    n_h = scene.fill_height + 1
-    k = len(scene.moves)
-    return 8 * n_d * (n_h + 2) * (k + 5)
-
-
 def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
              max_blocks: int = 16, dynamics: bool = True, bands: int = 0,
              runtime: bool = False) -> MemoryEstimate:
@@ -134,8 +112,9 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
     ----------
     scene : Scene
     engine : str
-        A registered engine name (``auto`` counts as ``incremental`` for free
-        paths and ``dag-numba`` for directed ones).
+        A registered engine name (``auto``: the engine it chooses). The engine's arrays
+        are what its class declares (:meth:`Engine.memory`); an engine that declares
+        none is counted as the scipy engine.
     observe : iterable of str
         Observed fields (``omega``, ``occurrence``) of a run of the dynamics.
     max_blocks : int
@@ -161,26 +140,25 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
     n_sites, n_arcs = lattice_counts(scene)
     n = n_sites + 1
     idx = 4 if n_arcs < 2**31 - 1 else 8
+    from .engines import engine_class, fastest_engine
+
     if engine == "auto":
-        engine = "dag-numba" if scene.paths == "directed" else "incremental"
+        engine = fastest_engine(scene)
+    cls = engine_class(engine)           # a ValueError naming the engine if it is unknown
+    cls = cls if isinstance(cls, type) else type(cls())
     topo = idx * (n + 1) + 2 * idx * n_arcs + 2 * n_arcs + n    # ptr, head, tail, move, sink, target
     topo += idx * n_arcs + idx * (n + 1)                        # in-arc index
     graph = 8 * n_sites * 2 + 8 * n_arcs                        # strength, u_ext, weight
     build = 8 * n_arcs + (len(scene.moves) + 1) * n_sites        # flat positions, move mask
-    if engine == "dag":
-        eng = _dag_bytes(scene) + 8 * n
-    elif engine in ENGINE_BYTES and ENGINE_BYTES[engine] is not None:
-        per_node, per_arc = ENGINE_BYTES[engine](idx)
-        eng = per_node * n + per_arc * n_arcs
-    else:
-        raise ValueError(f"engine must be one of {', '.join(map(repr, ENGINE_BYTES))}; "
-                         f"got {engine!r}")
+    declared = cls.memory(scene, n, n_arcs, idx)
+    scipy_arrays = engine_class("scipy").memory(scene, n, n_arcs, idx)
+    eng = scipy_arrays if declared is None else int(declared)
     eng += 8 * n                                                # the band rule's path buffer
     parts = {"topology": topo, "graph": graph, "engine": eng, "build": build}
-    if engine in ("incremental", "dag-numba"):
+    if getattr(cls, "reverse", False):
         # a reverse engine's uncertified band: the directed forward search's costs and
         # marks, and a scipy solve if the field were not what it claims (transient)
-        parts["fallback"] = 9 * n + ENGINE_BYTES["scipy"](idx)[0] * n
+        parts["fallback"] = 9 * n + scipy_arrays
     if dynamics:
         fields = [f for f in observe if f in ("omega", "occurrence")]
         acc = len(fields) * (2 * int(max_blocks) + 1) * 8 * (n_sites + scene.shape[1])

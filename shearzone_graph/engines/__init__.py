@@ -14,14 +14,17 @@ engine         paths       how
 ``incremental``all         kept costs-to-go, repaired after each refresh (``fast``)
 =============  ==========  ==========================================================
 
+Engines of other distributions register through the entry-point group
+``shearzone_graph.engines`` (:mod:`.registry`; examples/engine_plugin is one).
+
 Overflow: costs are float64. A band whose cost exceeds ~1.8e308 cannot be
 represented; every engine then raises a ``RuntimeError`` saying so.
 """
 
 from .base import Engine, EngineUnavailable, ForwardField, PathOnly, ReverseField
 from .registry import (available_engines, engine_class, engines_for, fastest_engine, get_engine,
-                       minimal_band, register_engine, registered)
+                       minimal_band, register_engine, registered, reload_plugins)
 
 __all__ = ["Engine", "EngineUnavailable", "ForwardField", "ReverseField", "PathOnly",
            "available_engines", "engine_class", "engines_for", "fastest_engine", "get_engine",
-           "minimal_band", "register_engine", "registered"]
+           "minimal_band", "register_engine", "registered", "reload_plugins"]

@@ -100,6 +100,39 @@ class Engine:
     stencils: tuple = tuple(STENCILS)
     cost_rules: tuple = tuple(COST_RULES)
     requires: tuple = ()
+    #: Rank for ``engine="auto"`` per path variant, lower first (measured in docs/speed.md);
+    #: a variant the engine does not rank is never chosen for it by ``"auto"``.
+    speed_rank: dict = {}
+    #: Whether the band rule may fall back to a forward search for this engine's paths
+    #: (reverse solvers): the sizing counts the fallback's arrays.
+    reverse: bool = False
+    #: Install hints for modules in :attr:`requires`, beside the package's own.
+    install: dict = {}
+
+    @classmethod
+    def memory(cls, scene: Scene, nodes: int, arcs: int, idx: int) -> int | None:
+        """Bytes of the engine's own arrays for a graph of ``nodes`` and ``arcs``.
+
+        Read by :func:`shearzone_graph.sizing.estimate`; ``idx`` (4 or 8) is the index
+        size. ``None`` (the default): not declared, counted as the scipy engine's arrays.
+
+        Parameters
+        ----------
+        scene : Scene
+            The lattice (an engine whose arrays follow its layout reads it).
+        nodes : int
+            Nodes of the graph (sites and the super-sink).
+        arcs : int
+            Arcs of the graph.
+        idx : int
+            Bytes of an index, 4 or 8.
+
+        Returns
+        -------
+        int or None
+            Bytes, or None when the engine does not say.
+        """
+        return None
 
     def __init__(self):
         self.stats = {}
@@ -127,7 +160,8 @@ class Engine:
             return f"it serves cost_rule {' or '.join(cls.cost_rules)}, not {scene.cost_rule!r}"
         for mod in cls.requires:
             if importlib.util.find_spec(mod) is None:
-                return f"it needs {mod}, which is not installed ({_INSTALL.get(mod, 'pip install ' + mod)})"
+                hint = {**_INSTALL, **cls.install}.get(mod, "pip install " + mod)
+                return f"it needs {mod}, which is not installed ({hint})"
         return None
 
     def check(self, scene: Scene) -> None:

@@ -22,6 +22,14 @@ class DagEngine(Engine):
 
     name = "dag"
     paths = ("directed",)
+    speed_rank = {"directed": 2}
+
+    @classmethod
+    def memory(cls, scene, nodes, arcs, idx):
+        """The skewed sweep arrays (one row per diagonal) and a cost per node."""
+        n_d = scene.split_radius + scene.fill_height + 1
+        n_h = scene.fill_height + 1
+        return 8 * n_d * (n_h + 2) * (len(scene.moves) + 5) + 8 * nodes
 
     def __init__(self):
         super().__init__()

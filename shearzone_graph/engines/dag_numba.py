@@ -66,6 +66,14 @@ class NumbaDagEngine(Engine):
     name = "dag-numba"
     paths = ("directed",)
     requires = ("numba",)
+    speed_rank = {"directed": 0}
+    reverse = True
+
+    @classmethod
+    def memory(cls, scene, nodes, arcs, idx):
+        """One cost array; in the band loop the costs to the targets, successors, queue
+        flags, its heap and the path."""
+        return (8 + 8 + 8 + idx + 1 + 8 + 8) * nodes
 
     def __init__(self, incremental: bool = True):
         super().__init__()

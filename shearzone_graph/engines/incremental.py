@@ -142,6 +142,14 @@ class IncrementalEngine(Engine):
 
     name = "incremental"
     requires = ("numba",)
+    speed_rank = {"directed": 1, "free": 0}
+    reverse = True
+
+    @classmethod
+    def memory(cls, scene, nodes, arcs, idx):
+        """D, succ, invalid mark, subtree queue, reversed ptr and the indexed heap (key, node,
+        slot) per node; reversed tail, position map and weight copy per arc."""
+        return (8 + idx + 1 + idx + idx + 8 + idx + idx) * nodes + (idx + idx + 8) * arcs
 
     def __init__(self, trust_notify: bool = True):
         super().__init__()

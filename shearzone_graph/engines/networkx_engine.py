@@ -18,6 +18,11 @@ class NetworkxEngine(Engine):
 
     name = "networkx"
 
+    @classmethod
+    def memory(cls, scene, nodes, arcs, idx):
+        """Python objects: about 600 bytes a node and 1 KiB an arc."""
+        return 600 * nodes + 1000 * arcs
+
     def compute(self, graph) -> ForwardField:
         import networkx as nx
 

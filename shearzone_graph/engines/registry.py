@@ -1,8 +1,23 @@
-"""The engine registry: one way to register, capabilities read as data, the public one-shot call."""
+"""The engine registry: one way to register, capabilities read as data, the public one-shot call.
+
+Engines come from three places: the package's own (below), :func:`register_engine` at run
+time, and installed distributions that declare an entry point in the group
+``shearzone_graph.engines`` (``name = "module:EngineClass"``), as networkx finds its
+backends. An engine from a wheel then appears in :func:`available_engines`, in
+``shearzone run --engine`` and in the engine tests, with no edit to this package; what it
+can serve, how fast it is (``speed_rank``, read by ``"auto"``) and what memory it holds
+(:meth:`Engine.memory`, read by :mod:`shearzone_graph.sizing`) are declared on its class.
+
+``SHEARZONE_TEST_ENGINE=NAME`` restricts :func:`engines_for` (and so every test that loops
+over the engines, and :func:`shearzone_graph.testing.engine_bands`) to the oracle and
+``NAME``: the package's engine tests then run against that engine.
+"""
 
 from __future__ import annotations
 
 import importlib
+import os
+import warnings
 from typing import TYPE_CHECKING, Callable
 
 from .base import Engine
@@ -13,7 +28,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..scene import Scene
 
 __all__ = ["register_engine", "registered", "available_engines", "engines_for", "fastest_engine",
-           "get_engine", "engine_class", "minimal_band"]
+           "get_engine", "engine_class", "minimal_band", "reload_plugins", "ENTRY_POINT_GROUP",
+           "TEST_ENGINE_ENV"]
 
 # The package's own engines, imported on first use (``import shearzone_graph`` stays quick).
 _REGISTRY: dict = {
@@ -24,9 +40,36 @@ _REGISTRY: dict = {
     "incremental": "shearzone_graph.engines.incremental:IncrementalEngine",
 }
 
-#: Preference of ``engine="auto"``, fastest first, per path variant (measured in docs/speed.md).
-FASTEST = {"directed": ("dag-numba", "incremental", "dag", "scipy"),
-           "free": ("incremental", "scipy")}
+#: The entry-point group an installed distribution declares its engines in.
+ENTRY_POINT_GROUP = "shearzone_graph.engines"
+
+#: The variable that runs the engine tests against one engine (beside the oracle).
+TEST_ENGINE_ENV = "SHEARZONE_TEST_ENGINE"
+
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    """Add the engines that installed distributions declare (once; imported on first use)."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY or ep.name == "auto":
+            warnings.warn(f"engine entry point {ep.name!r} ({ep.value}) is ignored: the name is "
+                          "taken", RuntimeWarning, stacklevel=3)
+            continue
+        _REGISTRY[ep.name] = ep.value
+
+
+def reload_plugins() -> None:
+    """Read the entry points again (after installing a distribution in this process)."""
+    global _plugins_loaded
+    _plugins_loaded = False
+    _load_plugins()
 
 
 def register_engine(name: str, factory: Callable[[], Engine] | None = None) -> Callable:
@@ -62,19 +105,27 @@ def register_engine(name: str, factory: Callable[[], Engine] | None = None) -> C
 
 def engine_class(name: str):
     """The factory registered under ``name`` (importing a built-in engine's module on first use)."""
+    _load_plugins()
     try:
         f = _REGISTRY[name]
     except (KeyError, TypeError):
         raise ValueError(f"engine must be one of {', '.join(map(repr, available_engines()))}; "
                          f"got {name!r}") from None
     if isinstance(f, str):
-        mod, attr = f.split(":")
-        f = _REGISTRY[name] = getattr(importlib.import_module(mod), attr)
+        mod, _, attr = f.partition(":")
+        try:
+            obj = importlib.import_module(mod)
+            for part in attr.split("."):
+                obj = getattr(obj, part)
+        except (ImportError, AttributeError) as exc:
+            raise ValueError(f"engine {name!r} cannot be loaded from {f!r}: {exc}") from None
+        f = _REGISTRY[name] = obj
     return f
 
 
 def registered() -> list[str]:
     """Names of every registered engine (``"auto"`` excluded), sorted."""
+    _load_plugins()
     return sorted(_REGISTRY)
 
 
@@ -97,21 +148,38 @@ def _unsupported(name: str, scene) -> str | None:
 
 
 def engines_for(scene) -> list[str]:
-    """The registered engines that can serve ``scene`` here (their declared capabilities)."""
-    return [n for n in registered() if _unsupported(n, scene) is None]
+    """The registered engines that can serve ``scene`` here (their declared capabilities).
+
+    With ``SHEARZONE_TEST_ENGINE=NAME`` set: the oracle (``scipy``) and ``NAME`` only.
+    """
+    names = registered()
+    under_test = os.environ.get(TEST_ENGINE_ENV)
+    if under_test:
+        if under_test not in names:
+            raise ValueError(f"{TEST_ENGINE_ENV}={under_test!r} is not a registered engine; "
+                             f"the registered ones: {', '.join(names)}")
+        names = sorted({"scipy", under_test})
+    return [n for n in names if _unsupported(n, scene) is None]
 
 
 def fastest_engine(scene) -> str:
     """The quickest engine that can serve ``scene`` here (all give the oracle's band).
 
-    Directed scenes: ``dag-numba``, then ``incremental``, ``dag``; free scenes:
-    ``incremental``, then ``scipy``. The compiled engines need the ``fast``
-    extra (numba).
+    The lowest ``speed_rank`` each engine's class declares for the scene's paths: today
+    ``dag-numba``, then ``incremental``, ``dag``, ``scipy`` on directed scenes and
+    ``incremental``, then ``scipy`` on free ones (docs/speed.md). The compiled engines need
+    the ``fast`` extra (numba).
     """
-    for name in FASTEST[scene.paths]:
-        if name in _REGISTRY and _unsupported(name, scene) is None:
-            return name
-    return "scipy"
+    ranked = []
+    for name in registered():
+        try:
+            f = engine_class(name)
+        except ValueError:
+            continue                       # a plugin that does not load is not chosen
+        rank = getattr(f, "speed_rank", {}).get(scene.paths)
+        if rank is not None and _unsupported(name, scene) is None:
+            ranked.append((rank, name))
+    return min(ranked)[1] if ranked else "scipy"
 
 
 def get_engine(engine: EngineLike, scene: Scene | None = None) -> Engine:
