@@ -352,6 +352,10 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         for where, f in (("surface", surface), ("axis", axis)):
             if f.reason:
                 notes.append(f"{where} fit [{f.status}]: {f.reason}")
+            elif f.quality.rejected:
+                notes.append(f"{where} fit [{f.status}]: the erf does not describe the profile "
+                             f"within its errors ({f.quality.text()}); the errors are the block "
+                             "jackknife's, not scaled")
     if "occurrence" in state.acc.fields:
         obk, lens, burn_in = _blocks(state, "occurrence", want)
         n_blocks = len(obk)
@@ -403,7 +407,8 @@ def _blocks(state, name, want):
 
 def _exact_errors(f: ZoneFit) -> ZoneFit:
     return ZoneFit(f.position, f.width, 0.0 if np.isfinite(f.position) else np.nan,
-                   0.0 if np.isfinite(f.width) else np.nan, f.status, f.reason)
+                   0.0 if np.isfinite(f.width) else np.nan, f.status, f.reason, f.chi2, f.dof,
+                   f.p)
 
 
 

@@ -21,6 +21,13 @@ so in its ``status`` and carries NaN, never a silent number:
 ``fit_failed``
     the optimiser did not converge.
 
+Goodness of fit: :func:`fit_profile_blocks` reports the fit's ``chi2``, its
+degrees of freedom ``dof`` and the p-value ``p`` on the :class:`ZoneFit`, against
+per-point errors from the blocks (:func:`fit_quality`, :class:`FitQuality`; the
+same measure grades every fit of ``validation/``). A fit with ``p`` below
+:data:`P_REJECT` is *rejected*: the erf does not describe the profile within its
+errors.
+
 Impossible numbers are never reported: a fitted centre outside the lattice
 (``R_c`` beyond ``[0, R_max]``, ``h_top`` beyond ``[0, H]``, extrapolated by
 the erf from a profile that never crosses 1/2) makes the position and the
@@ -40,10 +47,139 @@ import numpy as np
 from ._typing import ArrayLike
 from .stats import block_jackknife
 
-__all__ = ["ZoneFit", "erf_profile", "fit_profile", "fit_profile_blocks", "least_squares_erf"]
+__all__ = ["ZoneFit", "FitQuality", "P_REJECT", "erf_profile", "fit_profile", "fit_profile_blocks",
+           "fit_quality", "least_squares_erf",
+           "profile_quality"]
 
 # A profile value within this of 0 or 1 counts as "reached" (one band in 200).
 _EDGE_TOL = 0.005
+
+
+#: A fit whose p-value lies below this is rejected by its own chi^2.
+P_REJECT = 0.05
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    """A fit's chi^2 against per-point errors, its p-value, and the error scale it implies.
+
+    Parameters
+    ----------
+    chi2 : float
+        ``sum(((data - model) / error)^2)`` over the points with a positive error.
+    dof : int
+        Those points less the fitted parameters (0 or less: nothing left to test).
+    p : float
+        ``P(chi^2_dof >= chi2)``, the chi^2 survival function; NaN without a degree
+        of freedom.
+    scale : float
+        ``sqrt(chi2 / dof)`` for a rejected fit (``p`` < :data:`P_REJECT`), else 1:
+        the factor by which a rejected fit's parameter errors are widened (the
+        Birge ratio; it is never below 1).
+
+    Examples
+    --------
+    >>> q = FitQuality.of(6.0, 2)
+    >>> round(q.p, 4), q.rejected, round(q.scale, 4)
+    (0.0498, True, 1.7321)
+    """
+
+    chi2: float
+    dof: int
+    p: float
+    scale: float
+
+    @classmethod
+    def of(cls, chi2: float, dof: int) -> FitQuality:
+        """The quality of a fit with this ``chi2`` and ``dof``.
+
+        Parameters
+        ----------
+        chi2 : float
+            The fit's chi^2.
+        dof : int
+            Its degrees of freedom.
+
+        Returns
+        -------
+        FitQuality
+            ``p`` from the chi^2 survival function, ``scale`` as in the class.
+        """
+        from scipy.special import chdtrc
+
+        chi2, dof = float(chi2), int(dof)
+        if dof <= 0 or not math.isfinite(chi2):
+            return cls(chi2, dof, float("nan"), 1.0)
+        p = float(chdtrc(dof, chi2))
+        scale = math.sqrt(chi2 / dof) if p < P_REJECT else 1.0
+        return cls(chi2, dof, p, max(scale, 1.0))
+
+    @property
+    def rejected(self) -> bool:
+        """Whether the fit's own chi^2 rejects it (``p`` < :data:`P_REJECT`)."""
+        return bool(self.p < P_REJECT)
+
+    @property
+    def chi2_dof(self) -> float:
+        """``chi2 / dof`` (NaN without a degree of freedom)."""
+        return self.chi2 / self.dof if self.dof > 0 else float("nan")
+
+    def to_dict(self) -> dict:
+        """The fields, with ``chi2_dof`` and ``rejected``.
+
+        Returns
+        -------
+        dict
+            ``chi2``, ``dof``, ``chi2_dof``, ``p``, ``scale``, ``rejected``.
+        """
+        return {"chi2": self.chi2, "dof": self.dof, "chi2_dof": self.chi2_dof, "p": self.p,
+                "scale": self.scale, "rejected": self.rejected}
+
+    def text(self) -> str:
+        """``chi2/dof = 6.00/2, p = 0.05`` (and ``rejected`` where it is).
+
+        Returns
+        -------
+        str
+            One phrase for a report.
+        """
+        if self.dof <= 0:
+            return f"chi2 = {self.chi2:.3g} with no degree of freedom left (not testable)"
+        return (f"chi2/dof = {self.chi2:.3g}/{self.dof} = {self.chi2_dof:.2f}, p = {self.p:.2g}"
+                + (" (rejected)" if self.rejected else ""))
+
+
+def fit_quality(residuals: ArrayLike, errors: ArrayLike, n_params: int) -> FitQuality:
+    """:class:`FitQuality` of a fit from its residuals and the data's per-point errors.
+
+    Points whose error is not positive and finite carry no weight and are left out of
+    both ``chi2`` and ``dof``. The sum is correctly rounded (as in the fit; see
+    :func:`least_squares_erf`).
+
+    Parameters
+    ----------
+    residuals : array_like of float
+        ``data - model`` at each point.
+    errors : array_like of float
+        The standard error of each data point.
+    n_params : int
+        Parameters fitted (they take that many degrees of freedom).
+
+    Returns
+    -------
+    FitQuality
+
+    Examples
+    --------
+    >>> q = fit_quality([1.0, -2.0, 2.0], [1.0, 1.0, 2.0], 1)
+    >>> q.chi2, q.dof
+    (6.0, 2)
+    """
+    r = np.asarray(residuals, dtype=float).ravel()
+    e = np.asarray(errors, dtype=float).ravel()
+    use = np.isfinite(e) & (e > 0) & np.isfinite(r)
+    z = r[use] / e[use]
+    return FitQuality.of(_dot(z, z), int(use.sum()) - int(n_params))
 
 
 # The names the CLI prints for a fit's position and width.
@@ -65,6 +201,10 @@ class ZoneFit:
         See the module's list (``ok``, ``at_boundary`` ...).
     reason : str
         Why a fitted number was withheld (empty when none was).
+    chi2, dof, p : float, int, float
+        The fit's chi^2 against the per-point errors of the blocks, its degrees of
+        freedom and its p-value (:func:`fit_profile_blocks`); NaN, 0, NaN where
+        they were not measured (a fit without blocks, or one that did not apply).
     """
 
     position: float
@@ -73,6 +213,9 @@ class ZoneFit:
     width_err: float
     status: str
     reason: str = ""
+    chi2: float = float("nan")
+    dof: int = 0
+    p: float = float("nan")
 
     def to_dict(self) -> dict:
         """The fields as a dict.
@@ -88,6 +231,11 @@ class ZoneFit:
     def ok(self) -> bool:
         """Whether the fit succeeded (status ``ok``)."""
         return self.status == "ok"
+
+    @property
+    def quality(self) -> FitQuality:
+        """The fit's :class:`FitQuality` (``rejected`` where ``p`` < :data:`P_REJECT`)."""
+        return FitQuality.of(self.chi2, self.dof)
 
 
 def erf_profile(x, position, width):
@@ -343,6 +491,22 @@ def _possible(f: ZoneFit, x, kind: str) -> ZoneFit:
 def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface") -> ZoneFit:
     """Fit the pooled profile; errors from a jackknife over blocks of bands.
 
+    The fit also reports its ``chi2``, ``dof`` and ``p`` (:class:`FitQuality`): the
+    residuals of the pooled profile from the fitted erf, against each point's standard
+    error, the block jackknife of its block mean, floored at the binomial error of the
+    fitted value (:func:`profile_quality`). The chi^2 is approximate: neighbouring
+    points share bands, so their errors are correlated and the chi^2 spreads wider than
+    chi^2_dof (a correct erf is rejected more often than 5% of the time); the errors
+    come from a few dozen blocks; and the fit it tests is the unweighted least squares
+    (its chi^2 is no lower than the weighted fit's).
+
+    The jackknife errors of position and width are **not** scaled by
+    ``sqrt(chi2/dof)`` when the fit is rejected: they are the leave-one-block-out
+    spread of the fitted numbers themselves, which holds whether or not the erf fits,
+    and their calibration against independent runs (docs/accuracy.md) is of this
+    estimator. A rejected fit says so in ``p``, and the run's notes name it: its
+    position and width describe a profile that is not an erf within its errors.
+
     Parameters
     ----------
     x : array
@@ -355,9 +519,11 @@ def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface
     nb = len(P)
     w = np.ones(nb) if weights is None else np.asarray(weights, dtype=float)
 
+    def pooled(blocks, wts):
+        return (wts[:, None] * np.asarray(blocks)).sum(axis=0) / wts.sum()
+
     def pooled_fit(blocks, wts) -> ZoneFit:
-        prof = (wts[:, None] * np.asarray(blocks)).sum(axis=0) / wts.sum()
-        return fit_profile(x, prof, kind)
+        return fit_profile(x, pooled(blocks, wts), kind)
 
     full = pooled_fit(P, w)
     if full.status not in ("ok", "at_boundary") or nb < 2 or full.reason:
@@ -367,4 +533,44 @@ def fit_profile_blocks(x, profiles_per_block, weights=None, kind: str = "surface
         return f.position, f.width
 
     _, err = block_jackknife(P, position_width, weights=w)
-    return ZoneFit(full.position, full.width, float(err[0]), float(err[1]), full.status)
+    q = profile_quality(x, pooled(P, w), block_jackknife(P, pooled, weights=w)[1], full,
+                        float(w.sum()) if weights is not None else float("inf"))
+    return ZoneFit(full.position, full.width, float(err[0]), float(err[1]), full.status,
+                   chi2=q.chi2, dof=q.dof, p=q.p)
+
+
+def profile_quality(x, y, y_err, f: ZoneFit, bands: float = float("inf")) -> FitQuality:
+    """:class:`FitQuality` of the erf ``f`` on the profile ``y`` with per-point errors ``y_err``.
+
+    A profile of ``bands`` band fractions resolves no point better than the binomial
+    error of the fitted value ``F``, ``sqrt(F (1 - F) / bands)``: each point's error is at
+    least that (in the tails a few blocks hold the only bands, and their spread alone
+    can be arbitrarily small). Points where the fit expects less than one band of either
+    kind and every block agrees carry no information and are left out.
+
+    Parameters
+    ----------
+    x, y, y_err : array_like of float
+        The profile and the standard error of each of its points.
+    f : ZoneFit
+        The fit (its position and width; NaN ones give an untestable quality).
+    bands : float
+        Bands behind the profile (default: no binomial floor).
+
+    Returns
+    -------
+    FitQuality
+        Two parameters fitted.
+    """
+    from scipy.special import erfc
+
+    if not (np.isfinite(f.position) and np.isfinite(f.width) and f.width > 0):
+        return FitQuality.of(float("nan"), 0)
+    model = 0.5 * erfc((np.asarray(x, dtype=float) - f.position) / f.width)
+    e = np.asarray(y_err, dtype=float)
+    floor = np.sqrt(model * (1.0 - model) / bands)
+    expected = (bands * np.minimum(model, 1.0 - model) if math.isfinite(bands)
+                else np.zeros_like(model))
+    informative = (e > 0) | (expected >= 1.0)
+    err = np.where(informative, np.maximum(e, floor), np.nan)
+    return fit_quality(np.asarray(y, dtype=float) - model, err, 2)
