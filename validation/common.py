@@ -31,6 +31,7 @@ import numpy as np
 import shearzone_graph as szg
 from shearzone_graph.engines import fastest_engine
 from shearzone_graph import Scene
+from shearzone_graph.fits import FitQuality
 from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
 from shearzone_graph.sweep import LocalExecutor, RunSpec, run_sweep, scene_word
@@ -65,6 +66,12 @@ ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validat
 # systematic errors measured for that claim (finite size, fit range, scaling exponent, ...).
 K_SIGMA = 2.0
 GRADES = ("reproduced", "differs", "not tested")
+# A claim decided by a fit carries that fit's FitQuality (chi^2, dof, p). A fit that its own
+# chi^2 rejects (p < shearzone_graph.fits.P_REJECT = 0.05) has its statistical error scaled by
+# sqrt(chi^2/dof) before grading, and the claim says "scaled". A rejected fit can take a
+# "reproduced" away, never give one: such a claim is reproduced only if it is under both the
+# scaled and the unscaled error (the scaled error widens an equality's window and narrows a
+# one-sided claim's margin; agreement that the widening alone creates stays "differs").
 
 
 def total_error(stat: float, systematics: dict | None = None) -> float:
@@ -98,6 +105,7 @@ class Claim:
     total_err: float = float("nan")
     difference: float = float("nan")
     significance: float = float("nan")
+    fit: dict = field(default_factory=dict)
 
     def to_dict(self):
         def clean(v):
@@ -113,55 +121,97 @@ def _syst_text(systematics: dict) -> str:
     return "".join(f", {k} {v:.2g}" for k, v in systematics.items())
 
 
+def _fit_record(stat: float, fit: FitQuality | None) -> tuple[float, dict, str]:
+    """The statistical error to grade with, the claim's ``fit`` record, and its phrase."""
+    if fit is None:
+        return float(stat), {}, ""
+    rec = dict(fit.to_dict(), stat_unscaled=float(stat))
+    if fit.rejected:
+        return (float(stat) * fit.scale, rec, f"deciding fit {fit.text()}: stat error scaled by "
+                f"sqrt(chi2/dof) = {fit.scale:.2f} (unscaled {stat:.2g})")
+    return float(stat), rec, f"deciding fit {fit.text()}"
+
+
+def _judge(stat: float, stat0: float, systematics: dict, fit: FitQuality | None,
+           distance: Callable[[float], float], passes: Callable[[float], bool]):
+    """Total error, significance and verdict under the rule of a rejected fit (see K_SIGMA)."""
+    tot = total_error(stat, systematics)
+    sig = distance(tot)
+    verdict = "reproduced" if passes(sig) else "differs"
+    note = ""
+    if verdict == "reproduced" and fit is not None and fit.rejected:
+        sig0 = distance(total_error(stat0, systematics))
+        if not passes(sig0):
+            verdict = "differs"
+            note = (f"reproduced only with the scaled error ({sig0:.1f} total errors unscaled): "
+                    "a rejected fit cannot make a claim reproduced")
+    return tot, sig, verdict, note
+
+
 def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict | None = None,
-          detail: str = "", paper_label=None, **kw) -> Claim:
+          detail: str = "", paper_label=None, fit: FitQuality | None = None, **kw) -> Claim:
     """Grade ``ours`` against the published ``paper`` value.
 
     ``reproduced`` if ``|ours - paper| <= K_SIGMA * total``, ``differs`` otherwise (the
     detail gives the difference and its significance), ``not tested`` if there is no
-    finite number or no finite error to judge it with.
+    finite number or no finite error to judge it with. ``fit``: the quality of the fit
+    that gives ``ours``; a rejected one has ``stat`` scaled, and cannot by that scaling
+    make the claim reproduced (the rule beside ``K_SIGMA``).
     """
     systematics = dict(systematics or {})
-    tot = total_error(stat, systematics)
+    stat0 = float(stat)
+    stat, fit_rec, fit_text = _fit_record(stat0, fit)
     label = paper if paper_label is None else paper_label
     tol = f"|ours - paper| <= {K_SIGMA:g} x total error"
+    tot = total_error(stat, systematics)
     if not (np.isfinite(ours) and np.isfinite(tot)):
-        return Claim(claim, label, float(ours), float(stat), tol, "not tested", detail=detail,
-                     systematics=systematics, **kw)
+        return Claim(claim, label, float(ours), float(stat), tol, "not tested",
+                     detail="; ".join(t for t in (detail, fit_text) if t),
+                     systematics=systematics, fit=fit_rec, **kw)
     d = float(ours - paper)
-    sig = abs(d) / tot if tot > 0 else (0.0 if d == 0 else float("inf"))
-    verdict = "reproduced" if sig <= K_SIGMA else "differs"
+    tot, sig, verdict, note = _judge(
+        stat, stat0, systematics, fit,
+        lambda t: abs(d) / t if t > 0 else (0.0 if d == 0 else float("inf")),
+        lambda s: s <= K_SIGMA)
     text = (f"difference {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat {stat:.2g}"
             f"{_syst_text(systematics)})")
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
-                 detail="; ".join(t for t in (text, detail) if t), systematics=systematics,
-                 total_err=tot, difference=d, significance=sig, **kw)
+                 detail="; ".join(t for t in (text, fit_text, note, detail) if t),
+                 systematics=systematics, total_err=tot, difference=d, significance=sig,
+                 fit=fit_rec, **kw)
 
 
 def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
                   systematics: dict | None = None, detail: str = "", below: bool = False,
-                  paper_label=None, **kw) -> Claim:
+                  paper_label=None, fit: FitQuality | None = None, **kw) -> Claim:
     """Grade a one-sided claim: ``ours > threshold`` (``below``: ``ours < threshold``).
 
     ``reproduced`` only if ours lies more than ``K_SIGMA`` total errors on the claimed
-    side; an effect that is not resolved, or has the wrong sign, ``differs``.
+    side; an effect that is not resolved, or has the wrong sign, ``differs``. ``fit`` as
+    in :func:`grade`.
     """
     systematics = dict(systematics or {})
+    stat0 = float(stat)
+    stat, fit_rec, fit_text = _fit_record(stat0, fit)
     tot = total_error(stat, systematics)
     label = paper_label if paper_label is not None else f"{'<' if below else '>'} {threshold:g}"
     tol = (f"ours {'below' if below else 'above'} {threshold:g} by more than {K_SIGMA:g} x "
            "total error")
     if not (np.isfinite(ours) and np.isfinite(tot)):
-        return Claim(claim, label, float(ours), float(stat), tol, "not tested", detail=detail,
-                     systematics=systematics, **kw)
+        return Claim(claim, label, float(ours), float(stat), tol, "not tested",
+                     detail="; ".join(t for t in (detail, fit_text) if t),
+                     systematics=systematics, fit=fit_rec, **kw)
     d = float(threshold - ours) if below else float(ours - threshold)
-    sig = d / tot if tot > 0 else (0.0 if d == 0 else float("inf") * np.sign(d))
-    verdict = "reproduced" if sig > K_SIGMA else "differs"
+    tot, sig, verdict, note = _judge(
+        stat, stat0, systematics, fit,
+        lambda t: d / t if t > 0 else (0.0 if d == 0 else float("inf") * np.sign(d)),
+        lambda s: s > K_SIGMA)
     text = (f"{'below' if below else 'above'} the threshold by {d:+.3g} = {sig:+.1f} total "
             f"errors (total {tot:.2g}: stat {stat:.2g}{_syst_text(systematics)})")
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
-                 detail="; ".join(t for t in (text, detail) if t), systematics=systematics,
-                 total_err=tot, difference=d, significance=sig, **kw)
+                 detail="; ".join(t for t in (text, fit_text, note, detail) if t),
+                 systematics=systematics, total_err=tot, difference=d, significance=sig,
+                 fit=fit_rec, **kw)
 
 
 def not_tested(claim: str, paper, why: str, **kw) -> Claim:
@@ -206,6 +256,10 @@ def _record(got: dict) -> tuple[dict, dict]:
                 "block_len": res["block_len"], "seed_entropy": res["seed"]["entropy"],
                 "seed_spawn_key": res["seed"]["spawn_key"], "version": res["version"],
                 "bands_used": res.get("bands_used"), "notes": "; ".join(res["notes"])})
+    for where in ("surface", "axis"):   # the erf fit's own test (chi^2 against the blocks)
+        f = res.get(where) or {}
+        rec[f"{where}_chi2"], rec[f"{where}_dof"], rec[f"{where}_p"] = (
+            f.get("chi2"), f.get("dof"), f.get("p"))
     if got["arrays"].get("mean_xi") is not None:   # the per-band mean strength
         rec["mean_xi"] = np.asarray(got["arrays"]["mean_xi"], dtype=float)
     return rec, {k: v for k, v in got["arrays"].items() if k in ("omega", "occurrence")}
@@ -226,6 +280,11 @@ def _combine(recs: list[dict], arrs: list[dict]) -> tuple[dict, dict]:
         st = sorted({r[k] for r in recs})
         out[k] = st[0] if len(st) == 1 else "+".join(st)
     out["stationary"] = all(r["stationary"] for r in recs)
+    for where in ("surface", "axis"):   # the worst replica's fit: the smallest p
+        ps = [np.nan if r.get(f"{where}_p") is None else r[f"{where}_p"] for r in recs]
+        out[f"{where}_p"] = float(np.nanmin(ps)) if np.isfinite(ps).any() else float("nan")
+        out.pop(f"{where}_chi2", None)
+        out.pop(f"{where}_dof", None)
     for k in ("bands", "burn_in", "bands_used", "wall_s"):
         out[k] = float(np.nansum([r[k] if r[k] is not None else np.nan for r in recs]))
     for k in ("bands", "burn_in", "bands_used"):

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from shearzone_graph import Scene
+from shearzone_graph.fits import FitQuality, fit_quality
 
 from . import continuum_table
 from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_exceeds,
@@ -112,6 +113,11 @@ def _present(t, cols):
     return [c for c in cols if c in t]
 
 
+def _quality_cols(q: FitQuality) -> dict:
+    """A fit's test as table columns: chi2/dof, dof, p and whether its error is scaled."""
+    return dict(chi2_dof=q.chi2_dof, dof=q.dof, p=q.p, scaled=q.rejected)
+
+
 def _by_x(df):
     """``df`` indexed by its H/R_s (rounded, so that equal ratios match)."""
     return df.set_index(df["x"].map(_xkey))
@@ -119,12 +125,25 @@ def _by_x(df):
 
 def weighted_slope(lx, ly, ey):
     """Weighted least-squares slope of ``ly`` on ``lx`` (errors ``ey`` of ``ly``) and its error."""
+    slope, err, _ = weighted_line(lx, ly, ey)
+    return slope, err
+
+
+def weighted_line(lx, ly, ey) -> tuple[float, float, FitQuality]:
+    """:func:`weighted_slope` and the line's :class:`FitQuality` (two parameters fitted).
+
+    The error is the fit's own, ``1 / sqrt(S_xx)``, unscaled: the grade scales it by
+    ``sqrt(chi2/dof)`` where the fit's chi^2 rejects it (``common.grade``).
+    """
     lx, ly, ey = (np.asarray(a, dtype=float) for a in (lx, ly, ey))
-    w = 1.0 / np.maximum(ey, 1e-12) ** 2
+    e = np.maximum(ey, 1e-12)
+    w = 1.0 / e ** 2
     xm = np.sum(w * lx) / w.sum()
+    ym = np.sum(w * ly) / w.sum()
     sxx = np.sum(w * (lx - xm) ** 2)
     slope = float(np.sum(w * (lx - xm) * ly) / sxx)
-    return slope, float(1.0 / np.sqrt(sxx))
+    q = fit_quality(ly - (ym + slope * (lx - xm)), e, 2)
+    return slope, float(1.0 / np.sqrt(sxx)), q
 
 
 # --------------------------------------------------------------------------- Fig. 1
@@ -342,18 +361,19 @@ def _beta(sub, lo, hi):
     ok = ((sub["surface_status"] == "ok") & (sub["x"] >= lo - 1e-9) & (sub["x"] <= hi + 1e-9)
           & np.isfinite(sub["W"]) & np.isfinite(sub["W_err"]))
     if ok.sum() < 3:
-        return float("nan"), float("nan")
-    return weighted_slope(np.log(sub["fill_height"][ok]), np.log(sub["W"][ok]),
-                          (sub["W_err"] / sub["W"])[ok])
+        return float("nan"), float("nan"), FitQuality.of(float("nan"), 0)
+    return weighted_line(np.log(sub["fill_height"][ok]), np.log(sub["W"][ok]),
+                         (sub["W_err"] / sub["W"])[ok])
 
 
 def size_exponent(sub, value, err):
-    """Exponent k of ``value ~ R_s^k`` over the sizes in ``sub`` (weighted), and its error."""
+    """Exponent k of ``value ~ R_s^k`` over the sizes in ``sub`` (weighted), its error and the
+    line's :class:`FitQuality` (no degree of freedom with two sizes)."""
     ok = np.isfinite(sub[value]) & np.isfinite(sub[err]) & (sub[err] > 0)
     if ok.sum() < 2:
-        return float("nan"), float("nan")
-    return weighted_slope(np.log(sub["split_radius"][ok]), np.log(sub[value][ok]),
-                          (sub[err] / sub[value])[ok])
+        return float("nan"), float("nan"), FitQuality.of(float("nan"), 0)
+    return weighted_line(np.log(sub["split_radius"][ok]), np.log(sub[value][ok]),
+                         (sub[err] / sub[value])[ok])
 
 
 def fig3_analyse(form, table, arrays, outdir):
@@ -364,26 +384,30 @@ def fig3_analyse(form, table, arrays, outdir):
     t["W_scaled_err"] = t["W_err"] / t["split_radius"] ** (2 / 3)
     claims, expo = [], []
     for (a, rs), sub in t.groupby(["disorder", "split_radius"]):
-        b, be = _beta(sub, *BETA_RANGE)
+        b, be, bq = _beta(sub, *BETA_RANGE)
         alt = [_beta(sub, *r)[0] for r in BETA_ALTERNATIVES]
         syst = float(np.nanmax(np.abs(np.array(alt) - b))) if np.isfinite(alt).any() else np.nan
-        expo.append(dict(disorder=a, split_radius=rs, beta=b, beta_err=be, fit_range=syst))
+        expo.append(dict(disorder=a, split_radius=rs, beta=b, beta_err=be * bq.scale,
+                         fit_range=syst, **_quality_cols(bq)))
         claims.append(grade(f"Fig. 3: W ~ H^beta, beta close to 2/3 (alpha={a:g}, R_s={rs}, "
                             f"H/R_s <= {BETA_RANGE[1]:g})", b, be, 2 / 3,
-                            {"fit range": syst}))
+                            {"fit range": syst}, fit=bq))
     # collapse of W/R_s^(2/3) at alpha = 0.43: W ~ R_s^k at fixed H/R_s, k = 2/3 if it collapses
     col = t[(t["disorder"] == 0.43) & (t["surface_status"] == "ok")]
-    ks = []
+    ks, quality = [], {}
     for x, sub in col.groupby(col["x"].map(_xkey)):
         if sub["split_radius"].nunique() < 3:
             continue
-        k, ke = size_exponent(sub, "W", "W_err")
+        k, ke, kq = size_exponent(sub, "W", "W_err")
         big = sub[sub["split_radius"] > sub["split_radius"].min()]
         k2 = size_exponent(big, "W", "W_err")[0]
         # the local exponent between the two largest sizes: does k drift towards 2/3?
-        kl, kle = size_exponent(sub[sub["split_radius"] >= sorted(sub["split_radius"])[-2]],
-                                "W", "W_err")
-        ks.append(dict(x=x, k=k, k_err=ke, fit_range=abs(k2 - k) if np.isfinite(k2) else np.nan,
+        kl, kle, _ = size_exponent(sub[sub["split_radius"] >= sorted(sub["split_radius"])[-2]],
+                                   "W", "W_err")
+        quality[x] = kq
+        # k_err: scaled by sqrt(chi2/dof) where the line's chi^2 rejects it
+        ks.append(dict(x=x, k=k, k_err=ke * kq.scale, k_err_unscaled=ke, **_quality_cols(kq),
+                       fit_range=abs(k2 - k) if np.isfinite(k2) else np.nan,
                        sizes=",".join(str(int(r)) for r in sorted(sub["split_radius"])),
                        k_largest=kl, k_largest_err=kle,
                        largest=",".join(str(int(r)) for r in sorted(sub["split_radius"])[-2:])))
@@ -393,7 +417,8 @@ def fig3_analyse(form, table, arrays, outdir):
         w = 1 / inner["k_err"] ** 2
         kbar = float(np.sum(w * inner["k"]) / w.sum())
         kerr = float(1 / np.sqrt(w.sum()))
-        chi2 = float(np.sum(w * (inner["k"] - kbar) ** 2) / max(len(inner) - 1, 1))
+        mean_q = fit_quality(inner["k"] - kbar, inner["k_err"], 1)   # the weighted mean's test
+        chi2 = mean_q.chi2_dof
         fr = float(np.nanmean(inner["fit_range"]))
         wl = 1 / inner["k_largest_err"] ** 2
         kl_bar = float(np.sum(wl * inner["k_largest"]) / wl.sum())
@@ -401,7 +426,7 @@ def fig3_analyse(form, table, arrays, outdir):
         largest = ", ".join(sorted(set(inner["largest"])))
         claims.append(grade("Fig. 3: W/R_s^(2/3) collapses over R_s at alpha = 0.43: W ~ R_s^k "
                             "with k = 2/3 at fixed H/R_s <= 0.5", kbar, kerr, 2 / 3,
-                            {"size range": fr},
+                            {"size range": fr}, fit=mean_q,
                             detail=f"weighted mean of k over H/R_s; chi2/dof of k about it "
                             f"{chi2:.1f}; per H/R_s: " + ", ".join(
                                 f"{r.x:g}: {r.k:.3f}+-{r.k_err:.3f}" for r in K.itertuples())
@@ -410,7 +435,8 @@ def fig3_analyse(form, table, arrays, outdir):
         for r in K[K["x"] > 0.6 + 1e-9].itertuples():
             claims.append(grade_exceeds(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
                                         f"H/R_s={r.x:g} differs from 2/3", abs(r.k - 2 / 3),
-                                        r.k_err, 0.0, {"size range": r.fit_range},
+                                        r.k_err_unscaled, 0.0, {"size range": r.fit_range},
+                                        fit=quality[r.x],
                                         detail=f"k = {r.k:.3f}; ours is |k - 2/3|"))
     # alpha = 0 wider than alpha = 0.43 at the same R_s
     for rs in sorted(set(t[t["disorder"] == 0.0]["split_radius"])
@@ -440,8 +466,9 @@ def fig3_analyse(form, table, arrays, outdir):
     cols = ["disorder", "split_radius", "fill_height", "x", "W", "W_err", "W_scaled",
             "W_scaled_err", "surface_status", "R_c", "bands", "burn_in", "tau_end_r", "replicas",
             "W_within_err", "wall_fraction"]
-    collapse = (dict(k=kbar, k_err=kerr, chi2_dof=chi2, k_largest=kl_bar, k_largest_err=kl_err,
-                     largest=largest) if len(K) else {})
+    collapse = (dict(k=kbar, k_err=kerr * mean_q.scale, k_err_unscaled=kerr, chi2_dof=chi2,
+                     p=mean_q.p, scaled=mean_q.rejected, k_largest=kl_bar,
+                     k_largest_err=kl_err, largest=largest) if len(K) else {})
     return claims, t[_present(t, cols)], dict(g, exponents=expo, size_exponents=K.to_dict("records"),
                                                collapse=collapse)
 
@@ -532,11 +559,11 @@ def fig4_analyse(form, table, arrays, outdir):
         sub = sub[sub["axis_status"].isin(("ok", "at_boundary") if near else ("ok",))]
         if sub["split_radius"].nunique() < 2:
             continue
-        k, ke = size_exponent(sub, "W_c", "W_c_err")
+        k, ke, kq = size_exponent(sub, "W_c", "W_c_err")
         big = sub[sub["split_radius"] > sub["split_radius"].min()]
         k2 = size_exponent(big, "W_c", "W_c_err")[0]
         sizes = ", ".join(str(int(r)) for r in sorted(sub["split_radius"]))
-        wc.append(dict(x=x, k=k, k_err=ke))
+        wc.append(dict(x=x, k=k, k_err=ke * kq.scale, **_quality_cols(kq)))
         fr = {"size range": abs(k2 - k) if np.isfinite(k2) else np.nan}
         how = "weighted fit of ln W_c on ln R_s; size range: without the smallest R_s"
         if near:
@@ -544,14 +571,14 @@ def fig4_analyse(form, table, arrays, outdir):
                              for r in sub.itertuples())
             claims.append(grade_exceeds(f"Fig. 4: near the transition W_c deviates from "
                                         f"R_s^(2/3): H/R_s={x:g} (R_s = {sizes})",
-                                        abs(k - 2 / 3), ke, 0.0, fr,
+                                        abs(k - 2 / 3), ke, 0.0, fr, fit=kq,
                                         detail=f"k = {k:.3f}; ours is |k - 2/3|; {how}; "
                                         "axis fits at the boundary included (status: "
                                         + ", ".join(sorted(set(sub["axis_status"])))
                                         + f"); (H - h_top)/W_c: {gaps}"))
         else:
             claims.append(grade(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:g} (R_s = {sizes})", k, ke,
-                                2 / 3, fr, detail=how))
+                                2 / 3, fr, detail=how, fit=kq))
     cont = continuum_table.curves()
     cont = cont[cont["H_over_Rs"] >= 0.75]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -671,6 +698,12 @@ def _fit_m(x, m, e, p0=(0.75, 0.1)):
     return P[0]
 
 
+def _m_quality(x, m, e, fit) -> FitQuality:
+    """The per-size erf fit's test: chi^2 with the fit's own weights ``1 / max(e, 0.01)``."""
+    return fit_quality(np.asarray(m, float) - _mstep(np.asarray(x, float), *fit),
+                       np.maximum(np.asarray(e, float), 0.01), 2)
+
+
 def _x_inf(rsv, xc, nu_inv):
     A = np.column_stack([np.ones_like(rsv), rsv ** -nu_inv])
     coef = np.linalg.lstsq(A, xc, rcond=None)[0]
@@ -709,34 +742,47 @@ def fig5_analyse(form, table, arrays, outdir):
     failed = int((~good).sum())
     B = B[good]                    # (replicates, sizes, 2)
     claims = []
+    # each size's errors: the bootstrap's spread, scaled by sqrt(chi2/dof) where the size's
+    # own chi^2 rejects its erf (p < 0.05); the unscaled spread is kept beside them
+    mq = {rs: _m_quality(*data[rs], fits[rs]) for rs in sizes}
     F = pd.DataFrame([dict(split_radius=rs, x_c=fits[rs][0], width=fits[rs][1],
-                           x_c_err=float(B[:, i, 0].std()) if len(B) else np.nan,
-                           width_err=float(B[:, i, 1].std()) if len(B) else np.nan)
+                           x_c_err=float(B[:, i, 0].std()) * mq[rs].scale if len(B) else np.nan,
+                           width_err=float(B[:, i, 1].std()) * mq[rs].scale if len(B)
+                           else np.nan,
+                           x_c_err_unscaled=float(B[:, i, 0].std()) if len(B) else np.nan,
+                           chi2=mq[rs].chi2, **_quality_cols(mq[rs]))
                       for i, rs in enumerate(sizes)])
     boot_note = f"{len(B)} bootstrap replicates, {failed} with a failed fit dropped"
     params = dict(g, fits=F.to_dict("records"), bootstrap=dict(replicates=len(B), failed=failed))
     if len(F) >= 3 and len(B):
         rsv = F["split_radius"].to_numpy(float)
         lr = np.log(rsv)
-        slope = float(np.polyfit(lr, np.log(F["width"]), 1)[0])
+        slope, icpt = (float(v) for v in np.polyfit(lr, np.log(F["width"]), 1))
         sl_b = np.array([np.polyfit(lr, np.log(b[:, 1]), 1)[0] for b in B])
+        # the width law's test: the line against each size's (scaled) log-width error
+        wq = fit_quality(np.log(F["width"]) - (icpt + slope * lr),
+                         F["width_err"] / F["width"], 2)
         slope_err = float(sl_b.std())
         big = rsv >= FIG5_MIN_RS_ALT
         slope_big = float(np.polyfit(lr[big], np.log(F["width"][big]), 1)[0]) if big.sum() >= 2 \
             else float("nan")
         claims.append(grade("Fig. 5: transition width ~ R_s^(-1/2)", slope, slope_err, -0.5,
                             {f"size range (R_s >= {FIG5_MIN_RS_ALT})": abs(slope_big - slope)},
-                            detail=boot_note))
+                            detail=boot_note, fit=wq))
+        slope_err_scaled = slope_err * wq.scale
         # finite-size scaling: x_c(R) = x_inf + a R^(-1/nu), 1/nu = -slope (the width law)
         nu_inv = max(-slope, 0.1)
         xc = F["x_c"].to_numpy()
         xinf, pred = _x_inf(rsv, xc, nu_inv)
-        resid = (xc - pred) / np.maximum(F["x_c_err"].to_numpy(), 1e-4)
-        fss_chi2 = float(np.sum(resid ** 2) / max(len(rsv) - 2, 1))
+        # the fit's test against each size's x_c error (scaled where that size's fit is
+        # rejected; with the bootstrap's unscaled spreads it is stricter, and given beside)
+        fq = fit_quality(xc - pred, np.maximum(F["x_c_err"].to_numpy(), 1e-4), 2)
+        fq_raw = fit_quality(xc - pred, np.maximum(F["x_c_err_unscaled"].to_numpy(), 1e-4), 2)
+        fss_chi2 = fq.chi2_dof
         xb = np.array([_x_inf(rsv, b[:, 0], nu_inv)[0] for b in B])
         xinf_err = float(xb.std())
-        lo = _x_inf(rsv, xc, max(nu_inv - K_SIGMA * slope_err, 0.1))[0]
-        hi = _x_inf(rsv, xc, nu_inv + K_SIGMA * slope_err)[0]
+        lo = _x_inf(rsv, xc, max(nu_inv - K_SIGMA * slope_err_scaled, 0.1))[0]
+        hi = _x_inf(rsv, xc, nu_inv + K_SIGMA * slope_err_scaled)[0]
         s_exp = max(abs(lo - xinf), abs(hi - xinf)) / K_SIGMA
         x_big = _x_inf(rsv[big], xc[big], nu_inv)[0] if big.sum() >= 3 else float("nan")
         x_one = _x_inf(rsv, xc, 1.0)[0]
@@ -744,23 +790,31 @@ def fig5_analyse(form, table, arrays, outdir):
                 f"size range (R_s >= {FIG5_MIN_RS_ALT})": abs(x_big - xinf)}
         tr = continuum_table.transition()
         c = grade("Fig. 5: transition point (H/R_s)_c from finite-size scaling", xinf, xinf_err,
-                  0.735, syst, detail="")
+                  0.735, syst, detail="", fit=fq)
         tot = c.total_err
-        c.detail += (f"; x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), chi2/dof = {fss_chi2:.2f}; "
+        c.detail += (f"; x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), chi2/dof = {fss_chi2:.2f} "
+                     f"(with the unscaled per-size errors {fq_raw.chi2_dof:.2f}, p = "
+                     f"{fq_raw.p:.2g}); "
                      f"exponent 1/nu +- {K_SIGMA:g} sigma gives {min(lo, hi):.4f} to "
                      f"{max(lo, hi):.4f} (systematic: that half-range / {K_SIGMA:g}); exponent 1 "
                      f"gives {x_one:.4f}; R_s >= {FIG5_MIN_RS_ALT} only gives {x_big:.4f}; "
                      f"against the continuum: open family vanishes {tr.open_vanishes:.4f} "
                      f"({abs(xinf - tr.open_vanishes) / tot:.1f} total errors), switch "
                      f"{tr.switch:.4f} ({abs(xinf - tr.switch) / tot:.1f}); per size: " +
-                     ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" for r, a, b in
-                               zip(F["split_radius"], F["x_c"], F["x_c_err"])) + "; " + boot_note)
+                     ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" + (" (scaled)" if sc else "")
+                               for r, a, b, sc in zip(F["split_radius"], F["x_c"], F["x_c_err"],
+                                                      F["scaled"])) + "; " + boot_note)
         claims.append(c)
         # the three candidate limits, each in total errors of x_inf
         cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot)
                  for n, v in (("paper", 0.735), ("open family vanishes", tr.open_vanishes),
                               ("switch", tr.switch))]
-        params.update(fss=dict(nu_inv=nu_inv, x_inf=xinf, x_inf_err=xinf_err, chi2_dof=fss_chi2,
+        params.update(width_law=dict(slope=slope, slope_err=slope_err_scaled,
+                                     slope_err_unscaled=slope_err, **_quality_cols(wq)))
+        params.update(fss=dict(nu_inv=nu_inv, x_inf=xinf, x_inf_err=xinf_err * fq.scale,
+                               x_inf_err_unscaled=xinf_err, chi2_dof=fss_chi2, dof=fq.dof,
+                               p=fq.p, scaled=fq.rejected, chi2_dof_unscaled_inputs=fq_raw.chi2_dof,
+                               p_unscaled_inputs=fq_raw.p,
                                exponent_range=[lo, hi], exponent_one=x_one, large_sizes=x_big,
                                total_err=tot, candidates=cands))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))

@@ -53,8 +53,11 @@ def claim_rows(rec: dict) -> list[str]:
     cmd = command(rec)
     for c in rec["claims"]:
         tot = fmt(c.get("total_err")) if c.get("total_err") is not None else ""
-        rows.append(f"| {c['claim']} | {fmt(c['paper'])} | {fmt(c['ours'], c['ours_err'])} | "
-                    f"{tot} | **{c['verdict']}** | {cmd} |")
+        fit = c.get("fit") or {}
+        # a rejected fit's error is scaled by sqrt(chi2/dof) (validation/common.py): say so
+        scaled = f" (scaled ×{fit['scale']:.2f})" if fit.get("rejected") else ""
+        rows.append(f"| {c['claim']} | {fmt(c['paper'])} | {fmt(c['ours'], c['ours_err'])}"
+                    f"{scaled} | {tot} | **{c['verdict']}** | {cmd} |")
         if c.get("detail"):
             rows.append(f"| ↳ {c['detail']} | | | | | |")
     return rows
@@ -131,7 +134,11 @@ def build(src: Path, docs: Path) -> str:
             f"more than {K_SIGMA:g} total errors on the claimed side), **differs** otherwise (the "
             f"row below gives the difference and its significance), **not tested** where we have "
             "no number. The total error combines the statistical error (±) with the systematic "
-            "errors measured for that claim, named in the row below it. "
+            "errors measured for that claim, named in the row below it. A claim decided by a "
+            "fit names the fit's chi2/dof and p in that row; where p < 0.05 the fit is rejected, "
+            "its statistical error is scaled by sqrt(chi2/dof) (marked **scaled** in the table), "
+            "and the claim is reproduced only if it is under both the scaled and the unscaled "
+            "error: a rejected fit can take a verdict of reproduced away, never give one. "
             "`tests/integration/test_validation.py` recomputes every row from the committed CSVs.\n\n")
     table = ("| claim | paper | ours (± stat) | total error | verdict | reproduce with |\n"
              "|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")

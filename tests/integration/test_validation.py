@@ -172,6 +172,59 @@ def test_grade_rule_can_fail():
     assert "within 2 total errors" in (ROOT / "docs" / "validation.md").read_text()
 
 
+def test_a_rejected_fit_scales_its_error_and_cannot_give_a_reproduced():
+    from shearzone_graph.fits import FitQuality
+
+    accepted, rejected = FitQuality.of(2.0, 2), FitQuality.of(18.0, 3)   # p 0.37 and 4.4e-4
+    s = math.sqrt(6.0)
+    # an accepted fit: the error as it is, the verdict as without a fit
+    c = grade("x", 1.0 + 5e-3, 1e-3, 1.0, fit=accepted)
+    assert c.verdict == "differs" and c.ours_err == 1e-3 and c.fit["p"] == accepted.p
+    # a rejected fit: the error scaled by sqrt(chi2/dof), the table says so
+    c = grade("x", 1.0 + 1e-3, 1e-3, 1.0, fit=rejected)
+    assert c.verdict == "reproduced" and math.isclose(c.ours_err, 1e-3 * s)
+    assert math.isclose(c.significance, 1.0 / s) and "scaled" in c.detail
+    assert "(scaled ×2.45)" in claim_rows({"entry": "e", "form": "full",
+                                           "claims": [c.to_dict()]})[0]
+    # 4 unscaled errors off: the scaling alone would make it agree, which it may not
+    c = grade("x", 1.0 + 4e-3, 1e-3, 1.0, fit=rejected)
+    assert math.isclose(c.significance, 4.0 / s) and c.significance < K_SIGMA
+    assert c.verdict == "differs" and "a rejected fit cannot make a claim reproduced" in c.detail
+    assert grade("x", 1.0 + 4e-3, 1e-3, 1.0, fit=accepted).verdict == "differs"
+    # one-sided: 3 errors above is reproduced on an accepted fit, not on a rejected one
+    assert grade_exceeds("x", 3.0, 1.0, 0.0, fit=accepted).verdict == "reproduced"
+    c = grade_exceeds("x", 3.0, 1.0, 0.0, fit=rejected)
+    assert c.verdict == "differs" and math.isclose(c.significance, 3.0 / s)
+
+
+def test_the_exponent_fits_have_their_exact_chi2():
+    from validation.entries import _m_quality, _mstep, weighted_line
+
+    # residuals +1, -1, -1, +1 errors are orthogonal to the line: it is fitted exactly
+    lx = np.array([0.0, 1.0, 2.0, 3.0])
+    e = np.full(4, 0.1)
+    slope, err, q = weighted_line(lx, 0.5 + 2.0 * lx + np.array([1, -1, -1, 1]) * e, e)
+    assert math.isclose(slope, 2.0, rel_tol=1e-12)
+    assert math.isclose(q.chi2, 4.0, rel_tol=1e-12) and q.dof == 2 and not q.rejected
+    assert math.isclose(q.p, math.exp(-2.0), rel_tol=1e-12)
+    # Fig. 5's per-size fit: its weights floor the errors at 0.01, as the fit does
+    x = np.linspace(0.6, 0.9, 5)
+    m = _mstep(x, 0.75, 0.05) + np.array([0.02, 0.0, -0.01, 0.0, 0.0])
+    q = _m_quality(x, m, np.array([0.01, 0.005, 0.01, 0.0, 0.02]), (0.75, 0.05))
+    assert math.isclose(q.chi2, 4.0 + 1.0, rel_tol=1e-9) and q.dof == 3
+
+
+def test_fig5_at_1200_is_a_rejected_fit_with_its_error_scaled():
+    rec = json.loads((DOCS_DATA / "fig5.json").read_text())
+    f = next(f for f in rec["parameters"]["fits"] if f["split_radius"] == 1200)
+    assert f["dof"] == 3 and abs(f["chi2"] - 18.1) < 0.05 and f["p"] < 1e-3 and f["scaled"]
+    assert math.isclose(f["x_c_err"], f["x_c_err_unscaled"] * math.sqrt(f["chi2_dof"]))
+    fss = rec["parameters"]["fss"]
+    assert fss["scaled"] == (fss["p"] < 0.05)
+    c = next(c for c in rec["claims"] if "finite-size scaling" in c["claim"])
+    assert math.isclose(c["ours_err"], fss["x_inf_err"]) and c["fit"]["p"] == fss["p"]
+
+
 @pytest.mark.parametrize("form", ["quick", "full"])
 def test_grids_list_each_scene_once(form):
     for name, e in REGISTRY.items():
