@@ -63,12 +63,16 @@ def progress(prog: str, text: str) -> None:
 
 
 def scene_or_error(flag: str, **fields):
-    """``Scene(**fields)``, or the scene's own message as a one-line user error naming ``flag``."""
+    """``Scene(**fields)`` that this machine can hold (a benchmark builds its graph), or the
+    scene's or the sizing's message as a one-line user error naming ``flag``."""
     from shearzone_graph import Scene
     from shearzone_graph.cli import InputError
+    from shearzone_graph.sizing import refuse_if_too_large
 
     try:
-        return Scene(**fields)
+        scene = Scene(**fields)
+        refuse_if_too_large(scene)
+        return scene
     except ValueError as exc:
         raise InputError(f"{flag}: {exc}") from None
 

@@ -499,15 +499,22 @@ def _engine_help() -> str:
 
 class _LazySimulation:
     """A :class:`~shearzone_graph.Simulation` built on first use (a probe of a certainly short
-    run never builds one); ``scene`` and ``engine`` without building."""
+    run never builds one); ``scene`` and ``engine`` are there without building."""
 
-    def __init__(self, make):
+    def __init__(self, make, scene, engine: str):
+        import types
+
         self._make, self._sim = make, None
+        self.scene, self.engine = scene, types.SimpleNamespace(name=engine)
 
     def __getattr__(self, name):
         if self._sim is None:
             self._sim = self._make()
         return getattr(self._sim, name)
+
+    def step(self):
+        """One band of the probe's run (built on the first)."""
+        return self.__getattr__("step")()
 
 
 def _weigh(args, cost) -> None:
@@ -543,7 +550,7 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
 
             # a run like the replicas', timed and thrown away (it builds only when needed)
             probe = _LazySimulation(lambda: Simulation(cfg.scene, engine=cfg.engine,
-                                                       seed=cfg.seed))
+                                                       seed=cfg.seed), cfg.scene, cfg.engine)
             _weigh(args, budget.probe(probe, per, runs=replicas, workers=args.jobs))
             del probe
         comb, results = run_replicas(cfg.scene, bands=per, replicas=replicas, engine=cfg.engine,
@@ -1110,10 +1117,11 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     """Exception types that are the user's input, reported in one line with exit status 2."""
     from .config import ConfigError
+    from .sizing import LatticeTooLarge
     from .store import StoreError
     from .sweep import ExecutorError
 
-    return (InputError, ConfigError, StoreError, ExecutorError)
+    return (InputError, ConfigError, StoreError, ExecutorError, LatticeTooLarge)
 
 
 def _terminated(signum, frame):

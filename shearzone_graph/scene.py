@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import rules as _rules
-from . import sizing as _sizing
 
 if TYPE_CHECKING:  # pragma: no cover
     from ._typing import ArrayLike
@@ -272,8 +271,6 @@ class Scene:
                     raise ValueError(f"{f.name}={v!r} shapes the free lattice only: directed "
                                      "paths stop at r = R_s; drop it or use paths='free'")
         set_("_moves", _moves(self.stencil, self.paths))
-        # before anything is allocated: a lattice this machine cannot hold is refused here
-        _sizing.refuse_if_too_large(self)
 
     # --- derived lattice -------------------------------------------------
     @property

@@ -29,9 +29,11 @@ measured peaks.
 ``docs/speed.md`` compares the estimate with the peak memory measured at
 R_s = 600 and 2400 (``python -m benchmarks scale``).
 
-:func:`refuse_if_too_large` is called by :class:`~shearzone_graph.Scene`
-before anything is allocated: a scene whose cheapest use (one scipy band)
-cannot fit in this machine's memory is refused with a one-line message.
+:func:`refuse_if_too_large` is called where work starts, before anything is
+allocated (a run's state, a graph's topology, a strength field): work that cannot
+fit in this machine's memory (or ``SHEARZONE_MEMORY_LIMIT``) is refused with a
+one-line message. A :class:`~shearzone_graph.Scene` itself is valid or not by the
+model's rules alone, on any machine.
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ import os
 from dataclasses import dataclass, field
 
 __all__ = ["MemoryEstimate", "estimate", "machine_memory", "available_memory",
-           "refuse_if_too_large", "lattice_counts", "RUNTIME_BYTES",
+           "refuse_if_too_large", "lattice_counts", "RUNTIME_BYTES", "LatticeTooLarge",
+           "memory_limit", "MEMORY_LIMIT_ENV",
            "SERIES_BYTES"]
 
 GiB = 2.0 ** 30
@@ -202,8 +205,47 @@ def available_memory() -> int:
     return machine_memory()
 
 
-def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None) -> None:
-    """Raise ``ValueError`` (one line) if one band of ``scene`` cannot fit in memory.
+class LatticeTooLarge(ValueError):
+    """The work asked for needs more memory than the limit (:func:`memory_limit`)."""
+
+
+#: The variable that sets the memory limit: bytes (``512M``, ``40G`` ...) or ``off``.
+MEMORY_LIMIT_ENV = "SHEARZONE_MEMORY_LIMIT"
+
+
+def memory_limit() -> int | None:
+    """The bytes a lattice may need: ``SHEARZONE_MEMORY_LIMIT``, else this machine's memory.
+
+    ``SHEARZONE_MEMORY_LIMIT=off`` turns the check off (None); a number may end in ``K``,
+    ``M``, ``G`` or ``T`` (powers of 1024).
+
+    Raises
+    ------
+    ValueError
+        A value that is neither ``off`` nor a size.
+    """
+    raw = os.environ.get(MEMORY_LIMIT_ENV, "").strip()
+    if not raw:
+        return machine_memory()
+    if raw.lower() in ("off", "none"):
+        return None
+    scale = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}.get(raw[-1].lower(), 1)
+    try:
+        value = float(raw[:-1] if scale > 1 else raw) * scale
+    except ValueError:
+        value = float("nan")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{MEMORY_LIMIT_ENV} must be a size in bytes (512M, 40G) or 'off', "
+                         f"got {raw!r}")
+    return int(value)
+
+
+def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None,
+                        dynamics: bool = False) -> None:
+    """Raise :class:`LatticeTooLarge` (one line) if the work cannot fit in memory.
+
+    Called where work starts (a run's state, a graph's topology, a strength field), not
+    by :class:`~shearzone_graph.Scene`: a scene is valid by the model's rules alone.
 
     Parameters
     ----------
@@ -211,13 +253,22 @@ def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None) 
     engine : str
         The engine to count (the cheapest general one, ``scipy``, by default).
     limit : int, optional
-        Bytes allowed; default: this machine's physical memory.
+        Bytes allowed; default :func:`memory_limit` (``SHEARZONE_MEMORY_LIMIT`` or this
+        machine's memory; ``off``: no check).
+    dynamics : bool
+        Count a run of the dynamics, not one band.
     """
-    limit = machine_memory() if limit is None else int(limit)
-    e = estimate(scene, engine, dynamics=False)
+    if limit is None:
+        limit = memory_limit()
+        if limit is None:
+            return
+    limit = int(limit)
+    e = estimate(scene, engine, dynamics=dynamics)
     if e.total > limit:
-        raise ValueError(
-            f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about {e.gib:.1f} GiB for one "
-            f"{engine} band, more than this machine's {limit / GiB:.1f} GiB "
+        raise LatticeTooLarge(
+            f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about {e.gib:.1f} GiB for "
+            f"{'a run on ' if dynamics else 'one '}{engine}{'' if dynamics else ' band'}, more "
+            f"than the {limit / GiB:.1f} GiB allowed (this machine's memory, or "
+            f"{MEMORY_LIMIT_ENV}) "
             f"(split_radius={scene.split_radius}, fill_height={scene.fill_height}, "
             f"margin={scene.margin}, outer_radius={scene.outer_radius})")

@@ -196,6 +196,11 @@ class BandState:
         if bad:
             raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")
         observe = tuple(o for o in OBSERVABLES if o in observe)
+        from .sizing import refuse_if_too_large
+
+        # where the run starts, before its variates are drawn (a Scene is valid anywhere)
+        refuse_if_too_large(scene, engine if isinstance(engine, str) else
+                            getattr(engine, "name", "scipy"), dynamics=True)
         ss = seed_sequence(seed)
         rng = np.random.default_rng(ss)
         xi = rng.random(scene.shape)

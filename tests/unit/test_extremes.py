@@ -198,10 +198,10 @@ def test_large_free_lattice_agrees_with_the_oracle(full):
 
 
 def test_oversized_lattice_is_refused_naming_the_limit():
-    with pytest.raises(ValueError, match="more than this machine's"):
-        Scene(20_000, 10_000)
+    with pytest.raises(ValueError, match="GiB allowed"):
+        strength_field(Scene(20_000, 10_000))
     with pytest.raises(ValueError, match="margin=1000000000"):
-        Scene(10, 5, margin=1_000_000_000)
+        strength_field(Scene(10, 5, margin=1_000_000_000))
 
 
 # --- ties -------------------------------------------------------------------------------------

@@ -81,9 +81,27 @@ def test_dict_round_trip_and_unknown_keys():
         Scene.from_dict({**s.to_dict(), "colour": 1})
 
 
-def test_too_large_lattice_refused():
-    with pytest.raises(ValueError, match="more than this machine.s"):
-        Scene(split_radius=100_000, fill_height=100_000)
+def test_a_scene_is_valid_on_any_machine_and_the_work_is_refused_where_it_starts(monkeypatch):
+    """A Scene is valid by the model's rules alone (it holds no array); a run, a graph or a
+    field that would not fit in memory is refused where it starts, in one line."""
+    from shearzone_graph import Simulation, minimal_band, strength_field
+    from shearzone_graph.sizing import LatticeTooLarge
+
+    s = Scene(split_radius=100_000, fill_height=100_000)
+    assert s.n_sites > 10**10          # nothing allocated
+    for start in (lambda: Simulation(s), lambda: strength_field(s),
+                  lambda: minimal_band(s, np.zeros((2, 2)))):
+        with pytest.raises(LatticeTooLarge, match="GiB allowed"):
+            start()
+    small = Scene(split_radius=30, fill_height=15)
+    monkeypatch.setenv("SHEARZONE_MEMORY_LIMIT", "64K")
+    with pytest.raises(LatticeTooLarge, match="SHEARZONE_MEMORY_LIMIT"):
+        Simulation(small)
+    monkeypatch.setenv("SHEARZONE_MEMORY_LIMIT", "off")
+    assert Simulation(small).n == 0
+    monkeypatch.setenv("SHEARZONE_MEMORY_LIMIT", "lots")
+    with pytest.raises(ValueError, match="SHEARZONE_MEMORY_LIMIT.*'lots'"):
+        Simulation(small)
 
 
 # --- the field table ---------------------------------------------------------------------
