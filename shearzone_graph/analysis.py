@@ -22,8 +22,8 @@ import numpy as np
 from ._version import __version__
 from .fits import ZoneFit, fit_profile_blocks
 from .scene import Scene
-from .stats import (Stationarity, block_jackknife, integrated_time, replica_estimate,
-                    stationarity)
+from .stats import (ErrorBlocks, Stationarity, block_jackknife, error_blocks, group_blocks,
+                    integrated_time, replica_estimate, stationarity)
 
 __all__ = ["SimulationResult", "analyse", "combine_replicas", "ResultField", "RESULT_FIELDS",
            "SUMMARY_FIELDS", "NUMBER_KEYS", "HEADLINE", "seed_record"]
@@ -85,6 +85,8 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
     ResultField("tau_int_open", "REAL", "integrated autocorrelation time of open/closed",
                 lambda r: r.tau_int.get("open")),
     ResultField("n_blocks", "INTEGER", "blocks behind the error bars", lambda r: r.n_blocks),
+    ResultField("error_too_short", None, "whether the run is too short to bound its own error",
+                lambda r: r.error_too_short),
     ResultField("wall_fraction", None, "fraction of retained bands touching the outer wall",
                 lambda r: r.wall_fraction),
     ResultField("bands_per_second", "REAL", "bands per second of band steps", _per_second),
@@ -147,7 +149,9 @@ class SimulationResult:
         Integrated autocorrelation times and effective sample sizes of the
         per-band series after the burn-in.
     n_blocks, block_len : int
-        Blocks after the burn-in, and bands per block (the error bars' resolution).
+        The blocks behind the error bars, and bands per block: at least
+        ``stats.BLOCK_TAUS`` times ``error_tau`` where the run allows
+        (:func:`~shearzone_graph.stats.error_blocks`).
     timings : dict
         Seconds spent solving, refreshing, and measuring.
     deterministic : bool
@@ -165,6 +169,16 @@ class SimulationResult:
     engines : dict
         Bands computed by each engine (more than one when a checkpoint was
         resumed on another engine); ``engine`` names them all.
+    error_too_short : bool
+        The run is too short to bound its own error: fewer than
+        ``stats.MIN_BLOCKS`` blocks of ``stats.BLOCK_TAUS`` times ``error_tau``
+        fit into it, so its error bars may be too small (a note says how many
+        bands would do). Replicas (:func:`run_replicas`) do not depend on it.
+    error_tau : float
+        ``tau_int`` of the slowest of ``stats.SLOW_SERIES``, which sets the
+        block length.
+    bands_needed : int
+        Bands that would bound the error (0 when the run does).
     """
 
     scene: Scene
@@ -197,6 +211,9 @@ class SimulationResult:
     bands_used: int = 0
     versions: dict = field(default_factory=dict)
     engines: dict = field(default_factory=dict)
+    error_too_short: bool = False
+    error_tau: float = float("nan")
+    bands_needed: int = 0
 
     @property
     def retained(self) -> int:
@@ -319,14 +336,23 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     if not stationary:
         notes.append("not stationary: " + "; ".join(
             f"{k}: {v.reason}" for k, v in verdicts.items() if not v.stationary))
+    tau, neff = {}, {}
     omega = occurrence = None
     surface = axis = ZoneFit(np.nan, np.nan, np.nan, np.nan, "not_measured")
     m = m_err = np.nan
     n_blocks = 0
     burn_in = want
     bands_used = state.n - want
+    block_len = state.acc.block_len
+    plan = ErrorBlocks(1, block_len, 0, float("nan"), "", False, 0)
+    if state.acc.fields:
+        ob, lens, burn_in = _blocks(state, state.acc.fields[0], want)
+        tau, neff = _times(state, burn_in, costs, is_open, end_r, mean_xi)
+        plan = error_blocks(lens, tau, burn_in, deterministic=state.deterministic)
+        block_len = plan.block_len
     if "omega" in state.acc.fields:
         ob, lens, burn_in = _blocks(state, "omega", want)
+        ob, lens = group_blocks(ob, lens, plan.group)
         n_blocks = len(ob)
         nb = float(sum(lens))
         total = np.sum(ob, axis=0, dtype=np.int64)
@@ -354,23 +380,15 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
                 notes.append(f"{where} fit [{f.status}]: {f.reason}")
     if "occurrence" in state.acc.fields:
         obk, lens, burn_in = _blocks(state, "occurrence", want)
+        obk, lens = group_blocks(obk, lens, plan.group)
         n_blocks = len(obk)
         bands_used = int(sum(lens))
         occurrence = (np.sum(obk, axis=0, dtype=np.int64)
                       / (float(sum(lens)) * state.acc.band_weight))
-    tau, neff = {}, {}
-    keep = slice(burn_in, None)
-    for k, series in (("cost", costs), ("open", is_open), ("end_r", end_r.astype(float)),
-                      ("mean_xi", mean_xi)):
-        t = integrated_time(series[keep]) if not state.deterministic else 1.0
-        tau[k] = t
-        neff[k] = (len(series[keep]) / t) if np.isfinite(t) else float("nan")
-    if n_blocks and not state.deterministic:
-        bl = state.acc.block_len
-        worst = np.nanmax([tau[k] for k in ("cost", "open", "end_r")] + [0.0])
-        if np.isfinite(worst) and bl < 2 * worst:
-            notes.append(f"blocks of {bl} bands are shorter than 2 tau_int = {2 * worst:.0f}: "
-                         "error bars may be too small; run more bands")
+    if not tau:
+        tau, neff = _times(state, burn_in, costs, is_open, end_r, mean_xi)
+    if plan.too_short:
+        notes.append(plan.note)
     keep_series = "costs" in state.observe or "ends" in state.observe
     wall = np.asarray(state.series.get("wall", []), dtype=float)[burn_in:]
     wall_fraction = float(wall.mean()) if wall.size else float("nan")
@@ -387,11 +405,24 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         kinds_open=(end_r > 0) if keep_series else None,
         mean_xi=mean_xi, stationary=stationary,
         stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
-        n_blocks=n_blocks, block_len=state.acc.block_len, timings=dict(state.timings),
+        n_blocks=n_blocks, block_len=block_len, timings=dict(state.timings),
         deterministic=state.deterministic, wall_fraction=wall_fraction,
         notes=notes,
-        bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands))
+        bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands),
+        error_too_short=plan.too_short, error_tau=plan.tau, bands_needed=plan.bands_needed)
 
+
+
+def _times(state, burn_in, costs, is_open, end_r, mean_xi) -> tuple[dict, dict]:
+    """``tau_int`` and ``n_eff`` of the per-band series after the burn-in."""
+    tau, neff = {}, {}
+    keep = slice(burn_in, None)
+    for k, series in (("cost", costs), ("open", is_open), ("end_r", end_r.astype(float)),
+                      ("mean_xi", mean_xi)):
+        t = integrated_time(series[keep]) if not state.deterministic else 1.0
+        tau[k] = t
+        neff[k] = (len(series[keep]) / t) if np.isfinite(t) else float("nan")
+    return tau, neff
 
 
 def _blocks(state, name, want):

@@ -318,6 +318,7 @@ def _numbers(res, cfg) -> dict:
     d = {"scene": res.scene.to_dict()}
     d.update({k: s[k] for k in NUMBER_KEYS})
     d.update({"surface_status": s["surface_status"], "axis_status": s["axis_status"],
+              "error_too_short": bool(s["error_too_short"]),
               "bands": res.bands, "burn_in": res.burn_in, "stationary": res.stationary,
               "engine": res.engine, "seed": res.seed, "version": res.version})
     return _jsonable(d)
@@ -342,6 +343,8 @@ def format_summary(res, wall: float) -> str:
         f"order    m = {_pm(s['m'], s['m_err'], 3)} (fraction of open bands)",
         f"run      {res.bands} bands, burn-in {res.burn_in} "
         f"({'stationary' if res.stationary else 'NOT stationary'}), "
+        + (f"errors NOT bounded (too short: about {res.bands_needed} bands would do), "
+           if getattr(res, "error_too_short", False) else "") +
         f"{s['bands_per_second']:.0f} bands/s, {wall:.1f} s; engine {res.engine}, "
         f"seed {res.seed['entropy']}",
     ]

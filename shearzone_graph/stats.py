@@ -30,12 +30,14 @@ Conventions
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 __all__ = ["integrated_time", "mser_burn_in", "stationarity", "log_drift_z", "Stationarity",
-           "block_jackknife", "replica_estimate"]
+           "block_jackknife", "replica_estimate", "ErrorBlocks", "error_blocks", "group_blocks",
+           "SLOW_SERIES", "BLOCK_TAUS", "MIN_BLOCKS"]
 
 
 def _autocorr(x: np.ndarray) -> np.ndarray:
@@ -232,3 +234,132 @@ def replica_estimate(values) -> tuple[float, float, int]:
     mean = float(v.mean()) if n else float("nan")
     err = float(v.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
     return mean, err, n
+
+
+#: The per-band series whose ``tau_int`` sets the error's block length: the band cost,
+#: open/closed, where the band ends, and the mean strength (the slowest: 30-500 bands).
+SLOW_SERIES = ("cost", "open", "end_r", "mean_xi")
+#: An error block is at least this many ``tau_int`` of the slowest series long ...
+BLOCK_TAUS = 4.0
+#: ... and a run bounds its own error with at least this many such blocks.
+MIN_BLOCKS = 8
+
+
+@dataclass(frozen=True)
+class ErrorBlocks:
+    """How a run's blocks are grouped for its error bars, and whether that suffices.
+
+    Attributes
+    ----------
+    group : int
+        Consecutive accumulator blocks summed into one error block (a power of 2).
+    block_len : int
+        Bands per error block.
+    blocks : int
+        Error blocks (the last may be shorter).
+    tau : float
+        ``tau_int`` of the slowest of :data:`SLOW_SERIES` (NaN if none is known).
+    series : str
+        Its name.
+    too_short : bool
+        Fewer than :data:`MIN_BLOCKS` blocks of ``BLOCK_TAUS * tau`` bands fit into the
+        run: the jackknife then cannot see the slowest correlations, and its error bars
+        may be too small.
+    bands_needed : int
+        Bands (burn-in included) that would give :data:`MIN_BLOCKS` such blocks (their
+        length is a power of 2: the first at least ``BLOCK_TAUS * tau``); 0 when the
+        run is long enough.
+    """
+
+    group: int
+    block_len: int
+    blocks: int
+    tau: float
+    series: str
+    too_short: bool
+    bands_needed: int
+
+    @property
+    def note(self) -> str:
+        """The sentence a result carries when its run is too short ('' otherwise)."""
+        if not self.too_short:
+            return ""
+        return (f"error_too_short: {self.blocks} blocks of {self.block_len} bands, but the "
+                f"error needs {MIN_BLOCKS} blocks of at least {BLOCK_TAUS:g} tau_int = "
+                f"{BLOCK_TAUS * self.tau:.0f} bands (tau_int of {self.series} = "
+                f"{self.tau:.0f}); error bars may be too small: run about "
+                f"{self.bands_needed} bands, or independent replicas")
+
+
+def error_blocks(lengths, tau: dict, burn_in: int = 0, deterministic: bool = False,
+                 series=SLOW_SERIES) -> ErrorBlocks:
+    """Choose the error's block length from the slow relaxation of a run.
+
+    Blocks (``lengths``, consecutive, after the burn-in) are merged in groups of
+    2, 4, 8 ... until a block spans :data:`BLOCK_TAUS` ``tau_int`` of the slowest
+    of ``series``, as long as at least :data:`MIN_BLOCKS` blocks remain. If the
+    run cannot hold that many such blocks, it is flagged ``too_short``.
+
+    Parameters
+    ----------
+    lengths : sequence of int
+        Bands per accumulator block after the burn-in (the last may be shorter).
+    tau : dict
+        ``tau_int`` per series (``SimulationResult.tau_int``).
+    burn_in : int
+        Bands discarded before the blocks (for ``bands_needed``).
+    deterministic : bool
+        A deterministic run (one band is the answer) is never too short.
+    series : sequence of str
+        The series that set the block length.
+
+    Returns
+    -------
+    ErrorBlocks
+
+    Examples
+    --------
+    >>> e = error_blocks([50] * 24, {"cost": 3.0, "mean_xi": 40.0})
+    >>> e.group, e.block_len, e.blocks, e.too_short, e.bands_needed
+    (2, 100, 12, True, 2048)
+    >>> error_blocks([50] * 24, {"cost": 3.0, "mean_xi": 5.0}).too_short
+    False
+    """
+    lens = [int(x) for x in lengths]
+    base = lens[0] if lens else 0
+    known = {k: float(tau[k]) for k in series if k in tau and np.isfinite(tau[k])}
+    name = max(known, key=known.get) if known else ""
+    t = known.get(name, float("nan"))
+    if deterministic or not lens or not known:
+        return ErrorBlocks(1, base, len(lens), t, name, False, 0)
+    need = BLOCK_TAUS * t
+    g = 1
+    while base * g < need and -(-len(lens) // (2 * g)) >= MIN_BLOCKS:
+        g *= 2
+    short = base * g < need or -(-len(lens) // g) < MIN_BLOCKS
+    # error blocks are powers of 2 long: MIN_BLOCKS of the first power of 2 >= need
+    needed = int(burn_in + MIN_BLOCKS * 2 ** math.ceil(math.log2(max(need, base, 1)))) if short else 0
+    return ErrorBlocks(g, base * g, -(-len(lens) // g), t, name, short, needed)
+
+
+def group_blocks(blocks, lengths, group: int):
+    """Sum consecutive blocks in groups of ``group`` (exact for integer blocks).
+
+    Returns
+    -------
+    blocks : list of ndarray
+    lengths : list of int
+
+    Examples
+    --------
+    >>> b, n = group_blocks([np.array([1]), np.array([2]), np.array([3])], [4, 4, 2], 2)
+    >>> [int(x[0]) for x in b], n
+    ([3, 3], [8, 2])
+    """
+    if group <= 1:
+        return list(blocks), list(lengths)
+    out, lens = [], []
+    for i in range(0, len(lengths), group):
+        out.append(np.sum(np.stack(blocks[i:i + group]), axis=0))
+        lens.append(int(sum(lengths[i:i + group])))
+    return out, lens

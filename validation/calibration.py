@@ -13,7 +13,11 @@ are measured, on the same total number of bands per result:
 
 ``single``
     one run of ``bands`` bands; the error is the run's own block jackknife
-    (``simulate``; blocks of consecutive bands after the burn-in).
+    (``simulate``; blocks of consecutive bands after the burn-in, at least
+    ``BLOCK_TAUS`` tau_int of the slowest series long). A run too short to hold
+    ``MIN_BLOCKS`` such blocks says so (``error_too_short``); the table gives the
+    ratio over all single runs and over the runs that are not flagged
+    (estimator ``single_ok``), which must lie in ``ACCEPT``.
 ``replicas``
     ``REPLICAS`` independent runs of ``bands / REPLICAS`` bands each
     (``run_replicas``); the value is their mean and the error their spread,
@@ -50,6 +54,9 @@ from .common import ROOT_SEED
 
 OBSERVABLES = ("R_c", "W", "h_top", "W_c", "m")
 REPLICAS = 4
+#: Fewer unflagged single runs than this leave the scene's ``single_ok`` row ungraded:
+#: its runs are flagged as too short to bound their own error.
+MIN_GRADED = 8
 # A calibrated estimator has a ratio within this band (the acceptance range).
 ACCEPT = (0.75, 1.33)
 
@@ -80,20 +87,25 @@ SCENES = {
         CalScene("open, tiny", 12, 6, 0.5, 240, 12, 12, _OPEN),
         CalScene("closed, tiny", 10, 10, 0.43, 240, 12, 12, _CLOSED),
     ),
+    # CI, single runs: tiny lattices long enough that most runs bound their own error.
+    "bounded": (
+        CalScene("open, tiny", 12, 6, 0.5, 800, 16, 0, _OPEN),
+        CalScene("closed, tiny", 10, 10, 0.43, 1600, 12, 0, _CLOSED),
+    ),
     # The table in docs/accuracy.md: R_s = 30-300, short (bands < 20 R_s) and long runs,
     # alpha = 0 and 0.5 (0.43 for closed zones), open and closed zones. More replica
     # groups than single runs: the ratio's own error, 1/sqrt(2K), must resolve the
     # 0.75-1.33 band for the estimator that the package adopts.
     "full": (
-        CalScene("open, long", 30, 15, 0.5, 1600, 24, 48, _OPEN),
-        CalScene("open, short", 60, 30, 0.5, 800, 24, 48, _OPEN),
-        CalScene("open, long", 90, 45, 0.5, 3200, 16, 32, _OPEN),
-        CalScene("open, short", 150, 75, 0.5, 800, 16, 32, _OPEN),
-        CalScene("open, short", 300, 150, 0.5, 1200, 10, 24, _OPEN),
-        CalScene("open, alpha 0, short", 60, 30, 0.0, 800, 24, 48, _OPEN),
-        CalScene("closed, long", 30, 30, 0.43, 1600, 24, 48, _CLOSED),
-        CalScene("closed, short", 90, 90, 0.43, 800, 16, 32, _CLOSED),
-        CalScene("transition, alpha 0", 30, 23, 0.0, 1600, 24, 48, _OPEN + _CLOSED + ("m",)),
+        CalScene("open, long", 30, 15, 0.5, 1600, 48, 48, _OPEN),
+        CalScene("open, short", 60, 30, 0.5, 800, 48, 48, _OPEN),
+        CalScene("open, long", 90, 45, 0.5, 3200, 32, 32, _OPEN),
+        CalScene("open, short", 150, 75, 0.5, 800, 32, 32, _OPEN),
+        CalScene("open, short", 300, 150, 0.5, 1200, 24, 24, _OPEN),
+        CalScene("open, alpha 0, short", 60, 30, 0.0, 800, 48, 48, _OPEN),
+        CalScene("closed, long", 30, 30, 0.43, 1600, 48, 48, _CLOSED),
+        CalScene("closed, short", 90, 90, 0.43, 800, 32, 32, _CLOSED),
+        CalScene("transition, alpha 0", 30, 23, 0.0, 1600, 48, 48, _OPEN + _CLOSED + ("m",)),
     ),
 }
 ESTIMATORS = ("single", "replicas")
@@ -115,7 +127,8 @@ def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print) -> pd.DataFrame:
         s = res.summary()
         rows.append(dict(estimator="single", k=k, **{o: s[o] for o in OBSERVABLES},
                          **{f"{o}_err": s[f"{o}_err"] for o in OBSERVABLES},
-                         burn_in=res.burn_in, block_len=res.block_len))
+                         burn_in=res.burn_in, block_len=res.block_len,
+                         too_short=bool(res.error_too_short), tau_slow=res.error_tau))
     for k in range(cs.replica_runs if "replicas" in estimators else 0):
         comb, reps = run_replicas(sc, bands=cs.bands // REPLICAS, replicas=REPLICAS, engine=engine,
                                   rng=_seed(sc, 3, k), observe=("omega",))
@@ -162,15 +175,22 @@ def table(runs: pd.DataFrame, scenes) -> pd.DataFrame:
     for cs in scenes:
         sub = runs[(runs["split_radius"] == cs.split_radius) & (runs["fill_height"] == cs.fill_height)
                    & (runs["disorder"] == cs.disorder) & (runs["bands"] == cs.bands)]
-        for est, g in sub.groupby("estimator", sort=False):
+        groups = [(est, sub[sub["estimator"] == est]) for est in ESTIMATORS]
+        if "too_short" in sub:
+            single = groups[0][1]
+            groups.insert(1, ("single_ok", single[~single["too_short"].fillna(False).astype(bool)]))
+        groups = [(est, g) for est, g in groups if len(g) or est == "single_ok"]
+        for est, g in groups:
+            flagged = int(g["too_short"].fillna(False).astype(bool).sum()) if "too_short" in g else 0
             for o in cs.observables:
                 r, re, n = ratio(g[o], g[f"{o}_err"])
                 out.append(dict(label=cs.label, split_radius=cs.split_radius,
                                 fill_height=cs.fill_height, disorder=cs.disorder, bands=cs.bands,
                                 estimator=est, observable=o, runs=n, ratio=r, ratio_err=re,
                                 scatter=float(np.nanstd(g[o], ddof=1)),
-                                rms_error=float(np.sqrt(np.nanmean(g[f"{o}_err"] ** 2))),
-                                within=bool(ACCEPT[0] <= r <= ACCEPT[1])))
+                                rms_error=(float(np.sqrt(np.nanmean(g[f"{o}_err"] ** 2)))
+                                           if len(g) else float("nan")),
+                                flagged=flagged, within=bool(ACCEPT[0] <= r <= ACCEPT[1])))
     return pd.DataFrame(out)
 
 
@@ -180,8 +200,12 @@ def markdown(tab: pd.DataFrame) -> str:
              "|---|---|---|---|---|---|---|" + "---|" * len(OBSERVABLES)]
     keys = ["label", "split_radius", "fill_height", "disorder", "bands", "estimator"]
     for key, g in tab.groupby(keys, sort=False):
-        cells = {r["observable"]: f"{r['ratio']:.2f} ± {r['ratio_err']:.2f}" for _, r in g.iterrows()}
-        est = "single run (jackknife)" if key[5] == "single" else f"{REPLICAS} replicas (spread)"
+        ok = key[5] != "single_ok" or g["runs"].max() >= MIN_GRADED
+        cells = {r["observable"]: (f"{r['ratio']:.2f} ± {r['ratio_err']:.2f}" if ok else "flagged")
+                 for _, r in g.iterrows()}
+        flagged = int(g["flagged"].max()) if "flagged" in g else 0
+        est = {"single": f"single run, all ({flagged} flagged)",
+               "single_ok": "single run, not flagged"}.get(key[5], f"{REPLICAS} replicas (spread)")
         lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {key[3]:g} | {key[4]} | {g['runs'].max()} | "
                      f"{est} | " + " | ".join(cells.get(o, "") for o in OBSERVABLES) + " |")
     return "\n".join(lines) + "\n"

@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "figures" / "accuracy"
@@ -31,3 +32,31 @@ def test_engines_agree_in_every_row():
     t = d[d["role"] == "trial"].pivot_table(index=["split_radius", "bands", "stencil"],
                                             columns="engine", values="Rc")
     assert (t["scipy"] == t["incremental"]).all()
+
+
+@pytest.mark.slow
+def test_single_run_errors_cover_or_say_they_are_too_short(full, tmp_path):
+    """Single runs: the ratio of the runs that bound their own error is ~1; short runs say so.
+
+    The bounded form (two tiny scenes, 12-16 runs each; ~15 s) in the default suite, the
+    table of docs/accuracy.md with ``--full``. Tolerance: 3 standard errors of the ratio.
+    """
+    import math
+
+    from shearzone_graph import Scene, simulate
+    from shearzone_graph.stats import MIN_BLOCKS
+    from validation import calibration
+
+    form = "full" if full else "bounded"
+    runs, tab = calibration.study(form, None, estimators=("single",), log=lambda s: None)
+    ok = tab[(tab["estimator"] == "single_ok") & (tab["runs"] >= calibration.MIN_GRADED)]
+    assert len(ok) >= 1
+    for r in ok.itertuples():
+        tol = 3 / math.sqrt(2 * (r.runs - 1))
+        assert abs(r.ratio - 1) <= tol, (r.split_radius, r.fill_height, r.observable, r.ratio, tol)
+    # a run far too short for its own error is flagged, and its note says how long would do
+    res = simulate(Scene(split_radius=12, fill_height=6), bands=96, rng=3, progress=False)
+    assert res.error_too_short and res.bands_needed > res.bands
+    assert res.n_blocks >= min(MIN_BLOCKS, 2) and res.summary()["error_too_short"]
+    assert any(n.startswith("error_too_short:") and f"{res.bands_needed} bands" in n
+               for n in res.notes)
