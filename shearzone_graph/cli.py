@@ -569,8 +569,10 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
     if args.verbosity >= 0:
         print(format_replicas(cfg.scene, comb, results, wall))
         for i, res in enumerate(results):
+            # a replica's own jackknife is not what these errors are: no error_too_short
             for note in res.notes:
-                print(f"note     replica {i}: {note}")
+                if not note.startswith("error_too_short:"):
+                    print(f"note     replica {i}: {note}")
         print(f"wrote    {out / 'result.json'}, {out}/replica_0..{replicas - 1}/"
               + (f", {json_path}" if json_path is not None else ""))
     return 0
@@ -624,8 +626,8 @@ def _add_run(sub, common) -> None:
     g.add_argument("--replicas", type=int_at_least(1), metavar="N",
                    help=f"independent replicas sharing --bands (default {DEFAULT_REPLICAS}; 1 "
                         "with --checkpoint); +- is their spread, a calibrated error. With 1, "
-                        "+- is the run's block jackknife, which can understate the scatter of "
-                        "short runs (up to ~1.5x, docs/accuracy.md)")
+                        "+- is the run's block jackknife; a run too short to bound it says so "
+                        "(error_too_short, docs/accuracy.md)")
     g.add_argument("--jobs", type=int_at_least(1), default=1, metavar="J",
                    help="worker processes for the replicas (default 1)")
     g.add_argument("--long", action="store_true",
@@ -759,7 +761,7 @@ def _add_export(sub, common) -> None:
     e = sub.add_parser("export", parents=[common], help="the store as a CSV or Parquet table",
                        description="One row per stored run: scene, inputs, numbers. A run's "
                        "X_err is its own block-jackknife error, which can understate the "
-                       "scatter of short runs by up to about 1.5x (docs/accuracy.md); "
+                       "scatter of a run too short to bound it (docs/accuracy.md); "
                        "--replicas combines each scene's replicas instead.")
     e.add_argument("store", metavar="STORE", help="SQLite store")
     e.add_argument("--out", "-o", metavar="PATH",

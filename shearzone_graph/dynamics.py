@@ -315,9 +315,11 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
     -------
     SimulationResult
         The fields, fits and errors of the bands after the burn-in. The errors are
-        this one run's block jackknife: they understate the scatter of repeated short
-        runs at large R_s (by up to ~1.5x, docs/accuracy.md). For calibrated error
-        bars use :func:`run_replicas` (what ``shearzone run`` does by default).
+        this one run's block jackknife over blocks of at least 4 ``tau_int`` of the
+        slowest series; a run too short to hold 8 of them is flagged
+        (``error_too_short``, a note), and its errors may be too small
+        (docs/accuracy.md). :func:`run_replicas` (what ``shearzone run`` does by
+        default) gives errors that do not depend on the run length.
 
     Examples
     --------
