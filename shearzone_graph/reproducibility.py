@@ -9,7 +9,8 @@ machines.
   band dynamics produces is identical bit for bit (bands, costs, ends, the omega and
   occurrence fields, burn-in) and so are the fitted zones and their errors, whose arithmetic
   uses no CPU-dependent kernel (``fits._dot``). The statistics of the series
-  (:data:`STATISTICS`: ``tau_int``, ``n_eff``, the drift ``z``) go through the FFT, LAPACK
+  (:data:`STATISTICS`: ``tau_int``, ``n_eff``, the drift ``z``, ``error_tau``) go through
+  the FFT, LAPACK
   and numpy's vectorised logarithm, whose code is chosen by the CPU at run time; they agree
   to :data:`RTOL` relative (measured: within 2e-13).
 * **Printed output**: a number printed with at least :data:`FULL_DIGITS` significant digits
@@ -42,7 +43,7 @@ FULL_DIGITS = 10
 
 #: Result keys (at any depth) whose values are statistics of the series: within RTOL. A key
 #: ``tau_int_cost`` (the summary's flat form) counts as ``tau_int``.
-STATISTICS = frozenset({"tau_int", "n_eff", "z"})
+STATISTICS = frozenset({"tau_int", "n_eff", "z", "error_tau"})
 
 
 def _is_statistic(key) -> bool:
