@@ -129,7 +129,7 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
     from scipy.sparse import csgraph
 
     from shearzone_graph import Simulation
-    from shearzone_graph.engines.canonical import reference_band
+    from shearzone_graph.band_rule import reference_band
 
     from shearzone_graph.engines import get_engine
 

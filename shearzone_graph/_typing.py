@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Union
+from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .engines.base import Engine
-
-__all__ = ["ArrayLike", "SeedLike", "EngineLike", "ProgressLike"]
+__all__ = ["ArrayLike", "SeedLike", "ProgressLike"]
 
 #: What ``rng=``/``seed=`` accepts: an integer, a SeedSequence, a Generator, or None.
 SeedLike = Union[int, np.random.SeedSequence, np.random.Generator, None]
-#: An engine's registered name (``"scipy"``, ``"auto"`` ...) or an Engine instance.
-EngineLike = Union[str, "Engine"]
+# EngineLike (an engine's name or an instance) is beside Engine: engines/base.py.
 #: ``progress=``: True, False, or None (a bar only on a terminal).
 ProgressLike = Union[bool, None]

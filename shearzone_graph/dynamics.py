@@ -39,7 +39,8 @@ from .state import (MAX_BANDS, TIE_CONVENTIONS, TIE_WEIGHT, BandState, check_cou
 from .step import step as band_step
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ._typing import EngineLike, ProgressLike, SeedLike
+    from ._typing import ProgressLike, SeedLike
+    from .engines.base import EngineLike
     from .executor import Executor
 
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",

@@ -169,9 +169,6 @@ def topology(scene: Scene) -> Topology:
     >>> topology(a) is topology(a.replace(disorder=0.9, cost_rule="arrival"))
     True
     """
-    from .sizing import refuse_if_too_large
-
-    refuse_if_too_large(scene)          # before anything is allocated
     return _topology(tuple(scene.shape), tuple(map(tuple, scene.moves.tolist())))
 
 

@@ -30,9 +30,9 @@ measured peaks.
 R_s = 600 and 2400 (``python -m benchmarks scale``).
 
 :func:`refuse_if_too_large` is called where work starts, before anything is
-allocated (a run's state, a graph's topology, a strength field): work that cannot
-fit in this machine's memory (or ``SHEARZONE_MEMORY_LIMIT``) is refused with a
-one-line message. A :class:`~shearzone_graph.Scene` itself is valid or not by the
+allocated (a run's state, which every run, replica and sweep goes through, and
+the benchmarks' scenes): work that cannot fit in this machine's memory (or
+``SHEARZONE_MEMORY_LIMIT``) is refused with a one-line message. A :class:`~shearzone_graph.Scene` itself is valid or not by the
 model's rules alone, on any machine.
 """
 
@@ -244,8 +244,8 @@ def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None,
                         dynamics: bool = False) -> None:
     """Raise :class:`LatticeTooLarge` (one line) if the work cannot fit in memory.
 
-    Called where work starts (a run's state, a graph's topology, a strength field), not
-    by :class:`~shearzone_graph.Scene`: a scene is valid by the model's rules alone.
+    Called where work starts (a run's state; the benchmarks), not by
+    :class:`~shearzone_graph.Scene`: a scene is valid by the model's rules alone.
 
     Parameters
     ----------

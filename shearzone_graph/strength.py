@@ -49,9 +49,6 @@ def strength_field(scene: Scene, rng: SeedLike = None) -> np.ndarray:
     >>> strength_field(s, rng=1)[:, 0]
     array([ 0.,  3., 12., 27., 48.])
     """
-    from .sizing import refuse_if_too_large
-
-    refuse_if_too_large(scene)          # before the field is allocated
     rng = as_rng(rng)
     xi = rng.random(scene.shape)
     return strength_from_xi(scene, xi)

@@ -45,7 +45,8 @@ from .strength import as_rng, strength_field, validate_strength
 if TYPE_CHECKING:  # pragma: no cover
     from hypothesis.strategies import SearchStrategy
 
-    from ._typing import ArrayLike, EngineLike, SeedLike
+    from ._typing import ArrayLike, SeedLike
+    from .engines.base import EngineLike
     from .graph import RadialCutGraph
 
 __all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",

@@ -1,7 +1,7 @@
 """Engines: ways of finding the band on a :class:`~shearzone_graph.graph.RadialCutGraph`.
 
 Every engine returns the same band, the one the model's rule defines
-(docs/model.md, "One band per field"; :mod:`.canonical`): the engines differ
+(docs/model.md, "One band per field"; :mod:`shearzone_graph.band_rule`): the engines differ
 only in how they compute the costs it is read from.
 
 =============  ==========  ==========================================================

@@ -8,7 +8,7 @@ An engine computes a *field* on the graph and returns it from :meth:`Engine.comp
   engine read off them (reverse solvers: ``incremental``);
 * :class:`PathOnly` - just a path (an engine that keeps no field).
 
-:meth:`Engine.solve` hands the field to :mod:`shearzone_graph.engines.canonical`,
+:meth:`Engine.solve` hands the field to :mod:`shearzone_graph.band_rule`,
 which applies the model's one band rule (docs/model.md, "One band per field"):
 every engine returns the same band, site for site, and the same cost, bit for
 bit. Engines never choose among equal-cost bands themselves.
@@ -21,11 +21,11 @@ which the registry reads; no engine hand-writes a check.
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
+from ..band_rule import ForwardField, PathOnly, ReverseField, band_from_field
 from ..rules import COST_RULES, PATHS, STENCILS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..graph import RadialCutGraph
     from ..scene import Scene
 
-__all__ = ["Engine", "EngineUnavailable", "ForwardField", "ReverseField", "PathOnly"]
+__all__ = ["Engine", "EngineUnavailable", "EngineLike", "ForwardField", "ReverseField",
+           "PathOnly"]
 
 
 class EngineUnavailable(ValueError):
@@ -43,34 +44,6 @@ class EngineUnavailable(ValueError):
     :class:`~shearzone_graph.Simulation`; its message names the engine and
     the capability it lacks.
     """
-
-
-@dataclass
-class ForwardField:
-    """Costs from the split point, node order (sink last): ``D[source] = 0``."""
-
-    D: np.ndarray
-
-
-@dataclass
-class ReverseField:
-    """Costs-to-go to the sink, node order, and the engine's own path (source first, sink excluded).
-
-    ``exact_below``: every cost-to-go whose true value is below it is exact in ``D``,
-    every other entry an upper bound (``inf`` for a complete field; the default 0 states
-    nothing). The band rule's fallback uses it to direct its forward search.
-    """
-
-    D: np.ndarray
-    nodes: np.ndarray
-    exact_below: float = 0.0
-
-
-@dataclass
-class PathOnly:
-    """A path (source first, sink excluded) without a field."""
-
-    nodes: np.ndarray
 
 
 _INSTALL = {"numba": "pip install 'shearzone-graph[fast]' or pip install numba"}
@@ -205,8 +178,6 @@ class Engine:
         Band
             The model's one band of the field (docs/model.md), whatever the engine.
         """
-        from .canonical import band_from_field
-
         self.check(graph.scene)
         field = self.compute(graph)
         band, fallback = band_from_field(graph, field, self.name)
@@ -224,3 +195,7 @@ class Engine:
             CSR positions rewritten by :meth:`RadialCutGraph.update` (may repeat).
         """
         return None
+
+
+#: An engine's registered name (``"scipy"``, ``"auto"`` ...) or an Engine instance.
+EngineLike = Union[str, Engine]

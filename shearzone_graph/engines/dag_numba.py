@@ -22,7 +22,7 @@ order:
 Sites leave the queue in reverse sweep order (a heap of sweep ranks), so every
 successor is final when a site is recomputed. The work is proportional to the
 sites whose cost changed and their neighbours, not to the lattice. Either
-field goes through the one band rule (:mod:`shearzone_graph.engines.canonical`),
+field goes through the one band rule (:mod:`shearzone_graph.band_rule`),
 so the band is the same, site for site and bit for bit. Without a
 notification since the previous solve (first call, another graph, or weights
 changed without telling), the solve is a full forward sweep.

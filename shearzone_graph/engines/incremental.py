@@ -37,7 +37,7 @@ above still holds, and it makes exact every node whose cost-to-go is at most
 that bound: a node with a value too high would have a queued node on its
 shortest path with a key no larger than its true cost. That covers the band
 and every out-neighbour the band rule's certificate
-(:func:`~shearzone_graph.engines.canonical.canonical_from_reverse`) can find
+(:func:`~shearzone_graph.band_rule.canonical_from_reverse`) can find
 tied, so the band is the one a complete field gives. Nodes beyond the bound
 keep upper bounds until a later band needs them; :meth:`IncrementalEngine.cost_to_go`
 completes the field first. The queue holds each node at most once (an indexed
@@ -63,7 +63,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .base import Engine, ReverseField
-from .canonical import TIE_RTOL
+from ..band_rule import TIE_RTOL
 from ._numba import read_path as _k_read_path  # noqa: F401 (compiled by name in _kernels())
 
 __all__ = ["IncrementalEngine", "ReversedGraph"]

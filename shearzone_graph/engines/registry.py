@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING, Callable
 from .base import Engine
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .._typing import ArrayLike, EngineLike
+    from .._typing import ArrayLike
+    from .base import EngineLike
     from ..band import Band
     from ..scene import Scene
 

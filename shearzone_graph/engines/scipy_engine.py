@@ -19,6 +19,6 @@ class ScipyEngine(Engine):
         return (8 + 4 + 64 + 8) * nodes
 
     def compute(self, graph) -> ForwardField:
-        from .canonical import forward_costs
+        from ..band_rule import forward_costs
 
         return ForwardField(forward_costs(graph))

@@ -146,7 +146,7 @@ def test_goal_directed_fallback_gives_the_reference_band():
     """
     pytest.importorskip("numba")
     from shearzone_graph import RadialCutGraph
-    from shearzone_graph.engines import canonical as C
+    from shearzone_graph import band_rule as C
 
     rng = np.random.default_rng(5)
     n_fallback = 0

@@ -198,10 +198,12 @@ def test_large_free_lattice_agrees_with_the_oracle(full):
 
 
 def test_oversized_lattice_is_refused_naming_the_limit():
+    from shearzone_graph import Simulation
+
     with pytest.raises(ValueError, match="GiB allowed"):
-        strength_field(Scene(20_000, 10_000))
+        Simulation(Scene(20_000, 10_000))
     with pytest.raises(ValueError, match="margin=1000000000"):
-        strength_field(Scene(10, 5, margin=1_000_000_000))
+        Simulation(Scene(10, 5, margin=1_000_000_000))
 
 
 # --- ties -------------------------------------------------------------------------------------

@@ -306,7 +306,7 @@ def test_reversed_csr_keeps_zero_arcs(nb):
 def _reverse_rule_by_parts(graph, D, nodes, name):
     """canonical_from_reverse as it was composed: certify, fold, _tied_ends, band_from_nodes."""
     from shearzone_graph.band import band_from_nodes
-    from shearzone_graph.engines import canonical as C
+    from shearzone_graph import band_rule as C
 
     total = D[graph.source]
     m = nodes.size
@@ -326,7 +326,7 @@ def _reverse_rule_by_parts(graph, D, nodes, name):
 def test_fused_reverse_rule_equals_its_parts(nb, paths, rule, stencil):
     # the one-pass kernel (compiled and as plain Python) gives the Band the separate
     # steps gave: sites, cost bit for bit, kind, end, tied ends, wall flag; or falls back
-    from shearzone_graph.engines import canonical as C
+    from shearzone_graph import band_rule as C
 
     rng = np.random.default_rng(13)
     n_tied = n_fallback = 0

@@ -82,15 +82,14 @@ def test_dict_round_trip_and_unknown_keys():
 
 
 def test_a_scene_is_valid_on_any_machine_and_the_work_is_refused_where_it_starts(monkeypatch):
-    """A Scene is valid by the model's rules alone (it holds no array); a run, a graph or a
-    field that would not fit in memory is refused where it starts, in one line."""
-    from shearzone_graph import Simulation, minimal_band, strength_field
+    """A Scene is valid by the model's rules alone (it holds no array); a run that would not
+    fit in memory is refused where it starts, in one line."""
+    from shearzone_graph import Simulation, simulate
     from shearzone_graph.sizing import LatticeTooLarge
 
     s = Scene(split_radius=100_000, fill_height=100_000)
     assert s.n_sites > 10**10          # nothing allocated
-    for start in (lambda: Simulation(s), lambda: strength_field(s),
-                  lambda: minimal_band(s, np.zeros((2, 2)))):
+    for start in (lambda: Simulation(s), lambda: simulate(s, bands=10)):
         with pytest.raises(LatticeTooLarge, match="GiB allowed"):
             start()
     small = Scene(split_radius=30, fill_height=15)

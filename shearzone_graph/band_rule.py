@@ -1,5 +1,9 @@
 """One band per field: the model's rule for choosing among equal-cost bands, implemented once.
 
+The rule belongs to the model, beside the band, not to any engine: an engine computes a
+field (:class:`ForwardField` costs from the split point, :class:`ReverseField` costs-to-go
+with its path, or just a :class:`PathOnly` path) and this module makes the band of it.
+
 The rule (docs/model.md, "One band per field"):
 
 1. **Costs are summed forward.** ``D[v]`` is the cost of the cheapest path from
@@ -37,15 +41,44 @@ a few hundred nodes instead of the lattice. Either way the band, its cost
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..band import Band, band_from_nodes
-from ._numba import numba_missing
-from .base import ForwardField, PathOnly, ReverseField
+from ._jit import numba_missing
+from .band import Band, band_from_nodes
+
+@dataclass
+class ForwardField:
+    """Costs from the split point, node order (sink last): ``D[source] = 0``."""
+
+    D: np.ndarray
+
+
+@dataclass
+class ReverseField:
+    """Costs-to-go to the sink, node order, and the engine's own path (source first, sink excluded).
+
+    ``exact_below``: every cost-to-go whose true value is below it is exact in ``D``,
+    every other entry an upper bound (``inf`` for a complete field; the default 0 states
+    nothing). The band rule's fallback uses it to direct its forward search.
+    """
+
+    D: np.ndarray
+    nodes: np.ndarray
+    exact_below: float = 0.0
+
+
+@dataclass
+class PathOnly:
+    """A path (source first, sink excluded) without a field."""
+
+    nodes: np.ndarray
+
 
 __all__ = ["band_from_field", "canonical_from_forward", "canonical_from_reverse",
-           "reference_band", "forward_costs", "near_forward_costs", "TIE_RTOL"]
+           "reference_band", "forward_costs", "near_forward_costs", "TIE_RTOL", "ForwardField",
+           "ReverseField", "PathOnly"]
 
 #: Relative distance to the optimum within which a reverse engine's path counts as tied.
 TIE_RTOL = 1e-10
@@ -273,7 +306,7 @@ def _near_forward_py(ptr, head, weight, to_go, exact_below, source, sink, limit,
 @functools.lru_cache(maxsize=None)
 def _kernels():
     if numba_missing() is None:
-        from ._numba import jit
+        from ._jit import jit
 
         j = jit()
         g = globals()
