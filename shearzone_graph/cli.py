@@ -366,8 +366,10 @@ def _run_outputs(out: Path, replicas: int) -> dict:
     return outs
 
 
-def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[Path]:
-    """result.json, the CSV tables and figure.png, each written atomically."""
+def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool,
+                       replica=None) -> list[Path]:
+    """result.json, the CSV tables and figure.png, each written atomically (``replica``:
+    ``(i, n)`` for replica ``i`` of ``n``, named in the figure's title)."""
     import numpy as np
 
     from .persist import json_value as _jsonable
@@ -406,7 +408,7 @@ def _write_run_outputs(out: Path, res, cfg, wall: float, figure: bool) -> list[P
         from .plotting import run_figure
 
         buf = io.BytesIO()
-        run_figure(res).savefig(buf, dpi=120, format="png")
+        run_figure(res, replica=replica).savefig(buf, dpi=120, format="png")
         p = out / "figure.png"
         _atomic_write(p, buf.getvalue())
         written.append(p)
@@ -567,7 +569,12 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
     for i, res in enumerate(results):
         sub = out / f"replica_{i}"
         sub.mkdir(exist_ok=True)
-        written += _write_run_outputs(sub, res, cfg, wall, figure=not args.no_figure and i == 0)
+        written += _write_run_outputs(sub, res, cfg, wall, figure=not args.no_figure and i == 0,
+                                      replica=(i, replicas))
+    if not args.no_figure:   # replica 0's figure, titled as such, also as OUT/figure.png
+        p = out / "figure.png"
+        _atomic_write(p, (out / "replica_0" / "figure.png").read_bytes())
+        written.append(p)
     numbers = {"scene": cfg.scene.to_dict(), **{k: comb[k] for k in NUMBER_KEYS},
                "error": f"spread of {replicas} independent replicas (std / sqrt(n))",
                "replicas": replicas, "bands_per_replica": per,

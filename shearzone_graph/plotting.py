@@ -62,7 +62,7 @@ def _zone_marks(ax, result, colour) -> list:
     return entries
 
 
-def run_figure(result):
+def run_figure(result, replica=None):
     """A two-panel figure of ``result``: omega(r, h) with its 1/2 contour, and log10 P(r, h).
 
     Both panels mark the fitted zone (position +- width on the surface and on
@@ -72,6 +72,9 @@ def run_figure(result):
     Parameters
     ----------
     result : SimulationResult
+    replica : (int, int), optional
+        ``(i, n)``: ``result`` is replica ``i`` of ``n`` independent replicas, which the
+        title says (the figure shows that replica's bands alone).
 
     Returns
     -------
@@ -89,7 +92,8 @@ def run_figure(result):
     fig = Figure(figsize=(11, min(9.0, max(3.6, 4.6 * aspect + 1.9))), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
-    title = (f"{sc.describe()}; {result.bands} bands, burn-in {result.burn_in}, "
+    which = "" if replica is None else f"replica {replica[0]} of {replica[1]}: "
+    title = (f"{sc.describe()}; {which}{result.bands} bands, burn-in {result.burn_in}, "
              f"engine {result.engine}")
     fig.suptitle(title, fontsize=9)
 

@@ -140,3 +140,13 @@ def test_each_case_is_the_zone_it_is_named_after(results):
     assert c.summary()["m"] < 0.1 and c.surface.status == "no_open_bands"
     assert c.axis.status in ("ok", "at_boundary") and c.axis.position == c.axis.position
     assert d.scene.paths == "directed" and o.scene.paths == "free"
+
+
+def test_the_title_is_the_run_and_names_its_replica(results):
+    """The title is built from the result it draws; a replica's figure says which replica."""
+    res = results["open"]
+    title = run_figure(res)._suptitle.get_text()
+    assert f"{res.bands} bands, burn-in {res.burn_in}, engine {res.engine}" in title
+    assert "replica" not in title
+    title = run_figure(res, replica=(0, 4))._suptitle.get_text()
+    assert f"replica 0 of 4: {res.bands} bands" in title
