@@ -104,7 +104,27 @@ def wall_cell(csv: Path) -> str:
     return f"{w.max():.3f}" + ("" if n == total else f" ({n} of {total} points recorded)")
 
 
-def build(src: Path, docs: Path) -> str:
+def records(src: Path) -> dict:
+    """Every entry's record as the page shows it: its run record (points, bands, compute,
+    version) from ``src/NAME.json``, its ``parameters`` and ``claims`` regraded from
+    ``src/NAME.csv`` (``validation.regrade``), so the page follows the CSVs alone."""
+    from .regrade import regrade
+
+    out = {}
+    for name in REGISTRY:
+        js = Path(src) / f"{name}.json"
+        if js.exists():
+            old = json.loads(js.read_text())
+            rec = regrade(name, old["form"], src=Path(src), out=None)
+            rec.pop("regraded_from", None)   # how the committed numbers were made: the JSON's
+            if old.get("regraded_from"):
+                rec["regraded_from"] = old["regraded_from"]
+            out[name] = json.loads(json.dumps(rec, default=float))   # as the JSON holds it
+    return out
+
+
+def build(src: Path, docs: Path, recs: dict | None = None) -> str:
+    recs = records(src) if recs is None else recs
     figs = docs / "figures" / "validation"
     figs.mkdir(parents=True, exist_ok=True)
     rows, sections, runs = [], [], []
@@ -117,7 +137,7 @@ def build(src: Path, docs: Path) -> str:
                 f = src / f"{name}.{ext}"
                 if f.exists():
                     shutil.copy(f, figs / f"{name}.{ext}")
-        rec = json.loads(js.read_text())
+        rec = recs[name]
         rows += claim_rows(rec)
         how = "regraded from the committed CSV" if rec.get("regraded_from") else "run"
         runs.append(f"| {name} | {rec['form']} ({how}) | {rec['points']} | {rec.get('runs', rec['points'])} | "
@@ -187,23 +207,41 @@ def _lookup(rec, path: str):
     return cur
 
 
-def fill(text: str, src: Path) -> str:
-    """Replace each ``{{ENTRY PATH FORMAT}}`` in ``text`` by that value of ``ENTRY.json``
-    (or, for a path starting ``csv``, of ``ENTRY.csv``).
+def sources(src: Path, recs: dict | None = None) -> dict:
+    """What the fields read: each entry's regraded record (``csv``: its CSV as rows),
+    ``facts`` (validation/page_facts.py), ``rule`` (the grading rule's constants) and
+    ``calibration`` (docs/figures/accuracy/calibration.csv as ``rows``, and its JSON)."""
+    import pandas as pd
+
+    from shearzone_graph.fits import P_REJECT
+    from . import page_facts
+
+    recs = records(src) if recs is None else recs
+    out = {}
+    for name, rec in recs.items():
+        out[name] = dict(rec)
+        if (Path(src) / f"{name}.csv").exists():   # the table as rows: csv[key=value,...].column
+            out[name]["csv"] = pd.read_csv(Path(src) / f"{name}.csv").to_dict("records")
+    out["facts"] = page_facts.facts(recs, Path(src))
+    out["rule"] = {"k_sigma": K_SIGMA, "p_reject": P_REJECT}
+    acc = page_facts.ACCURACY
+    out["calibration"] = dict(json.loads((acc / "calibration.json").read_text()),
+                              rows=pd.read_csv(acc / "calibration.csv").to_dict("records"))
+    return out
+
+
+def fill(text: str, src: Path, recs: dict | None = None) -> str:
+    """Replace each ``{{SOURCE PATH FORMAT}}`` in ``text`` by that value of ``SOURCE``:
+    an entry's record regraded from its CSV (``csv...``: the CSV's rows), ``facts``,
+    ``rule`` or ``calibration`` (see ``sources``).
 
     The preamble's numbers are written this way, so the page shows what the
-    committed claims hold (``format`` as in ``format()``, e.g. ``.4f``; empty: as is).
+    committed data give (``format`` as in ``format()``, e.g. ``.4f``; empty: as is).
     """
-    cache = {}
+    cache = sources(Path(src), recs)
 
     def one(m):
         name, path, fmt = m.group(1), m.group(2), m.group(3)
-        if name not in cache:
-            cache[name] = json.loads((src / f"{name}.json").read_text())
-            if (src / f"{name}.csv").exists():   # the table as rows: csv[key=value,...].column
-                import pandas as pd
-
-                cache[name]["csv"] = pd.read_csv(src / f"{name}.csv").to_dict("records")
         v = _lookup(cache[name], path)
         if v is None:
             return "n/a"
@@ -213,10 +251,45 @@ def fill(text: str, src: Path) -> str:
 
 def page(src: Path, docs: Path, preamble: Path | None) -> str:
     """The whole of docs/validation.md: title, preamble (its fields filled), tables, figures."""
+    recs = records(Path(src))
     text = "# Validation against the paper\n\n"
     if preamble is not None and Path(preamble).exists():
-        text += fill(Path(preamble).read_text(), Path(src)) + "\n"
-    return text + build(Path(src), Path(docs))
+        text += fill(Path(preamble).read_text(), Path(src), recs) + "\n"
+    return text + build(Path(src), Path(docs), recs)
+
+
+def _differences(a, b, path="") -> list[str]:
+    """Where two JSON values differ (numbers to 1e-9 relative; NaN equals NaN)."""
+    import math
+
+    if isinstance(a, dict) and isinstance(b, dict):
+        a, b = ({k: v for k, v in x.items() if v not in (None, {})} for x in (a, b))   # null: absent
+        return [d for k in dict.fromkeys([*a, *b])
+                for d in (_differences(a[k], b[k], f"{path}.{k}") if k in a and k in b
+                          else [f"{path}.{k}: only in {'the JSON' if k in b else 'the regrade'}"])]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: {len(a)} items regraded, {len(b)} in the JSON"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        same = (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+        return [] if same else [f"{path}: {b!r} in the JSON, {a!r} from the CSV"]
+    return [] if a == b else [f"{path}: {b!r} in the JSON, {a!r} from the CSV"]
+
+
+def stale(src: Path, docs: Path, preamble: Path | None, committed: str) -> list[str]:
+    """Why the committed files disagree with what the data give: an entry's JSON whose
+    ``parameters`` or ``claims`` are not what its CSV regrades to, or a page (``committed``)
+    that is not what ``page`` builds from ``src``. Empty when all agree."""
+    problems = []
+    recs = records(Path(src))
+    for name, rec in recs.items():
+        old = json.loads((Path(src) / f"{name}.json").read_text())
+        for key in ("parameters", "claims"):
+            problems += [f"{name}.json {key}{d}" for d in _differences(rec[key], old.get(key))]
+    if committed != page(Path(src), Path(docs), preamble):
+        problems.append("docs/validation.md is not what `python -m validation.report` builds")
+    return problems
 
 
 def main(argv=None):

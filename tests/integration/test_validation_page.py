@@ -1,30 +1,37 @@
-"""docs/validation.md is what ``python -m validation.report`` builds from the committed files.
+"""docs/validation.md is what ``python -m validation.report`` builds from the committed CSVs.
 
-The claims table, the runs table and the figures' parameter tables come from each
-entry's committed JSON and CSV, and the preamble's numbers are ``{{ENTRY PATH FORMAT}}``
-fields filled from the same JSON: rebuilding the page and comparing it character by
-character binds every such number to the committed data.
+Each entry's ``parameters`` and ``claims`` are regraded from its CSV (the JSON keeps only
+the run record: points, bands, compute, version), and the page, the preamble's
+``{{SOURCE PATH FORMAT}}`` fields included, is built from those regraded records. The
+committed JSON must equal the regrade and the committed page must equal the build,
+character by character; the mutation tests below change one number of a temporary copy
+of the data and check that this comparison then fails.
 """
 
+import json
+import re
+import shutil
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
-from validation.report import _lookup, fill, page
+from validation.report import _FIELD, _lookup, fill, page, stale
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "figures" / "validation"
+PREAMBLE = ROOT / "validation" / "preamble.md"
+PAGE = ROOT / "docs" / "validation.md"
 
 
 def test_page_is_the_committed_data(monkeypatch):
     monkeypatch.chdir(ROOT)          # the page links figures relative to docs/
-    want = page(DATA, ROOT / "docs", ROOT / "validation" / "preamble.md")
-    got = (ROOT / "docs" / "validation.md").read_text()
-    assert got == want, "docs/validation.md is stale: run `python -m validation.report`"
+    assert stale(DATA, ROOT / "docs", PREAMBLE, PAGE.read_text()) == [], \
+        "run `python -m validation.regrade NAME` and `python -m validation.report`"
 
 
-def test_preamble_fields_are_filled_from_the_json():
-    text = (ROOT / "validation" / "preamble.md").read_text()
+def test_preamble_fields_are_filled_from_the_data():
+    text = PREAMBLE.read_text()
     assert "{{" in text                    # the preamble does use fields
     assert "{{" not in fill(text, DATA)    # and every one of them resolves
 
@@ -38,3 +45,95 @@ def test_fields_name_one_claim_or_fail():
     assert _lookup(rec, "parameters.x[k=3].k") == 3.0
     with pytest.raises(KeyError, match="2 claims match"):
         _lookup(rec, "claims[Fig. 9].ours")
+
+
+# --- no number in the preamble's prose that is not a field --------------------------------
+#: Digits the prose may hold outside fields: names, not measurements. Figure numbers
+#: ("Fig. 3"), the paper's exponents and fractions (2/3, 1/2, R_s^(-1/nu)), and names
+#: with digits (file names, the chi2 statistic, sqrt(chi2/dof)).
+ALLOWED = re.compile(r"Fig\. [1-5]|Figs\. 3 and 5|\b[12]/[23]\b|-1/nu|1/nu|\(-1/2\)|chi2|"
+                     r"fig[1-5](\.\w+)?|\bfig[1-5]\b|aeabc36")
+
+
+def prose_digits(text: str) -> list[str]:
+    """Tokens with a digit left in ``text`` once fields and the allowed names are removed."""
+    bare = ALLOWED.sub(" ", _FIELD.sub(" ", text))
+    return re.findall(r"\S*\d\S*", bare)
+
+
+def test_no_number_in_the_preamble_outside_a_field():
+    assert prose_digits(PREAMBLE.read_text()) == []
+
+
+def test_the_digit_check_can_fail():
+    assert prose_digits("x_c = {{fig5 parameters.fss.x_inf .4f}} (Fig. 5, R_s^(2/3))") == []
+    assert prose_digits("about 6-13 independent samples") == ["6-13"]
+
+
+# --- mutations: a changed number makes the page test fail ---------------------------------
+@pytest.fixture
+def copy(tmp_path, monkeypatch):
+    """A copy of the committed data and page in ``tmp_path`` (docs/ with its figures)."""
+    docs = tmp_path / "docs"
+    shutil.copytree(DATA, docs / "figures" / "validation")
+    monkeypatch.chdir(ROOT)
+    return docs / "figures" / "validation", docs
+
+
+def _stale(src, docs):
+    return stale(src, docs, PREAMBLE, PAGE.read_text())
+
+
+def test_the_copy_is_not_stale(copy):
+    assert _stale(*copy) == []
+
+
+def test_a_changed_parameter_fails(copy):
+    """fig5.json's x_c at the largest size edited: its CSV regrades to another number."""
+    src, docs = copy
+    rec = json.loads((src / "fig5.json").read_text())
+    fit = max(rec["parameters"]["fits"], key=lambda f: f["split_radius"])
+    fit["x_c"] += 0.01
+    (src / "fig5.json").write_text(json.dumps(rec, indent=2))
+    assert any("fig5.json parameters.fits" in p and "x_c" in p for p in _stale(src, docs))
+
+
+def test_a_changed_claim_fails(copy):
+    src, docs = copy
+    rec = json.loads((src / "fig4.json").read_text())
+    rec["claims"][1]["verdict"] = "reproduced" if rec["claims"][1]["verdict"] != "reproduced" \
+        else "differs"
+    (src / "fig4.json").write_text(json.dumps(rec, indent=2))
+    assert any("fig4.json claims[1].verdict" in p for p in _stale(src, docs))
+
+
+def _preamble(text):
+    return text[:text.index("Generated by `python -m validation.report`")]
+
+
+def test_a_changed_csv_value_fails_and_moves_the_prose(copy):
+    """One h_top of fig4.csv shifted (the point behind the H/R_s = 0.8 claim): the page
+    differs, and so does its preamble, whose "Verdicts changed" row states that claim."""
+    src, docs = copy
+    t = pd.read_csv(src / "fig4.csv")
+    i = t.index[(t["split_radius"] == 300) & (t["fill_height"] == 240)][0]
+    t.loc[i, "h_top"] -= 0.07 * 300
+    t.to_csv(src / "fig4.csv", index=False)
+    problems = _stale(src, docs)
+    assert any(p.startswith("fig4.json claims") for p in problems)
+    assert "docs/validation.md is not what `python -m validation.report` builds" in problems
+    assert _preamble(page(src, docs, PREAMBLE)) != _preamble(PAGE.read_text())
+
+
+def test_a_changed_calibration_fails(tmp_path, monkeypatch):
+    """The caveat's single-run ratios are read from docs/figures/accuracy/calibration.csv."""
+    from validation import page_facts
+
+    acc = tmp_path / "accuracy"
+    shutil.copytree(ROOT / "docs" / "figures" / "accuracy", acc)
+    t = pd.read_csv(acc / "calibration.csv")
+    t.loc[t["estimator"] == "single", "ratio"] *= 1.2
+    t.to_csv(acc / "calibration.csv", index=False)
+    monkeypatch.setattr(page_facts, "ACCURACY", acc)
+    monkeypatch.chdir(ROOT)
+    assert _preamble(page(DATA, ROOT / "docs", PREAMBLE)) != _preamble(PAGE.read_text())

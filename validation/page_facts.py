@@ -1,0 +1,95 @@
+"""Numbers the validation page states that are derived from several committed values.
+
+``facts(records, src)`` computes them from the regraded records and the committed
+tables (``src``: the entries' CSVs; the calibration's in ``docs/figures/accuracy``), and
+the preamble reads them as ``{{facts NAME FORMAT}}`` fields, like any entry's number.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+ACCURACY = Path(__file__).resolve().parents[1] / "docs" / "figures" / "accuracy"
+
+#: m strictly inside this band is "in the transition" (neither open nor closed)
+TRANSITION_M = (0.05, 0.95)
+
+
+def _transition(t: pd.DataFrame, rs: int) -> pd.DataFrame:
+    s = t[t["split_radius"] == rs].copy()
+    s["x"] = s["fill_height"] / s["split_radius"]
+    lo, hi = TRANSITION_M
+    return s[(s["m"] > lo) & (s["m"] < hi)].sort_values("x")
+
+
+def fig5_facts(src: Path, rec: dict) -> dict:
+    """Fig. 5 at its two largest sizes: independent samples, tau's growth, the width."""
+    t = pd.read_csv(Path(src) / "fig5.csv")
+    sizes = sorted(t["split_radius"].unique())
+    small, big = int(sizes[-2]), int(sizes[-1])
+    tb, ts = _transition(t, big), _transition(t, small)
+    # n_eff = N / tau_int (N: the bands kept after the burn-in), as stats.n_eff counts them
+    neff = (tb["bands"] - tb["burn_in"]) / tb["tau_open"]
+    # tau_open at the largest size over tau_open at the next one: at each height both sizes
+    # share, and between each large-size point and the nearest height of the smaller size
+    pairs = []
+    for r in tb.itertuples():
+        near = ts.iloc[(ts["x"] - r.x).abs().argsort()[:1]].iloc[0]
+        pairs.append({"x_big": r.x, "x_small": float(near["x"]),
+                      "ratio": r.tau_open / float(near["tau_open"])})
+    shared = [p for p in pairs if abs(p["x_big"] - p["x_small"]) < 1e-9]
+    other = [p for p in pairs if abs(p["x_big"] - p["x_small"]) >= 1e-9]
+    fits = {int(f["split_radius"]): f for f in rec["parameters"]["fits"]}
+    wb, ws = fits[big], fits[small]
+    d = wb["width"] - ws["width"]
+    return {
+        "big": big, "small": small,
+        "neff_min": float(neff.min()), "neff_max": float(neff.max()),
+        "neff_x_lo": float(tb["x"].min()), "neff_x_hi": float(tb["x"].max()),
+        "tau_shared_x": shared[0]["x_big"] if shared else None,
+        "tau_shared_ratio": shared[0]["ratio"] if shared else None,
+        "tau_other_ratio_min": min(p["ratio"] for p in other) if other else None,
+        "tau_other_ratio_max": max(p["ratio"] for p in other) if other else None,
+        "width_small": ws["width"], "width_big": wb["width"], "width_big_err": wb["width_err"],
+        # the width between the two largest sizes, in errors of the difference
+        "width_change": "shrinks" if d < 0 else "does not shrink",
+        "width_change_sig": abs(d) / (wb["width_err"] ** 2 + ws["width_err"] ** 2) ** 0.5,
+        "tau_small_min": float(ts["tau_open"].min()), "tau_small_max": float(ts["tau_open"].max()),
+        "tau_big_min": float(tb["tau_open"].min()), "tau_big_max": float(tb["tau_open"].max()),
+        "burn_in_big_max": int(tb["burn_in"].max()), "bands_big": int(tb["bands"].max()),
+    }
+
+
+def fig3_facts(src: Path) -> dict:
+    """Fig. 3 at its largest size: the replicas' pooled within-run error against their spread."""
+    t = pd.read_csv(Path(src) / "fig3.csv")
+    s = t[(t["split_radius"] == t["split_radius"].max()) & t["W_within_err"].notna()]
+    r = s["W_within_err"] / s["W_err"]
+    return {"within_ratio_min": float(r.min()), "within_ratio_max": float(r.max())}
+
+
+def calibration_facts(folder: Path | None = None) -> dict:
+    """The single-run calibration ratios of docs/accuracy.md (estimator ``single``: every run)."""
+    t = pd.read_csv(Path(folder or ACCURACY) / "calibration.csv")
+    s = t[t["estimator"] == "single"]
+    top = s.loc[s["ratio"].idxmax()]
+    tr = s[s["label"].str.startswith("transition")]
+    return {"single_min": float(s["ratio"].min()), "single_max": float(s["ratio"].max()),
+            "single_max_label": str(top["label"]), "single_max_obs": str(top["observable"]),
+            "single_max_rs": int(top["split_radius"]), "single_max_bands": int(top["bands"]),
+            "bands_min": int(s["bands"].min()), "bands_max": int(s["bands"].max()),
+            "transition_min": float(tr["ratio"].min()), "transition_max": float(tr["ratio"].max()),
+            "transition_rs": int(tr["split_radius"].iloc[0]),
+            "transition_bands": int(tr["bands"].iloc[0])}
+
+
+def facts(records: dict, src: Path, accuracy: Path | None = None) -> dict:
+    """Every derived number of the page, by section."""
+    out = {"calibration": calibration_facts(accuracy)}
+    if "fig5" in records:
+        out["fig5"] = fig5_facts(src, records["fig5"])
+    if "fig3" in records:
+        out["fig3"] = fig3_facts(src)
+    return out
