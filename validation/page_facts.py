@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from .common import K_SIGMA
+
 ACCURACY = Path(__file__).resolve().parents[1] / "docs" / "figures" / "accuracy"
 
 #: m strictly inside this band is "in the transition" (neither open nor closed)
@@ -44,8 +46,12 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     fits = {int(f["split_radius"]): f for f in rec["parameters"]["fits"]}
     wb, ws = fits[big], fits[small]
     d = wb["width"] - ws["width"]
+    ext = [e["compute_s"] / 3600 for e in rec.get("extended_with", [])
+           if e["split_radius"] == big]
     return {
         "big": big, "small": small,
+        "ext_h_min": min(ext, default=float("nan")), "ext_h_max": max(ext, default=float("nan")),
+        "ext_h_total": sum(ext),
         "neff_min": float(neff.min()), "neff_max": float(neff.max()),
         "neff_x_lo": float(tb["x"].min()), "neff_x_hi": float(tb["x"].max()),
         "tau_shared_x": shared[0]["x_big"] if shared else None,
@@ -82,6 +88,8 @@ def calibration_facts(folder: Path | None = None) -> dict:
             "bands_min": int(s["bands"].min()), "bands_max": int(s["bands"].max()),
             "transition_min": float(tr["ratio"].min()), "transition_max": float(tr["ratio"].max()),
             "transition_rs": int(tr["split_radius"].iloc[0]),
+            # a "differs" beyond this many total errors stays one with errors single_max larger
+            "survives": K_SIGMA * float(s["ratio"].max()),
             "transition_bands": int(tr["bands"].iloc[0])}
 
 
