@@ -223,7 +223,9 @@ def sources(src: Path, recs: dict | None = None) -> dict:
         if (Path(src) / f"{name}.csv").exists():   # the table as rows: csv[key=value,...].column
             out[name]["csv"] = pd.read_csv(Path(src) / f"{name}.csv").to_dict("records")
     out["facts"] = page_facts.facts(recs, Path(src))
-    out["rule"] = {"k_sigma": K_SIGMA, "p_reject": P_REJECT}
+    from .entries import CONFIDENCE
+
+    out["rule"] = {"k_sigma": K_SIGMA, "p_reject": P_REJECT, "confidence": CONFIDENCE}
     acc = page_facts.ACCURACY
     out["calibration"] = dict(json.loads((acc / "calibration.json").read_text()),
                               rows=pd.read_csv(acc / "calibration.csv").to_dict("records"))
