@@ -238,6 +238,15 @@ def _check(argv, rc, err, before, after, named):
             assert after.get(p) == h, f"{p} changed or went, but was not named\n{where}"
 
 
+def _checkout_state() -> list[str]:
+    """What git sees in the checkout, ignored files included (an ``out/`` written into the
+    source tree shows), but for byte code and caches, which other tests write meanwhile."""
+    lines = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=REPO,
+                           capture_output=True, text=True).stdout.splitlines()
+    return [ln for ln in lines if not ln.rstrip("/").endswith(("__pycache__", ".hypothesis",
+                                                                ".egg-info"))]
+
+
 def _max_examples(request):
     return 400 if request.config.getoption("--full") else 50
 
@@ -249,8 +258,7 @@ def test_every_subcommand_survives_hostile_arguments_and_files(fixtures, tmp_pat
     scratch.mkdir()
     monkeypatch.chdir(scratch)
     fixture_dir = fixtures["scene.toml"].parent
-    repo_before = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=REPO,
-                                 capture_output=True, text=True).stdout
+    repo_before = _checkout_state()
 
     seen = set()
 
@@ -269,9 +277,7 @@ def test_every_subcommand_survives_hostile_arguments_and_files(fixtures, tmp_pat
 
     one()
     assert {0, 2} <= seen, f"the fuzzer reached only statuses {sorted(seen)}"
-    repo_after = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=REPO,
-                                capture_output=True, text=True).stdout
-    assert repo_after == repo_before, "the checkout changed"
+    assert _checkout_state() == repo_before, "the checkout changed"
 
 
 @pytest.mark.parametrize("stream", ["closed", "full", "ascii"])
