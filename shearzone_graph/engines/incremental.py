@@ -64,7 +64,7 @@ import scipy.sparse as sp
 
 from .base import Engine, ReverseField
 from .canonical import TIE_RTOL
-from ._numba import read_path as _k_read_path  # noqa: F401 (compiled by name in _kernels())
+from .incremental_kernels import BLOCK_BITS, kernels as _kernels  # noqa: F401
 
 __all__ = ["IncrementalEngine", "ReversedGraph"]
 
@@ -75,10 +75,6 @@ FULL_SOLVE_FRACTION = 0.25
 #: The propagation stops once the queue's smallest key exceeds
 #: ``D[source] * (1 + STOP_RTOL)``: twice the band rule's tie tolerance.
 STOP_RTOL = 2 * TIE_RTOL
-
-#: After a refresh the boundary values are computed block by block of
-#: ``2**BLOCK_BITS`` consecutive node numbers.
-BLOCK_BITS = 9
 
 
 class ReversedGraph:
@@ -114,6 +110,14 @@ class ReversedGraph:
         self.fwd_ptr = np.ascontiguousarray(graph.indptr, dtype=idx)
         self.fwd_head = np.ascontiguousarray(graph.head, dtype=idx)
         self.fwd_tail = np.ascontiguousarray(graph.tail, dtype=idx)
+        # the lattice read implicitly (incremental_kernels): node offsets and step lengths of
+        # the moves, in the topology's order (offsets ascending, as the heads of a CSR row)
+        topo = graph.topology
+        self.fwd_move, self.steps = topo.move, np.ascontiguousarray(topo.steps)
+        n_h = topo.shape[1]
+        self.k = len(topo.moves)
+        self.off = np.ascontiguousarray(topo.moves[:, 0] * n_h + topo.moves[:, 1], dtype=np.int64)
+        self.st = np.ascontiguousarray(self.steps[: self.k])
 
     def matches(self, graph) -> bool:
         return (graph.scene == self.scene and graph.n_arcs == self.n_arcs
@@ -192,8 +196,13 @@ class IncrementalEngine(Engine):
             self._invalid = np.zeros(n, dtype=np.uint8)
             self._queue = np.empty(n, dtype=idx)
             self._stack = np.empty(n, dtype=idx)  # the subtree search's work list
+            self._ue = np.empty(n)                # the strengths the weights were checked on
+            self._mark = np.zeros(n, dtype=np.uint8)
         self._graph = graph
         self._weight = graph.weight  # the graph's live weights (shared with its CSR)
+        self._u = graph._u_ext       # and its strengths (the sink's 0 last)
+        rule = graph._rule
+        self._tf, self._hf = float(rule.tail_factor), float(rule.head_factor)
 
     def _changed_positions(self, k, graph):
         """Forward positions whose weight changed, or ``None`` for "do a full solve"."""
@@ -216,21 +225,39 @@ class IncrementalEngine(Engine):
             return None
         return pos
 
+    def _lattice(self):
+        """The implicit lattice's arguments of the kernels (``kfull = -1``: the CSR only)."""
+        rev = self._rev
+        return (self._kfull, rev.off, rev.st, self._ue, self._tf, self._hf)
+
     def _full(self, k) -> None:
         rev, g = self._rev, self._graph
         rev.weight[:] = self._weight[rev.fwd]
+        self._ue[:] = self._u
+        # implicit weights only if every weight is the cost rule's expression of the strengths
+        ok = rev.k >= 2 and k.check_all(rev.ptr, rev.tail, rev.fwd, rev.fwd_move, rev.steps,
+                                        rev.weight, self._ue, self._tf, self._hf)
+        self._kfull = rev.k if ok else -1
         out = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, g.source, STOP_RTOL,
-                           self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize)
+                           self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
+                           *self._lattice())
         self._hsize = int(out[1])
         self.stats = dict(mode="full", changed_arcs=rev.n_arcs, invalidated=g.n_nodes,
                           settled=int(out[0]), queued=self._hsize, n_nodes=g.n_nodes)
 
     def _incremental(self, k, pos) -> None:
         rev, g = self._rev, self._graph
+        ok = k.sync(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, rev.fwd_move, rev.steps,
+                    self._weight, rev.ptr, rev.tail, rev.fwd, rev.weight, rev.pos_of_fwd,
+                    self._ue, self._ue.view(np.int64), self._u.view(np.int64), self._u,
+                    self._tf, self._hf, self._mark, self._queue)
+        if not ok:
+            self._kfull = -1       # a weight not of the strengths: the CSR until a full solve
         out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
-                       rev.ptr, rev.tail, rev.weight, rev.pos_of_fwd,
+                       rev.ptr, rev.tail, rev.weight,
                        self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
-                       g.source, STOP_RTOL, self._invalid, self._queue, self._stack)
+                       g.source, STOP_RTOL, self._invalid, self._queue, self._stack,
+                       *self._lattice(), g.sink)
         self._hsize = int(out[2])
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
                           invalidated=int(out[0]), settled=int(out[1]), queued=self._hsize,
@@ -240,7 +267,8 @@ class IncrementalEngine(Engine):
         """Empty the queue: every cost-to-go exact (not only the band's region)."""
         rev = self._rev
         out = k.propagate(rev.ptr, rev.tail, rev.weight, self.D, self.succ, self._hkey,
-                          self._hnode, self._where, self._hsize, -1, 0.0)
+                          self._hnode, self._where, self._hsize, -1, 0.0, *self._lattice(),
+                          self._graph.sink)
         self._hsize = int(out[1])
         return int(out[0])
 
@@ -282,241 +310,3 @@ class IncrementalEngine(Engine):
         if m.nnz != rev.n_arcs:
             raise RuntimeError("reversed CSR lost arcs (explicit zeros dropped?)")
         return csgraph.dijkstra(m, directed=True, indices=self._graph.sink)
-
-
-# --- kernels: plain functions, compiled by _kernels() (numba is optional) ---------------
-# Integer arguments between kernels are passed as int64 (node numbers are int32 in the arrays,
-# counters int64, literals Literal[int]): one compiled signature per helper, not four.
-# The queue is an indexed 4-ary heap: hkey[i], hnode[i] for slot i, where[x] the slot of
-# node x (-1 if not queued), hkey[where[x]] == D[x]; children of slot i: 4i+1 .. 4i+4.
-def _k_sift_up(hkey, hnode, where, i, key, node):
-    while i > 0:
-        parent = (i - 1) >> 2
-        pk = hkey[parent]
-        if pk <= key:
-            break
-        hkey[i] = pk
-        pn = hnode[parent]
-        hnode[i] = pn
-        where[pn] = i
-        i = parent
-    hkey[i] = key
-    hnode[i] = node
-    where[node] = i
-
-
-def _k_sift_down(hkey, hnode, where, size, i, key, node):
-    while True:
-        c = 4 * i + 1
-        if c >= size:
-            break
-        best = c
-        bk = hkey[c]
-        end = c + 4 if c + 4 <= size else size
-        for j in range(c + 1, end):
-            if hkey[j] < bk:
-                bk = hkey[j]
-                best = j
-        if bk >= key:
-            break
-        hkey[i] = bk
-        bn = hnode[best]
-        hnode[i] = bn
-        where[bn] = i
-        i = best
-    hkey[i] = key
-    hnode[i] = node
-    where[node] = i
-
-
-def _k_queue(hkey, hnode, where, size, node, key):
-    """Queue ``node`` with ``key`` (its new value), or move it if queued; the new size."""
-    i = where[node]
-    if i < 0:
-        _k_sift_up(hkey, hnode, where, np.int64(size), key, np.int64(node))
-        return size + 1
-    if key < hkey[i]:
-        _k_sift_up(hkey, hnode, where, np.int64(i), key, np.int64(node))
-    else:
-        _k_sift_down(hkey, hnode, where, np.int64(size), np.int64(i), key, np.int64(node))
-    return size
-
-
-def _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol):
-    """Dijkstra on the reversed graph from the queued nodes.
-
-    Stops when the queue is empty or, if ``stop >= 0``, when its smallest key
-    exceeds ``D[stop] * (1 + rtol)`` (the rest stays queued). Returns
-    ``(settled, size)``.
-    """
-    settled = 0
-    while size > 0:
-        key = hkey[0]
-        if stop >= 0 and key > D[stop] * (1.0 + rtol):
-            break
-        x = hnode[0]
-        where[x] = -1
-        size -= 1
-        if size > 0:      # move the last entry down from the root
-            _k_sift_down(hkey, hnode, where, np.int64(size), np.int64(0), hkey[size],
-                         np.int64(hnode[size]))
-        settled += 1
-        for kk in range(rptr[x], rptr[x + 1]):
-            y = rtail[kk]
-            nd = rw[kk] + key
-            if nd < D[y]:
-                D[y] = nd
-                succ[y] = x
-                i = where[y]     # a decrease: the node moves up from its slot, or enters
-                if i < 0:
-                    _k_sift_up(hkey, hnode, where, np.int64(size), nd, np.int64(y))
-                    size += 1
-                else:
-                    _k_sift_up(hkey, hnode, where, np.int64(i), nd, np.int64(y))
-    out = np.empty(2, dtype=np.int64)
-    out[0] = settled
-    out[1] = size
-    return out
-
-
-def _k_full_solve(rptr, rtail, rw, sink, stop, rtol, D, succ, hkey, hnode, where, size):
-    for i in range(size):
-        where[hnode[i]] = -1
-    D[:] = np.inf
-    succ[:] = -1
-    D[sink] = 0.0
-    size = _k_queue(hkey, hnode, where, np.int64(0), np.int64(sink), 0.0)
-    return _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
-
-
-def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, rpos, D, succ,
-              hkey, hnode, where, size, stop, rtol, invalid, queue, stack):
-    n_pos = pos.size
-    # 0./1. copy the new weights into the reversed order, and classify with the old
-    # values: roots of invalidated subtrees, decreases
-    nq = 0
-    decrease = np.empty(n_pos, dtype=np.int64)
-    n_dec = 0
-    for i in range(n_pos):
-        p = pos[i]
-        wp = w[p]
-        rw[rpos[p]] = wp
-        u = ftail[p]
-        v = fhead[p]
-        c = wp + D[v]
-        if succ[u] == v and c > D[u]:
-            if invalid[u] == 0:
-                invalid[u] = 1
-                queue[nq] = u
-                nq += 1
-        elif c < D[u]:
-            decrease[n_dec] = p
-            n_dec += 1
-    # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x),
-    # depth first: a site's children are looked up right after it, while its neighbours'
-    # arcs and pointers are still in cache (the set found does not depend on the order)
-    top = 0
-    for i in range(nq):
-        stack[top] = queue[i]
-        top += 1
-    while top > 0:
-        top -= 1
-        x = stack[top]
-        for kk in range(rptr[x], rptr[x + 1]):
-            y = rtail[kk]
-            if succ[y] == x and invalid[y] == 0:
-                invalid[y] = 1
-                queue[nq] = y
-                nq += 1
-                stack[top] = y
-                top += 1
-    # the boundary: each invalidated node's best arc into the valid region. The values
-    # do not depend on the order (only valid nodes' values are read), so the nodes are
-    # visited in blocks of 2**BLOCK_BITS consecutive node numbers (a counting sort of the
-    # list): the arcs and values are then read block by block, not in the subtree's order.
-    nb = (D.size >> BLOCK_BITS) + 1
-    cnt = np.zeros(nb + 1, dtype=np.int64)
-    for i in range(nq):
-        cnt[(queue[i] >> BLOCK_BITS) + 1] += 1
-    for b in range(nb):
-        cnt[b + 1] += cnt[b]
-    order = np.empty(nq, dtype=queue.dtype)
-    for i in range(nq):
-        x = queue[i]
-        b = x >> BLOCK_BITS
-        order[cnt[b]] = x
-        cnt[b] += 1
-    for i in range(nq):
-        x = order[i]
-        best = np.inf
-        bz = -1
-        for q in range(fptr[x], fptr[x + 1]):
-            z = fhead[q]
-            if invalid[z] == 0:
-                c = w[q] + D[z]
-                if c < best:
-                    best = c
-                    bz = z
-        D[x] = best
-        succ[x] = bz
-        if bz >= 0 or where[x] >= 0:     # a queued node without a value sinks to the bottom
-            size = _k_queue(hkey, hnode, where, size, np.int64(x), best)
-    for i in range(nq):
-        invalid[order[i]] = 0
-    # 3. decreases, then propagate from every seed at once
-    for i in range(n_dec):
-        p = decrease[i]
-        u = ftail[p]
-        v = fhead[p]
-        c = w[p] + D[v]
-        if c < D[u]:
-            D[u] = c
-            succ[u] = v
-            size = _k_queue(hkey, hnode, where, size, np.int64(u), c)
-    res = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol)
-    out = np.empty(3, dtype=np.int64)
-    out[0] = nq
-    out[1] = res[0]
-    out[2] = res[1]
-    return out
-
-
-def _k_scan_changes(rw, rfwd, w, buf):
-    m = 0
-    for kk in range(rw.size):
-        p = rfwd[kk]
-        if rw[kk] != w[p]:
-            buf[m] = p
-            m += 1
-    return m
-
-
-@functools.lru_cache(maxsize=None)
-def _kernels():
-    """Compile (once, cached on disk) and return the numba kernels.
-
-    The queue is an indexed 4-ary heap holding each node at most once, so
-    ``n_nodes`` slots always suffice.
-    """
-    import numba
-
-    from ._numba import jit as _jit
-
-    jit = _jit()
-    g = globals()
-    for name in ('_k_sift_up', '_k_sift_down', '_k_queue', '_k_propagate', '_k_full_solve',
-                 '_k_update', '_k_scan_changes', '_k_read_path'):   # callees first
-        if not hasattr(g[name], "py_func"):
-            # module-level functions calling module-level dispatchers: cached on disk
-            # (closures over other kernels were recompiled in every process)
-            g[name] = jit(g[name])
-
-    class K:
-        pass
-
-    k = K()
-    for name in ('propagate', 'full_solve', 'update', 'scan_changes', 'read_path'):
-        setattr(k, name, g["_k_" + name])
-    k.numba_version = numba.__version__
-    return k
-
