@@ -197,7 +197,7 @@ class IncrementalEngine(Engine):
             self._queue = np.empty(n, dtype=idx)
             self._stack = np.empty(n, dtype=idx)  # the subtree search's work list
             self._ue = np.empty(n)                # the strengths the weights were checked on
-            self._mark = np.zeros(n, dtype=np.uint8)
+            self._cnt = np.zeros(n, dtype=np.int32)  # notified arcs per changed site
         self._graph = graph
         self._weight = graph.weight  # the graph's live weights (shared with its CSR)
         self._u = graph._u_ext       # and its strengths (the sink's 0 last)
@@ -250,7 +250,7 @@ class IncrementalEngine(Engine):
         ok = k.sync(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, rev.fwd_move, rev.steps,
                     self._weight, rev.ptr, rev.tail, rev.fwd, rev.weight, rev.pos_of_fwd,
                     self._ue, self._ue.view(np.int64), self._u.view(np.int64), self._u,
-                    self._tf, self._hf, self._mark, self._queue)
+                    self._tf, self._hf, self._cnt, self._queue, self._kfull > 0)
         if not ok:
             self._kfull = -1       # a weight not of the strengths: the CSR until a full solve
         out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,

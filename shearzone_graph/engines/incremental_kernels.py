@@ -181,39 +181,52 @@ def _k_check_all(rptr, rtail, rfwd, fmove, steps, rw, ue, tf, hf):
 
 
 def _k_sync(pos, fptr, ftail, fhead, fmove, steps, w, rptr, rtail, rfwd, rw, rpos,
-            ue, ueb, ub, u, tf, hf, mark, queue):
+            ue, ueb, ub, u, tf, hf, cnt, queue, check):
     """Copy the new weights into the reversed order, and the changed strengths into ``ue``.
 
-    Returns whether every weight still equals the expression of ``ue``: each notified
-    arc is checked, and every arc of a site whose strength changed.
+    With ``check``, returns whether every weight still equals the expression of ``ue``:
+    each notified arc is checked, and a site whose strength changed must have all its
+    arcs notified (``cnt`` counts them), else its arcs are checked one by one.
     """
+    if not check:
+        for i in range(pos.size):
+            p = pos[i]
+            rw[rpos[p]] = w[p]
+        return False
     ok = True
     nq = 0
     for i in range(pos.size):
         p = pos[i]
-        rw[rpos[p]] = w[p]
-        for x in (ftail[p], fhead[p]):
-            if ueb[x] != ub[x] and mark[x] == 0:
-                mark[x] = 1
-                queue[nq] = x
+        wp = w[p]
+        rw[rpos[p]] = wp
+        t = ftail[p]
+        h = fhead[p]
+        if cnt[t] > 0 or ueb[t] != ub[t]:
+            if cnt[t] == 0:
+                queue[nq] = t
                 nq += 1
-    for i in range(nq):
-        x = queue[i]
-        ue[x] = u[x]
-    for i in range(pos.size):
-        p = pos[i]
-        if rw[rpos[p]] != _k_weight(tf, hf, ue[ftail[p]], ue[fhead[p]], steps[fmove[p]]):
+                ue[t] = u[t]
+            cnt[t] += 1
+        if cnt[h] > 0 or ueb[h] != ub[h]:
+            if cnt[h] == 0:
+                queue[nq] = h
+                nq += 1
+                ue[h] = u[h]
+            cnt[h] += 1
+        if wp != _k_weight(tf, hf, ue[t], ue[h], steps[fmove[p]]):
             ok = False
     for i in range(nq):
         x = queue[i]
-        mark[x] = 0
-        ux = ue[x]
-        for q in range(fptr[x], fptr[x + 1]):
-            if rw[rpos[q]] != _k_weight(tf, hf, ux, ue[fhead[q]], steps[fmove[q]]):
-                ok = False
-        for kk in range(rptr[x], rptr[x + 1]):
-            if rw[kk] != _k_weight(tf, hf, ue[rtail[kk]], ux, steps[fmove[rfwd[kk]]]):
-                ok = False
+        if cnt[x] != fptr[x + 1] - fptr[x] + rptr[x + 1] - rptr[x]:
+            ux = ue[x]     # not every arc of a changed site notified: check them all
+            for q in range(fptr[x], fptr[x + 1]):
+                if w[q] != _k_weight(tf, hf, ux, ue[fhead[q]], steps[fmove[q]]):
+                    ok = False
+            for kk in range(rptr[x], rptr[x + 1]):
+                q = rfwd[kk]
+                if w[q] != _k_weight(tf, hf, ue[rtail[kk]], ux, steps[fmove[q]]):
+                    ok = False
+        cnt[x] = 0
     return ok
 
 
