@@ -295,6 +295,57 @@ def test_reference_field_does_not_hide_changes(nb):
     check_graph_band(g, b)
 
 
+@pytest.mark.parametrize("paths,rule,stencil", VARIANTS)
+def test_implicit_lattice_is_the_csr(nb, paths, rule, stencil):
+    """The lattice read from the offsets and strengths gives the CSR's values, bit for bit."""
+    scene = Scene(split_radius=25, fill_height=18, disorder=0.3, paths=paths, cost_rule=rule,
+                  stencil=stencil)
+    rng = np.random.default_rng(8)
+    u = strength_field(scene, rng)
+    a, b = RadialCutGraph(scene, u), RadialCutGraph(scene, u)
+    implicit, csr = IncrementalEngine(), IncrementalEngine()
+    u_max = scene.u_max().ravel()
+    for i in range(40):
+        ba, bb = implicit.solve(a), csr.solve(b)
+        if i == 0:
+            assert implicit._kfull == len(scene.moves)
+            csr._kfull = -1
+        assert ba.sites.tolist() == bb.sites.tolist() and ba.cost == bb.cost
+        assert np.array_equal(implicit.D, csr.D) and np.array_equal(implicit.succ, csr.succ)
+        assert implicit.stats == csr.stats
+        nodes = refresh_sites(scene, ba.sites)
+        vals = u_max[nodes] * rng.random(nodes.size)
+        implicit.notify(a.update(nodes, vals))
+        csr.notify(b.update(nodes, vals))
+    assert implicit._kfull > 0 and csr._kfull == -1
+
+
+def test_weights_not_of_the_strengths(nb):
+    """Weights written directly (not through the strengths): the engine reads the CSR."""
+    scene, rng, g = _setup(6)
+    eng = IncrementalEngine()
+    band = eng.solve(g)
+    assert eng._kfull == 8
+    p = g.indptr[g.scene.node(*band.sites[3])]
+    g.weight[p] *= 3.0
+    eng.notify([p])
+    check_graph_band(g, eng.solve(g))
+    assert eng._kfull == -1
+    for _ in range(5):
+        nodes = rng.integers(0, scene.n_sites, 20)
+        eng.notify(g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(20)))
+        check_graph_band(g, eng.solve(g))
+    g.set_strength(strength_field(scene, rng))       # a full solve checks again
+    check_graph_band(g, eng.solve(g))
+    assert eng._kfull == 8
+    nodes = rng.integers(0, scene.n_sites, 20)        # one site's arcs not all notified
+    pos = g.update(nodes, scene.u_max().ravel()[nodes] * rng.random(20))
+    g.weight[pos[0]] += 1.0
+    eng.notify(pos)
+    check_graph_band(g, eng.solve(g))
+    assert eng._kfull == -1
+
+
 def test_reversed_csr_keeps_zero_arcs(nb):
     scene, rng, g = _setup(4)
     rev = inc_mod.ReversedGraph(g)
