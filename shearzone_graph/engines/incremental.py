@@ -228,7 +228,7 @@ class IncrementalEngine(Engine):
     def _lattice(self):
         """The implicit lattice's arguments of the kernels (``kfull = -1``: the CSR only)."""
         rev = self._rev
-        return (self._kfull, rev.off, rev.st, self._ue, self._tf, self._hf)
+        return (self._kfull, rev.off, rev.st, self._ue)
 
     def _full(self, k) -> None:
         rev, g = self._rev, self._graph
@@ -240,24 +240,21 @@ class IncrementalEngine(Engine):
         self._kfull = rev.k if ok else -1
         out = k.full_solve(rev.ptr, rev.tail, rev.weight, g.sink, g.source, STOP_RTOL,
                            self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
-                           *self._lattice())
+                           *self._lattice(), self._tf, self._hf)
         self._hsize = int(out[1])
         self.stats = dict(mode="full", changed_arcs=rev.n_arcs, invalidated=g.n_nodes,
                           settled=int(out[0]), queued=self._hsize, n_nodes=g.n_nodes)
 
     def _incremental(self, k, pos) -> None:
         rev, g = self._rev, self._graph
-        ok = k.sync(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, rev.fwd_move, rev.steps,
-                    self._weight, rev.ptr, rev.tail, rev.fwd, rev.weight, rev.pos_of_fwd,
-                    self._ue, self._ue.view(np.int64), self._u.view(np.int64), self._u,
-                    self._tf, self._hf, self._cnt, self._queue, self._kfull > 0)
-        if not ok:
-            self._kfull = -1       # a weight not of the strengths: the CSR until a full solve
-        out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, self._weight,
-                       rev.ptr, rev.tail, rev.weight,
+        out = k.update(pos, rev.fwd_ptr, rev.fwd_tail, rev.fwd_head, rev.fwd_move, rev.steps,
+                       self._weight, rev.ptr, rev.tail, rev.fwd, rev.weight, rev.pos_of_fwd,
                        self.D, self.succ, self._hkey, self._hnode, self._where, self._hsize,
                        g.source, STOP_RTOL, self._invalid, self._queue, self._stack,
-                       *self._lattice(), g.sink)
+                       *self._lattice(), self._ue.view(np.int64), self._u.view(np.int64),
+                       self._u, self._tf, self._hf, self._cnt, g.sink)
+        if not out[3]:
+            self._kfull = -1       # a weight not of the strengths: the CSR until a full solve
         self._hsize = int(out[2])
         self.stats = dict(mode="incremental", changed_arcs=int(pos.size),
                           invalidated=int(out[0]), settled=int(out[1]), queued=self._hsize,
@@ -268,7 +265,7 @@ class IncrementalEngine(Engine):
         rev = self._rev
         out = k.propagate(rev.ptr, rev.tail, rev.weight, self.D, self.succ, self._hkey,
                           self._hnode, self._where, self._hsize, -1, 0.0, *self._lattice(),
-                          self._graph.sink)
+                          self._tf, self._hf, self._graph.sink)
         self._hsize = int(out[1])
         return int(out[0])
 

@@ -180,43 +180,57 @@ def _k_check_all(rptr, rtail, rfwd, fmove, steps, rw, ue, tf, hf):
     return True
 
 
-def _k_sync(pos, fptr, ftail, fhead, fmove, steps, w, rptr, rtail, rfwd, rw, rpos,
-            ue, ueb, ub, u, tf, hf, cnt, queue, check):
-    """Copy the new weights into the reversed order, and the changed strengths into ``ue``.
+def _k_update(pos, fptr, ftail, fhead, fmove, steps, w, rptr, rtail, rfwd, rw, rpos, D, succ,
+              hkey, hnode, where, size, stop, rtol, invalid, queue, stack,
+              kfull, off, st, ue, ueb, ub, u, tf, hf, cnt, sink):
+    """The repair after a refresh. Returns ``(invalidated, settled, size, implicit)``.
 
-    With ``check``, returns whether every weight still equals the expression of ``ue``:
-    each notified arc is checked, and a site whose strength changed must have all its
-    arcs notified (``cnt`` counts them), else its arcs are checked one by one.
+    0. Copy the new weights into the reversed order and the changed strengths into
+       ``ue``. With ``kfull > 0`` every notified arc's weight is checked against the
+       expression of ``ue``, and a site whose strength changed must have all its arcs
+       notified (``cnt`` counts them), else they are checked one by one; on a mismatch
+       the repair reads the CSR (``implicit`` 0 returned).
+    1. Classify each notified arc with the old values (one pass with 0.).
     """
-    if not check:
-        for i in range(pos.size):
-            p = pos[i]
-            rw[rpos[p]] = w[p]
-        return False
-    ok = True
+    n_pos = pos.size
     nq = 0
-    for i in range(pos.size):
+    decrease = np.empty(n_pos, dtype=np.int64)
+    n_dec = 0
+    nc = 0
+    ok = kfull > 0
+    for i in range(n_pos):
         p = pos[i]
         wp = w[p]
         rw[rpos[p]] = wp
         t = ftail[p]
         h = fhead[p]
-        if cnt[t] > 0 or ueb[t] != ub[t]:
-            if cnt[t] == 0:
+        if kfull > 0:
+            if cnt[t] > 0 or ueb[t] != ub[t]:
+                if cnt[t] == 0:
+                    stack[nc] = t
+                    nc += 1
+                    ue[t] = u[t]
+                cnt[t] += 1
+            if cnt[h] > 0 or ueb[h] != ub[h]:
+                if cnt[h] == 0:
+                    stack[nc] = h
+                    nc += 1
+                    ue[h] = u[h]
+                cnt[h] += 1
+            if wp != _k_weight(tf, hf, ue[t], ue[h], steps[fmove[p]]):
+                ok = False
+        # roots of invalidated subtrees (a tree arc got dearer), decreases
+        c = wp + D[h]
+        if succ[t] == h and c > D[t]:
+            if invalid[t] == 0:
+                invalid[t] = 1
                 queue[nq] = t
                 nq += 1
-                ue[t] = u[t]
-            cnt[t] += 1
-        if cnt[h] > 0 or ueb[h] != ub[h]:
-            if cnt[h] == 0:
-                queue[nq] = h
-                nq += 1
-                ue[h] = u[h]
-            cnt[h] += 1
-        if wp != _k_weight(tf, hf, ue[t], ue[h], steps[fmove[p]]):
-            ok = False
-    for i in range(nq):
-        x = queue[i]
+        elif c < D[t]:
+            decrease[n_dec] = p
+            n_dec += 1
+    for i in range(nc):
+        x = stack[i]
         if cnt[x] != fptr[x + 1] - fptr[x] + rptr[x + 1] - rptr[x]:
             ux = ue[x]     # not every arc of a changed site notified: check them all
             for q in range(fptr[x], fptr[x + 1]):
@@ -227,32 +241,8 @@ def _k_sync(pos, fptr, ftail, fhead, fmove, steps, w, rptr, rtail, rfwd, rw, rpo
                 if w[q] != _k_weight(tf, hf, ue[rtail[kk]], ux, steps[fmove[q]]):
                     ok = False
         cnt[x] = 0
-    return ok
-
-
-def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, D, succ,
-              hkey, hnode, where, size, stop, rtol, invalid, queue, stack,
-              kfull, off, st, ue, tf, hf, sink):
-    """The repair after a refresh (the weights already synced): classify, invalidate,
-    boundary values, decreases, propagation. Returns ``(invalidated, settled, size)``."""
-    n_pos = pos.size
-    # 1. classify with the old values: roots of invalidated subtrees, decreases
-    nq = 0
-    decrease = np.empty(n_pos, dtype=np.int64)
-    n_dec = 0
-    for i in range(n_pos):
-        p = pos[i]
-        u = ftail[p]
-        v = fhead[p]
-        c = w[p] + D[v]
-        if succ[u] == v and c > D[u]:
-            if invalid[u] == 0:
-                invalid[u] = 1
-                queue[nq] = u
-                nq += 1
-        elif c < D[u]:
-            decrease[n_dec] = p
-            n_dec += 1
+    if not ok:
+        kfull = -1
     # 2. the subtrees hanging from the roots (y -> x is a tree arc iff succ[y] == x),
     # depth first: a site's children are looked up right after it, while its neighbours'
     # arcs and pointers are still in cache (the set found does not depend on the order)
@@ -345,10 +335,11 @@ def _k_update(pos, fptr, ftail, fhead, w, rptr, rtail, rw, D, succ,
             size = _k_queue(hkey, hnode, where, size, np.int64(u), c)
     res = _k_propagate(rptr, rtail, rw, D, succ, hkey, hnode, where, size, stop, rtol,
                        kfull, off, st, ue, tf, hf, sink)
-    out = np.empty(3, dtype=np.int64)
+    out = np.empty(4, dtype=np.int64)
     out[0] = nq
     out[1] = res[0]
     out[2] = res[1]
+    out[3] = 1 if ok else 0
     return out
 
 
@@ -376,7 +367,7 @@ def kernels():
     jit = _jit()
     g = globals()
     for name in ('_k_weight', '_k_sift_up', '_k_sift_down', '_k_queue', '_k_propagate',
-                 '_k_full_solve', '_k_check_all', '_k_sync', '_k_update', '_k_scan_changes',
+                 '_k_full_solve', '_k_check_all', '_k_update', '_k_scan_changes',
                  '_k_read_path'):   # callees first
         if not hasattr(g[name], "py_func"):
             # module-level functions calling module-level dispatchers: cached on disk
@@ -387,7 +378,7 @@ def kernels():
         pass
 
     k = K()
-    for name in ('propagate', 'full_solve', 'check_all', 'sync', 'update', 'scan_changes',
+    for name in ('propagate', 'full_solve', 'check_all', 'update', 'scan_changes',
                  'read_path'):
         setattr(k, name, g["_k_" + name])
     k.numba_version = numba.__version__
