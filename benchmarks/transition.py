@@ -66,18 +66,24 @@ def build_parser(prog: str | None = None):
 def baseline_engine(commit: str, folder: Path):
     """An engine instance built from ``commit``'s incremental engine and band rule.
 
-    The two modules are written into ``folder`` (importable names of their own,
+    The modules (and the kernels' module, where the commit has one) are written into
+    ``folder`` (importable names of their own,
     relative imports pointing at the current package for everything else), so
     their compiled kernels are cached there and nothing in the package changes.
     """
     from shearzone_graph.engines.base import Engine
 
     mods = {}
-    for name in ("canonical", "incremental"):
-        src = subprocess.run(["git", "-C", str(ROOT), "show",
+    for name in ("canonical", "incremental_kernels", "incremental"):
+        got = subprocess.run(["git", "-C", str(ROOT), "show",
                               f"{commit}:shearzone_graph/engines/{name}.py"],
-                             capture_output=True, text=True, check=True).stdout
-        src = src.replace("from .canonical import", "from _base_canonical import")
+                             capture_output=True, text=True)
+        if got.returncode and name == "incremental_kernels":
+            continue                  # older commits: the kernels inside incremental.py
+        got.check_returncode()
+        src = got.stdout
+        for own in ("canonical", "incremental_kernels"):
+            src = src.replace(f"from .{own} import", f"from _base_{own} import")
         src = re.sub(r"from \.\.(\w+) import", r"from shearzone_graph.\1 import", src)
         src = re.sub(r"from \.(\w+) import", r"from shearzone_graph.engines.\1 import", src)
         path = folder / f"_base_{name}.py"

@@ -88,6 +88,8 @@ class Topology:
         order = np.argsort(offset, kind="stable")
         moves = moves[order]
         self.moves = _readonly(moves)
+        #: node offset of each move (ascending, the order of a site's arcs)
+        self.offsets = _readonly(offset[order])
         k = len(moves)
         self.steps = _readonly(np.append(np.sqrt((moves ** 2).sum(axis=1).astype(np.float64)),
                                          0.0))
@@ -326,7 +328,7 @@ class RadialCutGraph:
             if self._mark is None:
                 self._mark = np.zeros(self.n_nodes, dtype=np.uint8)
             pos = self._k.update(nodes, t.indptr, t.head, t.tail, t.move, t.steps, in_pos,
-                                 in_ptr, self._u_ext, r.tail_factor, r.head_factor, self.weight,
+                                 in_ptr, t.offsets, self._u_ext, r.tail_factor, r.head_factor, self.weight,
                                  self._mark)
         else:
             in_arcs = in_pos[_ranges(in_ptr, nodes)].astype(np.int64)
@@ -415,11 +417,14 @@ def _k_all_weights(indptr, head, move, steps, u, tf, hf, w):
             w[q] = _k_weight(tf, hf, uv, u[head[q]], steps[move[q]])
 
 
-def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf, w, mark):
+def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, off, u, tf, hf, w, mark):
     # an arc between two redrawn sites is one of the first site's out-arcs: listed
     # (and computed) once, so the positions repeat only for repeated nodes
     # room for every out- and in-arc (no counting pass over the in-arcs' tails; the
-    # positions returned are the first m)
+    # positions returned are the first m). A site with all K moves (K arcs out, or K in)
+    # has its arcs at fixed offsets: the m-th out-arc leads to v + off[m], and the arc
+    # from v - off[m] is that tail's m-th arc when the tail has all K moves too.
+    kk_ = off.size
     total = 0
     for i in range(nodes.size):
         v = nodes[i]
@@ -430,19 +435,37 @@ def _k_update(nodes, indptr, head, tail, move, steps, in_pos, in_ptr, u, tf, hf,
     for i in range(nodes.size):          # out-arcs, node by node
         v = nodes[i]
         uv = u[v]
-        for q in range(indptr[v], indptr[v + 1]):
-            w[q] = _k_weight(tf, hf, uv, u[head[q]], steps[move[q]])
-            pos[m] = q
-            m += 1
+        q0 = indptr[v]
+        if indptr[v + 1] - q0 == kk_ and kk_ > 1:
+            for j in range(kk_):
+                w[q0 + j] = _k_weight(tf, hf, uv, u[v + off[j]], steps[j])
+                pos[m] = q0 + j
+                m += 1
+        else:
+            for q in range(q0, indptr[v + 1]):
+                w[q] = _k_weight(tf, hf, uv, u[head[q]], steps[move[q]])
+                pos[m] = q
+                m += 1
     for i in range(nodes.size):          # then in-arcs from sites not redrawn
         v = nodes[i]
         uv = u[v]
-        for k in range(in_ptr[v], in_ptr[v + 1]):
-            q = in_pos[k]
-            if mark[tail[q]] == 0:
-                w[q] = _k_weight(tf, hf, u[tail[q]], uv, steps[move[q]])
-                pos[m] = q
-                m += 1
+        k0 = in_ptr[v]
+        if in_ptr[v + 1] - k0 == kk_ and kk_ > 1:
+            for j in range(kk_):         # tails ascending: moves by descending offset
+                mj = kk_ - 1 - j
+                y = v - off[mj]
+                if mark[y] == 0:
+                    q = indptr[y] + mj if indptr[y + 1] - indptr[y] == kk_ else in_pos[k0 + j]
+                    w[q] = _k_weight(tf, hf, u[y], uv, steps[mj])
+                    pos[m] = q
+                    m += 1
+        else:
+            for k in range(k0, in_ptr[v + 1]):
+                q = in_pos[k]
+                if mark[tail[q]] == 0:
+                    w[q] = _k_weight(tf, hf, u[tail[q]], uv, steps[move[q]])
+                    pos[m] = q
+                    m += 1
     for i in range(nodes.size):
         mark[nodes[i]] = 0
     return pos[:m]
