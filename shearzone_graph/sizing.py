@@ -60,10 +60,11 @@ ENGINE_BYTES = {
     "networkx": lambda idx: (600, 1000),
     "dag": None,              # depends on the skewed layout, see _dag_bytes
     "dag-numba": lambda idx: (8 + 8 + 8 + idx + 1 + 8 + 8, 0),
-    # D, succ, invalid mark, subtree queue, reversed ptr, and the indexed heap (key, node,
-    # slot) per node; reversed tail, position map and weight copy per arc (its in-arc
-    # order is the topology's)
-    "incremental": lambda idx: (8 + idx + 1 + idx + idx + 8 + idx + idx,
+    # D, succ, invalid mark, subtree queue and stack, reversed ptr, the indexed heap (key,
+    # node, slot), the strengths the weights were checked on and the notified-arc count
+    # per node; reversed tail, position map and weight copy per arc (its in-arc order is
+    # the topology's)
+    "incremental": lambda idx: (8 + idx + 1 + idx + idx + idx + 8 + idx + idx + 8 + 4,
                                 idx + idx + 8),
 }
 
