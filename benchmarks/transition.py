@@ -36,6 +36,8 @@ from .machine import describe, finish, machine_info, progress, scene_or_error
 ROOT = Path(__file__).resolve().parents[1]
 FILL_RATIO = 0.733
 TARGET = 25.0
+#: Bands of the current code timed part by part, after the paired blocks.
+PHASE_BANDS = 60
 
 
 def build_parser(prog: str | None = None):
@@ -125,6 +127,41 @@ def warm_up(engine) -> None:
                seed=0).run(5, progress=False)
 
 
+def time_phases(sim, bands: int) -> dict:
+    """Medians over ``bands`` steps of the step's parts (seconds), and the nodes settled.
+
+    ``repair``: the engine's ``compute`` (the notified arcs, the subtrees, the boundary
+    values, the propagation); ``band rule``: the rest of ``solve`` (the path read, the
+    certificate); ``observe`` and ``refresh`` as :mod:`shearzone_graph.step` times them
+    (``refresh``: the refresh rule's sites, new strengths, ``graph.update``, ``notify``).
+    """
+    eng, st = sim.engine, sim.state
+    inner, spent = eng.compute, []
+
+    def compute(graph):
+        t = time.perf_counter()
+        field = inner(graph)
+        spent.append(time.perf_counter() - t)
+        return field
+
+    eng.compute = compute
+    rows = []
+    try:
+        for _ in range(bands):
+            before = dict(st.timings)
+            t = time.perf_counter()
+            sim.step()
+            total = time.perf_counter() - t
+            d = {q: st.timings[q] - before[q] for q in ("solve", "observe", "refresh")}
+            rows.append({"step": total, "repair": spent[-1], "band_rule": d["solve"] - spent[-1],
+                         "observe": d["observe"], "refresh": d["refresh"],
+                         "other": total - d["solve"] - d["observe"] - d["refresh"],
+                         "settled": eng.stats.get("settled", 0)})
+    finally:
+        del eng.compute
+    return {q: float(np.median([r[q] for r in rows])) for q in rows[0]} | {"bands": bands}
+
+
 def _same(a, b) -> bool:
     return a.cost == b.cost and a.sites.tolist() == b.sites.tolist()
 
@@ -209,12 +246,13 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
                      "changed": int(changed.sum()), "changed_below_band_cost": int(near.sum())})
         mismatches += not _same(band, reference_band(g))
         checks += 1
+    phases = time_phases(sims["new"], PHASE_BANDS)
     med = float(np.median(bares))
     out = {"R_s": scene.split_radius, "H": scene.fill_height, "n_sites": scene.n_sites,
            "n_nodes": int(g.n_nodes), "bare_s": med, "steps_per_block": k, "pairs": pairs,
            "steady_bands": steps, "burn": burn, "oracle_checks": checks,
            "mismatches": int(mismatches), "settled_transient_mean": float(np.mean(settled[1:])),
-           "settled_steady_last": steady_settled, "work": work}
+           "settled_steady_last": steady_settled, "work": work, "phases": phases}
     for n in names:
         step = float(np.median(blocks[n]))
         out[n] = {"first_band_s": first[n], "transient_mean_s": float(np.mean(trans[n])),
@@ -260,6 +298,10 @@ def run(args, prog: str, argv) -> int:
             w = {k: np.mean([x[k] for x in r["work"]]) for k in r["work"][0]}
             line += (f"; per band: settled {w['settled']:.0f}, changed {w['changed']:.0f} "
                      f"({w['changed_below_band_cost']:.0f} below the band's cost)")
+        ph = r["phases"]
+        line += ("; parts (ms): " + ", ".join(f"{q} {1e3 * ph[q]:.2f}" for q in
+                                              ("repair", "band_rule", "observe", "refresh", "other"))
+                 + f", {1e9 * ph['repair'] / max(ph['settled'], 1):.0f} ns per settled node")
         print(line, flush=True)
     finish(info)
     doc = {"command": " ".join([prog] + list(argv or [])), "machine": info,

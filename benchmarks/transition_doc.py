@@ -74,6 +74,24 @@ def section(data: Path, machine) -> list:
     met = all(r["new"]["ratio"] >= tr["target"] for r in tr["results"])
     out += ["", f"Target: bare / step >= {tr['target']:g} in the steady state at R_s = 600 and "
             f"1200: **{'met' if met else 'not met'}**.", ""]
+    rows = [r for r in tr["results"] if r.get("phases")]
+    if rows:
+        out += [f"Where the current step's time goes (medians over {rows[0]['phases']['bands']} "
+                "steady bands after the paired blocks, each part timed alone): `repair` is the "
+                "engine's compute (the notified arcs classified, the invalidated subtrees, their "
+                "boundary values, the propagation), `band rule` the rest of the solve (the path, "
+                "the certificate), `refresh` the refresh rule's sites, the new strengths, "
+                "`graph.update` and the notification.", "",
+                "| R_s | step (ms) | repair (ms) | band rule (ms) | observe (ms) | refresh (ms) | "
+                "other (ms) | settled | repair per settled node (ns) |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            p = r["phases"]
+            out.append(f"| {r['R_s']} | {1e3 * p['step']:.2f} | {1e3 * p['repair']:.2f} | "
+                       f"{1e3 * p['band_rule']:.2f} | {1e3 * p['observe']:.2f} | "
+                       f"{1e3 * p['refresh']:.2f} | {1e3 * p['other']:.2f} | "
+                       f"{p['settled']:.0f} | {1e9 * p['repair'] / max(p['settled'], 1):.0f} |")
+        out.append("")
     rows = [r for r in tr["results"] if r.get("work")]
     if rows:
         out += ["Work per band against its lower bound (mean over the bands measured): nodes the "
