@@ -45,7 +45,17 @@ heap: a node whose value changes moves in place), so it needs ``n_nodes``
 slots and no stale entries are popped.
 
 Weights are read from the graph's own arrays; the engine keeps a copy of them
-in reversed-CSR order, synchronised at the notified positions. A solve with no
+in reversed-CSR order, synchronised at the notified positions. Where a node has
+all the stencil's moves (every node but the targets, the sink and the lattice's
+rim) the kernels read its arcs implicitly instead: neighbours at fixed node
+offsets, weights recomputed from a copy of the strengths by the cost rule's
+expression, in the graph's order of operations and the CSR's order of arcs, so
+values, pointers and queue are the same to the bit. That holds while every
+weight is that expression of the strengths: checked over all arcs at a full
+solve, and at every refresh on each notified arc (a site whose strength changed
+must have all its arcs notified, else they are checked too); a weight written
+any other way sends the engine back to the CSR until the next full solve
+(:mod:`.incremental_kernels`). A solve with no
 notification since the previous one (first call, another graph, or weights
 changed without telling) is safe: a new graph gets a full solve, and the same
 graph is scanned for changed weights (a full solve if many changed).
@@ -57,7 +67,6 @@ run (:class:`~shearzone_graph.engines.EngineUnavailable`).
 
 from __future__ import annotations
 
-import functools
 
 import numpy as np
 import scipy.sparse as sp
