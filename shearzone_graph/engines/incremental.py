@@ -67,7 +67,6 @@ run (:class:`~shearzone_graph.engines.EngineUnavailable`).
 
 from __future__ import annotations
 
-
 import numpy as np
 import scipy.sparse as sp
 
