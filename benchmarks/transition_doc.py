@@ -92,6 +92,21 @@ def section(data: Path, machine) -> list:
                        f"{1e3 * p['refresh']:.2f} | {1e3 * p['other']:.2f} | "
                        f"{p['settled']:.0f} | {1e9 * p['repair'] / max(p['settled'], 1):.0f} |")
         out.append("")
+        out += ["What the target asks of the repair, per size: the bare solve's time per node "
+                "(all nodes), the fraction of the nodes whose cost-to-go changes per band (the "
+                "lower bound below), and the repair time per settled node that would make the "
+                "step bare / target, the other parts staying as timed (the parts are timed after the pairs, not paired with the bare solve, so the load may differ).", "",
+                "| R_s | bare per node (ns) | changed per band | repair per settled node "
+                "needed (ns) | measured (ns) |", "|---|---|---|---|---|"]
+        for r in rows:
+            p = r["phases"]
+            need = (r["bare_s"] / tr["target"] - (p["step"] - p["repair"])) / max(p["settled"], 1)
+            work = r.get("work") or []
+            ch = (f"{sum(x['changed'] for x in work) / len(work) / r['n_nodes']:.1%}"
+                  if work else "-")
+            out.append(f"| {r['R_s']} | {1e9 * r['bare_s'] / r['n_nodes']:.0f} | {ch} | "
+                       f"{1e9 * need:.0f} | {1e9 * p['repair'] / max(p['settled'], 1):.0f} |")
+        out.append("")
     rows = [r for r in tr["results"] if r.get("work")]
     if rows:
         out += ["Work per band against its lower bound (mean over the bands measured): nodes the "
