@@ -47,7 +47,7 @@ def main(argv=None, prog: str | None = None) -> int:
     import importlib
     import sys
 
-    from shearzone_graph.cli import guarded, tool_prog
+    from shearzone_graph.cli.kit import guarded, tool_prog
 
     prog = prog or tool_prog("python -m benchmarks")
     argv = list(sys.argv[1:] if argv is None else argv)

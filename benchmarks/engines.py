@@ -214,7 +214,7 @@ def assess(results, sizes):
 
 def build_parser(prog: str | None = None):
     """The engines suite's parser (``python -m benchmarks [engines]``)."""
-    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.cli.kit import Parser, float_between, int_at_least, tool_prog
     from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks"),
@@ -249,7 +249,7 @@ def build_parser(prog: str | None = None):
 def run(args, prog: str, argv) -> int:
     """Run the suite with parsed ``args``; ``argv`` is recorded as the command."""
     from shearzone_graph import strength_field
-    from shearzone_graph.cli import writable_file, writable_folder
+    from shearzone_graph.cli.kit import writable_file, writable_folder
 
     if args.quick:
         args.sizes, args.repeats, args.burn, args.bands = [20, 40], 2, 3, 3

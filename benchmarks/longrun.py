@@ -10,21 +10,18 @@ from __future__ import annotations
 import json
 import time
 
-from .machine import finish, progress, start
+from .machine import add_scene, finish, progress, start
 from .scale import _rss_mib
 
 
 def build_parser(prog: str | None = None):
     """The parser of ``python -m benchmarks run``."""
-    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.cli.kit import Parser, int_at_least, tool_prog
     from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks run"),
                 description=__doc__.split("\n\n")[1])
-    ap.add_argument("--split-radius", type=int_at_least(1), default=1200, metavar="R_S")
-    ap.add_argument("--fill-height", type=int_at_least(1), default=900, metavar="H")
-    ap.add_argument("--disorder", type=float_between(0.0, 1.0), default=0.5, metavar="ALPHA")
-    ap.add_argument("--paths", default="free", choices=["free", "directed"])
+    add_scene(ap, split_radius=1200, fill_height=900)
     ap.add_argument("--bands", type=int_at_least(1), default=10_000, metavar="N")
     ap.add_argument("--engine", default="auto", choices=["auto", *registered()], metavar="NAME",
                     help=f"auto (default) or one of {', '.join(registered())}")

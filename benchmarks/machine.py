@@ -66,7 +66,7 @@ def scene_or_error(flag: str, **fields):
     """``Scene(**fields)`` that this machine can hold (a benchmark builds its graph), or the
     scene's or the sizing's message as a one-line user error naming ``flag``."""
     from shearzone_graph import Scene
-    from shearzone_graph.cli import InputError
+    from shearzone_graph.cli.kit import InputError
     from shearzone_graph.sizing import refuse_if_too_large
 
     try:
@@ -77,18 +77,35 @@ def scene_or_error(flag: str, **fields):
         raise InputError(f"{flag}: {exc}") from None
 
 
+def add_scene(ap, **defaults) -> None:
+    """The scene flags of ``shearzone run`` (one per scene field) on a benchmark's parser,
+    with the benchmark's own ``defaults`` (``split_radius=1200, fill_height=900``)."""
+    from shearzone_graph.scene import add_scene_arguments
+
+    add_scene_arguments(ap.add_argument_group("scene"))
+    ap.set_defaults(**defaults)
+
+
 def start(args):
     """The common start of a timed run: ``(output folder or None, scene, machine info)``.
 
-    The output folder is checked before any work; the scene comes from the
-    ``--split-radius/--fill-height/--disorder/--paths`` flags; the machine line is printed.
+    The output folder is checked before any work; the scene comes from the scene flags
+    (:func:`add_scene`), a bad value named by its flag; the machine line is printed.
     """
-    from shearzone_graph.cli import writable_folder
+    from shearzone_graph.cli.kit import writable_folder
+    from shearzone_graph.scene import SCENE_FIELDS, scene_arguments
 
     out = writable_folder(args.out, "--out") if args.out is not None else None
-    scene = scene_or_error("--split-radius/--fill-height", split_radius=args.split_radius,
-                           fill_height=args.fill_height, disorder=args.disorder,
-                           paths=args.paths)
+    given = {k: v for k, v in scene_arguments(args).items() if v is not None}
+    try:
+        from shearzone_graph import Scene
+
+        Scene(**given)
+        flag = "--split-radius/--fill-height"     # a scene too large for this machine
+    except ValueError as exc:
+        flag = next((f.flag for f in SCENE_FIELDS if str(exc).startswith(f.name)),
+                    "/".join(f.flag for f in SCENE_FIELDS if f.name in given))
+    scene = scene_or_error(flag, **given)
     info = machine_info()
     print(f"machine: {describe(info)}", flush=True)
     return out, scene, info

@@ -18,20 +18,17 @@ import time
 
 import numpy as np
 
-from .machine import finish, progress, start
+from .machine import add_scene, finish, progress, start
 
 
 def build_parser(prog: str | None = None):
     """The parser of ``python -m benchmarks replicas``."""
-    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.cli.kit import Parser, int_at_least, tool_prog
     from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks replicas"),
                 description=__doc__.split("\n\n")[1])
-    ap.add_argument("--split-radius", type=int_at_least(1), default=300, metavar="R_S")
-    ap.add_argument("--fill-height", type=int_at_least(1), default=150, metavar="H")
-    ap.add_argument("--disorder", type=float_between(0.0, 1.0), default=0.5, metavar="ALPHA")
-    ap.add_argument("--paths", default="free", choices=["free", "directed"])
+    add_scene(ap, split_radius=300, fill_height=150)
     ap.add_argument("--bands", type=int_at_least(1), default=1000, metavar="N",
                     help="bands per replica")
     ap.add_argument("--replicas", type=int_at_least(1), default=4, metavar="N")

@@ -72,7 +72,7 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: 
 
 
 def _run_child(args_list) -> dict:
-    from shearzone_graph.cli import PROG_ENV, READY_ENV
+    from shearzone_graph.cli.kit import PROG_ENV, READY_ENV
 
     env = {k: v for k, v in os.environ.items() if k not in (PROG_ENV, READY_ENV)}
     env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
@@ -95,7 +95,7 @@ def _fit(pts):
 
 def build_parser(prog: str | None = None):
     """The parser of ``python -m benchmarks scale``."""
-    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.cli.kit import Parser, float_between, int_at_least, tool_prog
     from shearzone_graph.engines import registered
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks scale"),
@@ -125,7 +125,7 @@ def build_parser(prog: str | None = None):
 
 def run(args, prog: str, argv) -> int:
     """Measure every (size, paths, engine) in a fresh process each; ``argv`` is recorded."""
-    from shearzone_graph.cli import writable_file, writable_folder
+    from shearzone_graph.cli.kit import writable_file, writable_folder
     from shearzone_graph.engines import get_engine, registered
 
     if args.child:

@@ -23,7 +23,7 @@ PAGE = ROOT / "docs" / "speed.md"
 
 def build_parser(prog: str | None = None):
     """The parser of ``python -m benchmarks doc``."""
-    from shearzone_graph.cli import Parser, tool_prog
+    from shearzone_graph.cli.kit import Parser, tool_prog
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks doc"),
                 description=__doc__.split("\n\n")[1])
@@ -38,7 +38,7 @@ def build_parser(prog: str | None = None):
 
 def run(args, prog: str, argv) -> int:
     """Render the page, then write it or compare it."""
-    from shearzone_graph.cli import InputError, writable_file
+    from shearzone_graph.cli.kit import InputError, writable_file
 
     data = Path(args.data)
     if not (data / "bench_engines.json").is_file():

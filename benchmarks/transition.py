@@ -39,7 +39,7 @@ TARGET = 25.0
 
 
 def build_parser(prog: str | None = None):
-    from shearzone_graph.cli import Parser, float_between, int_at_least, tool_prog
+    from shearzone_graph.cli.kit import Parser, float_between, int_at_least, tool_prog
 
     ap = Parser(prog=prog or tool_prog("python -m benchmarks transition"),
                 description=__doc__.split("\n\n")[0])
@@ -223,7 +223,7 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
 
 
 def run(args, prog: str, argv) -> int:
-    from shearzone_graph.cli import writable_folder
+    from shearzone_graph.cli.kit import writable_folder
 
     out = writable_folder(args.out, "--out") if args.out is not None else None
     scenes = [scene_or_error("--sizes", split_radius=R, fill_height=round(args.fill_ratio * R),

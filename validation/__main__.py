@@ -14,7 +14,7 @@ import json
 import sys
 import time
 
-from shearzone_graph.cli import (InputError, Parser, guarded, int_at_least, tool_prog,
+from shearzone_graph.cli.kit import (InputError, Parser, guarded, int_at_least, tool_prog,
                                  writable_folder)
 
 

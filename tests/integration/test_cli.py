@@ -239,11 +239,11 @@ def transition():
 
 
 def test_continuum_task_computes_the_transition_or_a_height(transition):
-    from shearzone_graph.cli import _continuum_task
+    from shearzone_graph.cli.continuum import continuum_task
     from shearzone_graph.continuum import unger_curves
 
-    assert _continuum_task(None) == transition
-    got, want = _continuum_task(0.8), tuple(unger_curves([0.8]).iloc[0])
+    assert continuum_task(None) == transition
+    got, want = continuum_task(0.8), tuple(unger_curves([0.8]).iloc[0])
     assert got[-1] == want[-1] == "closed"
     np.testing.assert_array_equal(got[:-1], want[:-1])
 
@@ -364,9 +364,9 @@ def test_validate_unwritable_out_is_refused_before_any_run(tmp_path, capfd):
 
 
 def test_tools_need_a_checkout(monkeypatch, capsys):
-    from shearzone_graph import cli
+    from shearzone_graph.cli import tools
 
-    monkeypatch.setattr(cli, "_checkout", lambda tool: None)
+    monkeypatch.setattr(tools, "checkout", lambda tool: None)
     for cmd in ("validate", "bench"):
         rc = main([cmd, "list"])
         err = capsys.readouterr().err
@@ -651,12 +651,13 @@ def test_after_an_interrupt_finalisers_are_quiet(monkeypatch):
     import types
 
     from shearzone_graph import cli
+    from shearzone_graph.cli import _exit
 
     seen = []
-    hook = cli._unraisable(seen.append)
+    hook = _exit.unraisable(seen.append)
     oops = types.SimpleNamespace(exc_value=AttributeError("_as_parameter_"))
-    monkeypatch.setattr(cli, "_stopping", False)
-    monkeypatch.setattr(cli, "_interrupt_status", None)
+    monkeypatch.setattr(_exit, "stopping", False)
+    monkeypatch.setattr(_exit, "interrupt_status", None)
     hook(oops)
     assert seen == [oops]
 
@@ -664,7 +665,7 @@ def test_after_an_interrupt_finalisers_are_quiet(monkeypatch):
         raise KeyboardInterrupt
 
     assert cli.guarded("shearzone run", interrupted) == 130
-    assert cli._stopping
+    assert _exit.stopping
     hook(oops)
     assert seen == [oops]
 
@@ -674,24 +675,25 @@ def test_an_interrupted_command_leaves_with_128_plus_the_signal(monkeypatch):
     itself, before the interpreter's teardown, which may kill the process with SIGINT
     (status -2) when the interrupt passed through C code during an import."""
     from shearzone_graph import cli
+    from shearzone_graph.cli import _exit, tools
 
     left = []
-    monkeypatch.setattr(cli.os, "_exit", left.append)
-    monkeypatch.setattr(cli, "_interrupt_status", None)
-    monkeypatch.setattr(cli, "_stopping", False)
-    cli._leave_after_interrupt()
+    monkeypatch.setattr(_exit.os, "_exit", left.append)
+    monkeypatch.setattr(_exit, "interrupt_status", None)
+    monkeypatch.setattr(_exit, "stopping", False)
+    _exit.leave_after_interrupt()
     assert left == []
 
     def stopped():
-        raise cli._Interrupted(15)
+        raise _exit.Interrupted(15)
 
     assert cli.guarded("shearzone sweep", stopped) == 143
-    cli._leave_after_interrupt()
+    _exit.leave_after_interrupt()
     assert left == [143]
     # main() called from Python: the caller carries on, so nothing is left set
-    monkeypatch.setitem(cli._PASSTHROUGH, "validate", lambda args: stopped())
+    monkeypatch.setitem(tools.PASSTHROUGH, "validate", lambda args: stopped())
     assert cli.main(["validate"]) == 143
-    assert not cli._stopping and cli._interrupt_status is None
+    assert not _exit.stopping and _exit.interrupt_status is None
 
 
 # --- read-only folders -------------------------------------------------------------------------

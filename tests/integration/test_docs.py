@@ -125,7 +125,7 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
 # --- doctests ------------------------------------------------------------------------------
 MODULES = ["scene", "rules", "strength", "graph", "engines.registry", "testing", "fits", "stats",
            "dynamics", "config", "store", "sweep", "observables", "continuum.rays",
-           "continuum.discretised", "continuum.asymptotes", "cli", "reproducibility"]
+           "continuum.discretised", "continuum.asymptotes", "cli", "cli.kit", "reproducibility"]
 
 # Docstring examples that are wrong in the package (reported, not edited here).
 

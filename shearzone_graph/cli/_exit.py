@@ -1,0 +1,175 @@
+"""How a ``shearzone`` command ends: signals, the state of an interrupt, standard output.
+
+SIGTERM unwinds like Ctrl-C (:class:`Interrupted`); an interrupt that Python would
+swallow in a finaliser is sent again (:func:`unraisable`); once an interrupt has had
+its one line, :func:`leave_after_interrupt` leaves with its status whatever the
+interpreter's teardown does; a failed write to standard output is told apart from a
+failed file (:class:`GuardedStdout`). :func:`~shearzone_graph.cli.kit.guarded` is the
+one caller that records an interrupt here.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import sys
+from pathlib import Path
+
+__all__ = ["READY_ENV", "Interrupted", "install_signal_handlers", "unraisable",
+           "leave_after_interrupt", "GuardedStdout", "StreamError", "stdout_to_devnull", "say",
+           "reset", "record_interrupt"]
+
+#: Environment variable naming a file the command creates once it handles interrupts
+#: (so a supervisor, or a test, knows when a signal gets the one-line answer).
+READY_ENV = "SHEARZONE_READY_FILE"
+
+#: Set once an interrupt has been reported: the process is on its way out.
+stopping = False
+#: The exit status of the interrupt reported, for :func:`leave_after_interrupt`.
+interrupt_status: int | None = None
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM (or another terminating signal) turned into an unwinding exception."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+def reset() -> None:
+    """Forget a reported interrupt (``main()`` called from Python, which carries on)."""
+    global stopping, interrupt_status
+    stopping, interrupt_status = False, None
+
+
+def record_interrupt(status: int) -> None:
+    """An interrupt has had its line: the process leaves with ``status``."""
+    global stopping, interrupt_status
+    stopping, interrupt_status = True, status
+
+
+def _terminated(signum, frame):
+    raise Interrupted(signum)
+
+
+def _resend(signum: int) -> None:
+    if not stopping:
+        os.kill(os.getpid(), signum)
+
+
+def unraisable(hook):
+    """``sys.unraisablehook`` that gives a swallowed interrupt a second chance.
+
+    An interrupt that lands in a finaliser or a weakref callback (logging's,
+    the garbage collector's) is "ignored" by Python and the program would
+    carry on; the signal is sent again, to land where it can unwind.
+    """
+    def on_unraisable(unraisable):
+        exc = unraisable.exc_value
+        if stopping:
+            # The interrupt has had its one line: what a half-done import or a finaliser
+            # raises while the interpreter winds down is a consequence, not news.
+            return
+        if isinstance(exc, KeyboardInterrupt):
+            import threading
+
+            # from another thread: the handler then runs in the main thread's own code;
+            # not once the interrupt has been reported (it would land in the interpreter's
+            # shutdown, where the default action kills the process)
+            t = threading.Timer(0.01, _resend, (getattr(exc, "signum", signal.SIGINT),))
+            t.daemon = True
+            t.start()
+            return
+        hook(unraisable)
+
+    on_unraisable.wraps_interrupts = True
+    return on_unraisable
+
+
+def install_signal_handlers(announce: bool = True) -> None:
+    """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
+    stopped and stores closed; runs already committed stay committed.
+
+    With ``announce``, the caller's ready file (``SHEARZONE_READY_FILE``) is created last;
+    only :func:`~shearzone_graph.cli.kit.guarded` announces, from inside its ``try``, so a
+    signal that arrives as the file appears still gets the one line."""
+    try:
+        signal.signal(signal.SIGTERM, _terminated)
+        if signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread (embedded use): leave the handlers alone
+        pass
+    if not getattr(sys.unraisablehook, "wraps_interrupts", False):
+        sys.unraisablehook = unraisable(sys.unraisablehook)
+    ready = os.environ.get(READY_ENV) if announce else None
+    if ready:
+        try:
+            Path(ready).touch()
+        except OSError:
+            pass
+
+
+class StreamError(OSError):
+    """Standard output could not take what was written to it."""
+
+
+class GuardedStdout:
+    """``sys.stdout`` of the console script: a failed write or flush raises
+    :class:`StreamError`, so :func:`~shearzone_graph.cli.kit.guarded` can tell it from a
+    file that failed."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise StreamError(exc.errno, exc.strerror) from exc
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except OSError as exc:
+            raise StreamError(exc.errno, exc.strerror) from exc
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def stdout_to_devnull() -> None:
+    """Point stdout at /dev/null, so that the interpreter's flush at exit is quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
+
+
+def say(line: str) -> None:
+    """``line`` on stderr, if stderr can take it (``2> /dev/full`` cannot)."""
+    try:
+        print(line, file=sys.stderr)
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+
+
+def leave_after_interrupt() -> None:
+    """``atexit``, last: once an interrupt has been reported, leave with its status.
+
+    A ``KeyboardInterrupt`` that passed through some C code on its way (an
+    import, in the first second) leaves a mark in the interpreter, which then
+    kills itself with SIGINT at exit, after the one line: status -2 instead of
+    130. The other exit handlers have run by now; what remains is the
+    interpreter's own teardown, whose finalisers have nothing to say.
+    """
+    if interrupt_status is not None:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(interrupt_status)

@@ -1,0 +1,312 @@
+"""The command-line kit: the parser, argument types, writable-path checks and :func:`guarded`.
+
+Every ``shearzone`` subcommand is built with it, and so are the tools that live
+outside the package (``validation/``, ``benchmarks/``): they build their parsers
+with :class:`Parser` and :func:`tool_prog`, and run their ``main`` through
+:func:`guarded`, so they report errors and interrupts the same way when
+``shearzone validate``/``shearzone bench`` runs them. This module is the only part
+of :mod:`shearzone_graph.cli` they import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import signal
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+from . import _exit
+from ._exit import READY_ENV
+
+__all__ = ["InputError", "Parser", "tool_prog", "guarded", "int_at_least", "float_between",
+           "writable_folder", "writable_file", "file_kind", "FILE_KINDS", "PROG_ENV",
+           "READY_ENV", "user_errors", "setup_logging", "show_progress"]
+
+#: Environment variable giving a tool run by ``shearzone validate``/``bench`` its program name.
+PROG_ENV = "SHEARZONE_PROG"
+
+
+class InputError(ValueError):
+    """Bad input found by the CLI itself (an output path, a flag combination)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line with exit status 2."""
+
+    def error(self, message):  # one line, exit status 2, no usage block
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def tool_prog(default: str) -> str:
+    """The program name for a tool's parser: ``$SHEARZONE_PROG`` if set, else ``default``.
+
+    ``shearzone validate`` sets it to ``"shearzone validate"`` when it runs
+    ``python -m validation``, so usage lines say what the user typed.
+    """
+    return os.environ.get(PROG_ENV) or default
+
+
+# --- argument types: a bad value is a one-line usage error naming the flag ----------------
+def int_at_least(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type=``: an integer in ``[lo, hi]`` (``hi`` None: no upper limit).
+
+    Examples
+    --------
+    >>> int_at_least(1)("3")
+    3
+    """
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            want = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be {want}, got {v}")
+        return v
+
+    conv.__name__ = "integer"
+    return conv
+
+
+def float_between(lo: float, hi: float) -> Callable[[str], float]:
+    """An argparse ``type=``: a finite number in ``[lo, hi]``.
+
+    Examples
+    --------
+    >>> float_between(0, 1)("0.5")
+    0.5
+    """
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(v) or not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be in [{lo:g}, {hi:g}], got {text}")
+        return v
+
+    conv.__name__ = "number"
+    return conv
+
+
+# --- helpers ------------------------------------------------------------------------------
+def setup_logging(level: int) -> None:
+    """Log to stderr at the level of ``-v``/``-q`` (their count, ``verbose - quiet``)."""
+    levels = {-1: logging.ERROR, 0: logging.WARNING, 1: logging.INFO}
+    logging.basicConfig(level=levels.get(max(-1, min(level, 2)), logging.DEBUG),
+                        format="shearzone: %(message)s", stream=sys.stderr, force=True)
+
+
+def show_progress(args) -> bool:
+    """Whether a command shows a progress bar: stderr is a terminal and not ``-q``."""
+    return sys.stderr.isatty() and args.verbosity >= 0
+
+
+def writable_folder(path, flag: str, create: bool = True) -> Path:
+    """Make sure ``path`` is (or can become) a writable folder, or raise naming ``flag``.
+
+    Parameters
+    ----------
+    path : str or Path
+    flag : str
+        The option the path came from, named in the error.
+    create : bool
+        Create a missing folder (and its parents); else a missing folder is an error.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        The path is a file, cannot be created, or is not writable.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{flag}: {str(p)!r} exists and is not a folder")
+    if not p.exists():
+        if not create:
+            raise InputError(f"{flag}: folder {str(p)!r} does not exist")
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"{flag}: cannot create folder {str(p)!r}: "
+                             f"{exc.strerror or exc}") from None
+    try:
+        with tempfile.TemporaryFile(dir=p):
+            pass
+    except OSError as exc:
+        raise InputError(f"{flag}: folder {str(p)!r} is not writable: "
+                         f"{exc.strerror or exc}") from None
+    return p
+
+
+#: What :func:`file_kind` calls each kind of file, for messages.
+FILE_KINDS = {"empty": "an empty file", "sqlite": "an SQLite database (a result store?)",
+              "zip": "a zip or .npz archive (a checkpoint?)", "png": "a PNG image",
+              "parquet": "a Parquet table", "json": "a JSON document", "text": "a text file",
+              "binary": "a binary file"}
+
+
+def file_kind(path) -> str:
+    """What an existing regular file is, from its first bytes: a key of :data:`FILE_KINDS`."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    if not head:
+        return "empty"
+    for magic, kind in ((b"SQLite format 3\x00", "sqlite"), (b"PK\x03\x04", "zip"),
+                        (b"\x89PNG\r\n\x1a\n", "png"), (b"PAR1", "parquet")):
+        if head.startswith(magic):
+            return kind
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:      # not merely a character cut at the 4096th byte
+            return "binary"
+        text = head[:exc.start].decode("utf-8")
+    if "\x00" in text:
+        return "binary"
+    return "json" if text.lstrip().startswith(("{", "[")) else "text"
+
+
+def _same_path(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.abspath(a) == os.path.abspath(b)
+
+
+def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
+                  replaces: Sequence[str] | None = None,
+                  others: dict | None = None) -> Path:
+    """Make sure a file can be written at ``path`` (its folder is created if missing).
+
+    Parameters
+    ----------
+    path : str or Path
+    flag : str
+        The option the path came from, named in the error.
+    suffixes : sequence of str, optional
+        Accepted file name endings (``".csv"``); anything else is refused.
+    replaces : sequence of str, optional
+        The kinds of existing file (:func:`file_kind`) the command may write over, e.g.
+        ``("json",)``; an existing file of another kind is refused and left as it is.
+        ``None``: any regular file.
+    others : dict, optional
+        ``{description: path}`` of the command's other inputs and outputs; ``path`` may be
+        none of them (``--json`` pointed at the run's own ``result.json``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+    """
+    p = Path(path)
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise InputError(f"{flag}: cannot write {p.suffix or 'a file without a suffix'!s} "
+                         f"({str(p)!r}); use {' or '.join(suffixes)}")
+    if p.exists() and p.is_dir():
+        raise InputError(f"{flag}: {str(p)!r} is a folder, not a file")
+    if p.exists() and not p.is_file():
+        # a device or a fifo: the atomic rename would replace the node itself (/dev/null)
+        raise InputError(f"{flag}: {str(p)!r} is not a regular file (a device or a pipe); "
+                         "give a file name")
+    for what, q in (others or {}).items():
+        if q is not None and _same_path(p, Path(q)):
+            raise InputError(f"{flag}: {str(p)!r} is also {what}; give another path")
+    if replaces is not None and p.is_file():
+        try:
+            kind = file_kind(p)
+        except OSError as exc:
+            raise InputError(f"{flag}: cannot read {str(p)!r}: {exc.strerror or exc}") from None
+        if kind != "empty" and kind not in replaces:
+            want = " or ".join(FILE_KINDS[k].split(" (")[0] for k in replaces)
+            raise InputError(f"{flag}: {str(p)!r} exists and is {FILE_KINDS[kind]}, not "
+                             f"{want}; it is left as it is: give another path")
+    writable_folder(p.parent if str(p.parent) else Path("."), flag)
+    return p
+
+
+# --- running a command --------------------------------------------------------------------
+def user_errors() -> tuple[type[BaseException], ...]:
+    """Exception types that are the user's input, reported in one line with exit status 2."""
+    from ..config import ConfigError
+    from ..sizing import LatticeTooLarge
+    from ..store import StoreError
+    from ..sweep import ExecutorError
+
+    return (InputError, ConfigError, StoreError, ExecutorError, LatticeTooLarge)
+
+
+def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
+    """Run ``fn()`` as a command named ``prog``: its exit status, or one line on stderr.
+
+    A user error (``InputError``, a configuration or store error, or one of
+    ``errors``) gives ``prog: error: MESSAGE`` and status 2; an interrupt
+    (Ctrl-C, SIGTERM) gives ``prog: interrupted`` and 128 + the signal number;
+    a closed pipe on stdout ends quietly with status 0.
+
+    Parameters
+    ----------
+    prog : str
+        Program name, as the user typed it (``"shearzone validate"``).
+    fn : callable
+        The command's work; returns the exit status.
+    errors : tuple of exception types
+        Further exception types to report as user errors.
+
+    Returns
+    -------
+    int
+    """
+    try:
+        # inside the try: a signal that lands while the handlers are (re)installed, just
+        # after a caller's ready file appeared, still gets the one line
+        _exit.install_signal_handlers()
+        status = int(fn() or 0)
+        if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
+            sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line
+        return status
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        _exit.record_interrupt(128 + int(signum))   # first: the process is on its way out
+        what = "interrupted" if signum == signal.SIGINT else \
+            f"stopped by {signal.Signals(signum).name}"
+        note = getattr(exc, "shearzone_note", "")
+        print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
+        return 128 + int(signum)
+    except BrokenPipeError:  # `shearzone export s.sqlite | head`
+        # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.
+        _exit.stdout_to_devnull()
+        return 0
+    except OSError as exc:
+        # a stream or a file that cannot be written (`> /dev/full`, a full disk): one line,
+        # status 1; what was written before stays written
+        stream = isinstance(exc, _exit.StreamError)
+        where = "standard output" if stream else (f"{exc.filename!r}" if exc.filename
+                                                   else "a file")
+        _exit.say(f"{prog}: error: cannot write {where}: {exc.strerror or exc}")
+        if stream:
+            _exit.stdout_to_devnull()
+        return 1
+    except Exception as exc:
+        try:
+            user = user_errors() + tuple(errors)
+        except KeyboardInterrupt:
+            raise
+        if isinstance(exc, user):
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 2
+        raise
