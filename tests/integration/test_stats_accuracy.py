@@ -27,11 +27,29 @@ def test_reference_and_recommendation_rows_are_the_committed_numbers():
 
 
 def test_engines_agree_in_every_row():
-    """With the band rule the engine changes only the time (the page says so)."""
+    """With the band rule the engine changes only the time (the page says so): the committed
+    table's rows agree engine for engine, and its smallest row, run again now on both
+    engines, gives one result, the committed one."""
+    from benchmarks.accuracy import run
+
     d = pd.read_csv(DATA / "accuracy.csv")
-    t = d[d["role"] == "trial"].pivot_table(index=["split_radius", "bands", "stencil"],
-                                            columns="engine", values="Rc")
-    assert (t["scipy"] == t["incremental"]).all()
+    trials = d[d["role"] == "trial"]
+    t = trials.pivot_table(index=["split_radius", "bands", "stencil"], columns="engine",
+                           values="Rc")
+    assert len(t) > 1 and (t["scipy"] == t["incremental"]).all()
+    small = trials.sort_values(["split_radius", "bands", "stencil"]).iloc[0]
+    rs, bands, stencil = int(small["split_radius"]), int(small["bands"]), int(small["stencil"])
+    now = {e: run(rs, bands, stencil, e, 2) for e in ("scipy", "incremental")}
+    assert {k: v for k, v in now["scipy"].items() if k not in ("engine", "seconds")} == \
+        {k: v for k, v in now["incremental"].items() if k not in ("engine", "seconds")}
+    committed = trials[(trials["split_radius"] == rs) & (trials["bands"] == bands)
+                       & (trials["stencil"] == stencil) & (trials["engine"] == "scipy")].iloc[0]
+    assert now["scipy"]["burn_in"] == committed["burn_in"]
+    assert now["scipy"]["status"] == committed["status"]
+    # the bands are the same; the fit's last digits (its errors' a little more) may move
+    # with the fitting code
+    for q, rel in (("Rc", 1e-6), ("W", 1e-6), ("Rc_err", 1e-4), ("W_err", 1e-4)):
+        assert now["scipy"][q] == pytest.approx(committed[q], rel=rel), q
 
 
 @pytest.mark.slow

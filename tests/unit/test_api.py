@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import inspect
+import re
 import shutil
 import subprocess
 import sys
@@ -54,9 +55,52 @@ def _numpydoc_checks() -> tuple[set, set]:
     return set(), set(checks[1:])
 
 
+def _api_page() -> dict:
+    """docs/api.md read back: ``{section title: [(name, linked source file), ...]}``."""
+    sections, title = {}, None
+    for line in (ROOT / "docs" / "api.md").read_text().splitlines():
+        if line.startswith("## "):
+            title = line[3:].strip()
+            sections[title] = []
+        m = re.match(r"\| \[`([^`]+)`\]\(\.\./shearzone_graph/([^)]+)\) \|", line)
+        if m:
+            assert title is not None, line
+            sections[title].append(m.groups())
+    return sections
+
+
+def _source_file(obj) -> str:
+    return obj.__module__.removeprefix("shearzone_graph.").replace(".", "/") + ".py"
+
+
 def test_public_surface_is_the_documented_one():
-    assert len(PUBLIC) > 60            # names and methods: the loop below is not vacuous
-    assert sorted(shearzone_graph.__all__) == sorted(set(shearzone_graph.__all__))
+    """docs/api.md lists each public name once, in its topic, linked to the module that
+    defines it; and nothing else."""
+    assert len(PUBLIC) > 60            # names and methods: the checks below are not vacuous
+    page = _api_page()
+    want = {topic: sorted(names) for topic, names in shearzone_graph._TOPICS.items()}
+    want["Conformance kit (`shearzone_graph.testing`)"] = sorted(shearzone_graph.testing.__all__)
+    got = {title: sorted(name for name, _ in rows) for title, rows in page.items()}
+    assert got == want, "docs/api.md and the package's __all__ disagree (python docs/make_api.py)"
+    public = [n for n in shearzone_graph.__all__ if n != "__version__"]
+    assert len(public) == len(set(public)) == sum(map(len, shearzone_graph._TOPICS.values()))
+    for title, rows in page.items():
+        pkg = shearzone_graph.testing if title.startswith("Conformance") else shearzone_graph
+        for name, source in rows:
+            assert source == _source_file(getattr(pkg, name)), (name, source)
+
+
+def test_readme_layout_names_every_module():
+    """The README's layout table names each public module and subpackage, and only those."""
+    text = (ROOT / "README.md").read_text().split("## Layout", 1)[1].split("\n## ", 1)[0]
+    named = set()
+    for line in text.splitlines():
+        if line.startswith("| `"):
+            named |= set(re.findall(r"`([a-z_]+(?:\.py|/))`", line.split(" | ")[0]))
+    modules = {p.name if p.is_file() else p.name + "/" for p in PACKAGE.iterdir()
+               if not p.name.startswith("_") and (p.suffix == ".py" or (p / "__init__.py").is_file())}
+    outside = {n for n in named if (ROOT / n).is_dir()}     # benchmarks/, validation/, tests/unit/
+    assert named - outside == modules, (sorted(modules - named), sorted(named - outside - modules))
 
 
 @pytest.mark.parametrize("qualname", [q for q, _ in PUBLIC])

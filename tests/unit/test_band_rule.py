@@ -55,14 +55,18 @@ def test_reverse_engine_falls_back_on_a_tie_before_the_final_step():
     u = np.full(s.shape, 50.0)
     u[s.target_mask()] = 0.0
     u[3, 1] = u[5, 1] = 1.0           # (4,0) -> (3,1) or (5,1), then straight up
+    from shearzone_graph import RadialCutGraph
+    from shearzone_graph.engines._numba import numba_missing
+
     bands = engine_bands(s, u)
     assert bands["scipy"].sites.tolist() == [[4, 0], [3, 1], [3, 2]]
-    if "incremental" in bands:
-        eng = get_engine("incremental")
-        from shearzone_graph import RadialCutGraph
-
-        b = eng.solve(RadialCutGraph(s, u))
-        assert eng.stats["tie_fallback"] and b.sites.tolist() == [[4, 0], [3, 1], [3, 2]]
+    why = numba_missing()
+    if why:
+        pytest.skip(f"the incremental engine is not there: {why}")
+    assert "incremental" in bands, "numba is installed, so the incremental engine serves this scene"
+    eng = get_engine("incremental")
+    b = eng.solve(RadialCutGraph(s, u))
+    assert eng.stats["tie_fallback"] and b.sites.tolist() == [[4, 0], [3, 1], [3, 2]]
 
 
 def test_random_fields_of_every_variant_give_the_oracle_band():

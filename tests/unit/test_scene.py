@@ -106,11 +106,47 @@ def test_a_scene_is_valid_on_any_machine_and_the_work_is_refused_where_it_starts
 
 # --- the field table ---------------------------------------------------------------------
 def test_field_table_is_the_dataclass():
+    """Every field of the Scene dataclass is in SCENE_FIELDS, with a kind, a help line and a
+    flag that parses; and a scene with every field away from its default survives
+    to_dict/from_dict and the flags."""
+    import argparse
     from dataclasses import fields
 
-    from shearzone_graph.scene import SCENE_FIELD_NAMES
+    from shearzone_graph.scene import SCENE_FIELDS, add_scene_arguments, scene_arguments
 
-    assert SCENE_FIELD_NAMES == tuple(f.name for f in fields(Scene) if f.init)
+    table = {f.name: f for f in SCENE_FIELDS}
+    init = [f.name for f in fields(Scene) if f.init]
+    assert [n for n in init if n not in table] == [], "a Scene field without a SceneField"
+    assert list(table) == init
+    p = argparse.ArgumentParser()
+    add_scene_arguments(p)
+    flags = {a.dest: a.option_strings for a in p._actions}
+    for f in SCENE_FIELDS:
+        assert f.kind in ("int", "real", "choice", "number_choice"), f
+        assert f.help.strip(), f
+        assert flags[f.name] == [f.flag] == ["--" + f.name.replace("_", "-")], f
+        assert f.column in ("INTEGER", "REAL", "TEXT"), f
+        assert bool(f.choices) == (f.kind in ("choice", "number_choice")), f
+    # every field given a value other than its default, in three scenes (margin and
+    # outer_radius exclude each other, and both exclude directed paths)
+    a = Scene(split_radius=13, fill_height=7, disorder=0.25, stencil=16, paths="free",
+              cost_rule="arrival", refresh="nnn", margin=3)
+    b = a.replace(margin=None, outer_radius=21)
+    c = a.replace(margin=None, paths="directed")
+    for f in SCENE_FIELDS:
+        assert f.required or any(getattr(sc, f.name) != f.default for sc in (a, b, c)), f.name
+    for sc in (a, b, c):
+        assert Scene.from_dict(sc.to_dict()) == sc
+        assert Scene.from_dict(dict(sc.fields())) == sc
+        argv = [x for f in SCENE_FIELDS if getattr(sc, f.name) is not None
+                for x in (f.flag, str(getattr(sc, f.name)))]
+        got = scene_arguments(p.parse_args(argv))
+        assert Scene(**{k: v for k, v in got.items() if v is not None}) == sc
+    # directed paths: the free-only fields are refused, not dropped
+    for f in SCENE_FIELDS:
+        if f.free_only:
+            with pytest.raises(ValueError, match=f.name):
+                Scene(split_radius=13, fill_height=7, paths="directed", **{f.name: 30})
 
 
 def test_field_table_generates_files_store_and_flags():
