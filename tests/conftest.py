@@ -35,7 +35,7 @@ LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_val
                  "tests/integration/test_sweep.py", "tests/unit/test_engines.py",
                  "tests/unit/test_band_rule.py", "tests/unit/test_continuum.py",
                  "tests/integration/test_conformance_corpus.py", "tests/unit/test_observables.py",
-                 "tests/unit/test_store.py", "tests/unit/test_extremes.py",
+                 "tests/integration/test_store_cli.py", "tests/unit/test_extremes.py",
                  "tests/unit/test_hostile.py"]
 
 

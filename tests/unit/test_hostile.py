@@ -1,8 +1,8 @@
 """Hostile input, fuzzed: every wrong scene field, broken strength arrays, bad TOML, bad stores.
 
 Each gets a clear error (a ``ValueError`` subclass naming the field or the
-limit; exit status 2 and one line from the CLI), and nothing that existed
-before is lost or overwritten.
+limit), and nothing that existed before is lost or overwritten. The CLI's
+answer to the same input (one line, exit status 2) is in tests/integration/.
 """
 
 import hashlib
@@ -19,7 +19,6 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from shearzone_graph import Scene, minimal_band, simulate, strength_field
-from shearzone_graph.cli import main
 from shearzone_graph.config import ConfigError, load_toml, run_config, sweep_grid
 from shearzone_graph.store import ResultStore, StoreError, run_key
 
@@ -138,18 +137,6 @@ def test_malformed_toml_is_a_config_error(tmp_path_factory, raw):
             load()
         except ConfigError as exc:
             assert "\n" not in str(exc)
-
-
-def test_malformed_toml_from_the_cli_is_one_line_and_writes_nothing(tmp_path, capsys):
-    p = tmp_path / "bad.toml"
-    p.write_text("[scene\nR_s = 10\n")
-    out = tmp_path / "out"
-    assert main(["run", "--config", str(p), "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "malformed TOML" in err
-    assert not out.exists()
-    assert main(["sweep", str(p), "--store", str(tmp_path / "s.sqlite")]) == 2
-    assert not (tmp_path / "s.sqlite").exists()
 
 
 def test_oversized_toml_is_read_or_refused(tmp_path):
