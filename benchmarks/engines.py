@@ -124,7 +124,7 @@ def band_steps(scene, engine, seed, burn, pairs):
     """
     from shearzone_graph import Simulation
 
-    sim = Simulation(scene, engine=engine, seed=seed)
+    sim = Simulation(scene, engine=engine, rng=seed)
     t = time.perf_counter()
     sim.step()
     first = time.perf_counter() - t

@@ -41,7 +41,7 @@ def run(args, prog: str, argv) -> int:
 
     out, scene, info = start(args)
     t0 = time.perf_counter()
-    sim = Simulation(scene, engine=args.engine, seed=args.seed)
+    sim = Simulation(scene, engine=args.engine, rng=args.seed)
     setup = time.perf_counter() - t0
     print(f"scene {scene.describe() if hasattr(scene, 'describe') else scene}; "
           f"{scene.n_sites} sites; engine {sim.engine_name}; estimate "

@@ -41,10 +41,10 @@ def child(R: int, H: int, paths: str, engine: str, bands: int, seed: int, burn: 
 
     scene = Scene(split_radius=R, fill_height=H, paths=paths, disorder=alpha)
     warm = Scene(split_radius=6, fill_height=4, paths=paths)    # compiled kernels loaded
-    Simulation(warm, engine=engine, seed=0).run(2, progress=False)
+    Simulation(warm, engine=engine, rng=0).run(2, progress=False)
     base = _rss_mib()
     t = time.perf_counter()
-    sim = Simulation(scene, engine=engine, seed=seed)
+    sim = Simulation(scene, engine=engine, rng=seed)
     setup = time.perf_counter() - t
     t = time.perf_counter()
     sim.step()

@@ -34,7 +34,7 @@ FIELDS = ["R_s", "H", "alpha", "paths", "cost_rule", "stencil", "engine", "ties"
 
 def run_one(scene, engine, ties, bands, seed):
     t0 = time.perf_counter()
-    sim = Simulation(scene, engine=engine, seed=seed, ties=ties)
+    sim = Simulation(scene, engine=engine, rng=seed, ties=ties)
     tied = 0
     for _ in range(bands):
         tied += len(sim.step().tied_ends) > 1

@@ -116,7 +116,7 @@ def warm_up(engine) -> None:
     u[3, 1] = u[5, 1] = 1.0           # two mirror-image routes: the certificate fails
     engine.solve(RadialCutGraph(s, u))
     Simulation(Scene(split_radius=8, fill_height=6, disorder=0.0), engine=engine,
-               seed=0).run(5, progress=False)
+               rng=0).run(5, progress=False)
 
 
 def _same(a, b) -> bool:
@@ -135,10 +135,10 @@ def measure(scene, seed: int, burn: int, pairs: int, check_every: int, baseline=
 
     current = get_engine("incremental")
     warm_up(current)
-    sims = {"new": Simulation(scene, engine=current, seed=seed)}
+    sims = {"new": Simulation(scene, engine=current, rng=seed)}
     if baseline is not None:
         warm_up(baseline)
-        sims["old"] = Simulation(scene, engine=baseline, seed=seed)
+        sims["old"] = Simulation(scene, engine=baseline, rng=seed)
     names = list(sims)
     first, trans, fallbacks = {}, {k: [] for k in names}, {k: 0 for k in names}
     settled = []

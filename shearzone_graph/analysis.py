@@ -179,6 +179,9 @@ class SimulationResult:
         block length.
     bands_needed : int
         Bands that would bound the error (0 when the run does).
+    options : dict
+        The run's options (:class:`~shearzone_graph.options.RunOptions`: bands, engine,
+        observe, ties, max_blocks), so that a run with ``ties="outer"`` says so.
     """
 
     scene: Scene
@@ -214,6 +217,7 @@ class SimulationResult:
     error_too_short: bool = False
     error_tau: float = float("nan")
     bands_needed: int = 0
+    options: dict = field(default_factory=dict)
 
     @property
     def retained(self) -> int:
@@ -413,7 +417,8 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         deterministic=state.deterministic, wall_fraction=wall_fraction,
         notes=notes,
         bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands),
-        error_too_short=plan.too_short, error_tau=plan.tau, bands_needed=plan.bands_needed)
+        error_too_short=plan.too_short, error_tau=plan.tau, bands_needed=plan.bands_needed,
+        options=state.options().to_dict())
 
 
 

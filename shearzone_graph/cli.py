@@ -454,7 +454,7 @@ def cmd_run(args) -> int:
                                  f"(scene {sim.scene.to_dict()}, seed {sim.seedseq.entropy})")
             log.info("resuming %s at band %d", ckpt, sim.n)
         else:
-            sim = Simulation(cfg.scene, engine=cfg.engine, seed=cfg.seed)
+            sim = Simulation(cfg.scene, engine=cfg.engine, rng=cfg.seed)
         t0 = time.perf_counter()
         if not sim.deterministic:
             _weigh(args, budget.probe(sim, max(cfg.bands - sim.n, 0)))
@@ -555,7 +555,7 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
 
             # a run like the replicas', timed and thrown away (it builds only when needed)
             probe = _LazySimulation(lambda: Simulation(cfg.scene, engine=cfg.engine,
-                                                       seed=cfg.seed), cfg.scene, cfg.engine)
+                                                       rng=cfg.seed), cfg.scene, cfg.engine)
             _weigh(args, budget.probe(probe, per, runs=replicas, workers=args.jobs))
             del probe
         comb, results = run_replicas(cfg.scene, bands=per, replicas=replicas, engine=cfg.engine,

@@ -23,7 +23,8 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import TYPE_CHECKING, Iterable
+import warnings
+from typing import TYPE_CHECKING, Iterable, NamedTuple
 
 import numpy as np
 
@@ -34,8 +35,8 @@ from .executor import LocalExecutor
 from .persist import read_checkpoint, write_checkpoint
 from .rules import refresh_rule
 from .scene import Scene
-from .state import (MAX_BANDS, TIE_CONVENTIONS, TIE_WEIGHT, BandState, check_count,
-                    seed_sequence)
+from .options import DEFAULT_OBSERVE, MAX_BANDS, TIE_CONVENTIONS, RunOptions, check_count
+from .state import TIE_WEIGHT, BandState, seed_sequence
 from .step import step as band_step
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -44,7 +45,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from .executor import Executor
 
 __all__ = ["simulate", "Simulation", "SimulationResult", "refresh_sites", "run_replicas",
-           "combine_replicas", "TIE_WEIGHT", "TIE_CONVENTIONS"]
+           "ReplicaRun", "RunOptions", "combine_replicas", "TIE_WEIGHT", "TIE_CONVENTIONS"]
+
+_UNSET = object()
 
 
 def refresh_sites(scene: Scene, sites: np.ndarray) -> np.ndarray:
@@ -68,20 +71,24 @@ class Simulation:
     engine : str or Engine
         A registered engine name, ``"auto"`` or an instance; every engine gives
         the same bands.
-    seed : int, SeedSequence or None
-        The seed (``None`` draws fresh entropy, which the result records).
+    rng : int, SeedSequence or None
+        The seed (``None`` draws fresh entropy, which the result records); the same name
+        as in :func:`simulate`, :func:`run_replicas` and ``strength_field``.
     observe : iterable of {"omega", "occurrence", "ends", "costs"}
         What to accumulate; a run pays only for what it measures. ``omega``
         is needed for the fits and ``m``.
     max_blocks : int
         Blocks kept for burn-in and error bars (between ``max_blocks`` and
         ``2 max_blocks`` of them exist at any time).
-    ties : {"share", "canonical"}
+    ties : {"share", "canonical", "outer"}
         A band whose final step ties between ``k`` targets counts ``1/k`` for
-        each (``share``, tie-symmetric, the default) or only its canonical end.
+        each (``share``, tie-symmetric, the default), only its canonical end, or
+        only the last.
     state : BandState, optional
         Drive this state instead of starting a new run (the other
         parameters are then ignored).
+    seed : int, SeedSequence or None
+        The old name of ``rng``: deprecated.
 
     Attributes
     ----------
@@ -94,18 +101,22 @@ class Simulation:
 
     Examples
     --------
-    >>> sim = Simulation(Scene(split_radius=12, fill_height=6), seed=1)
+    >>> sim = Simulation(Scene(split_radius=12, fill_height=6), rng=1)
     >>> sim.run(200)
     >>> res = sim.result()
     >>> res.bands, bool(0.0 <= res.omega.min() <= res.omega.max() <= 1.0)
     (200, True)
     """
 
-    def __init__(self, scene: Scene, engine: EngineLike = "scipy", seed: SeedLike = None,
-                 observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
-                 max_blocks: int = 16,
-                 ties: str = "share", state: BandState | None = None):
-        self.state = state if state is not None else BandState.new(scene, engine, seed, observe,
+    def __init__(self, scene: Scene, *, engine: EngineLike = "scipy", rng: SeedLike = None,
+                 observe: Iterable[str] = DEFAULT_OBSERVE, max_blocks: int = 16,
+                 ties: str = "share", state: BandState | None = None,
+                 seed: SeedLike | object = _UNSET):
+        if seed is not _UNSET:
+            warnings.warn("Simulation(rng=...) is spelled Simulation(rng=...), as in simulate, "
+                          "run_replicas and strength_field", DeprecationWarning, stacklevel=2)
+            rng = seed
+        self.state = state if state is not None else BandState.new(scene, engine, rng, observe,
                                                                    max_blocks, ties)
         self.notes: list[str] = []
         self.resumed_at: int | None = None
@@ -281,11 +292,11 @@ class Simulation:
         return analyse(self.state, notes=self.notes, min_burn_in=min_burn_in)
 
 
-def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng: SeedLike = None,
-             observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
-             progress: ProgressLike = None,
-             checkpoint: str | None = None, resume: bool = False,
-             max_blocks: int = 16) -> SimulationResult:
+def simulate(scene: Scene, bands: int = 2000, *args, engine: EngineLike = "scipy",
+             rng: SeedLike = None, observe: Iterable[str] = DEFAULT_OBSERVE,
+             progress: ProgressLike = None, checkpoint: str | None = None, resume: bool = False,
+             max_blocks: int = 16, ties: str = "share",
+             options: RunOptions | None = None) -> SimulationResult:
     """Run the self-organised band dynamics and analyse the ensemble.
 
     Parameters
@@ -295,6 +306,9 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
     bands : int
         Bands in all (burn-in included; it is found and discarded). Ignored
         for ``disorder = 1``, where one band is the whole answer.
+    *args
+        The old positional spelling (``engine``, ``rng``, ...): deprecated; the arguments
+        after ``bands`` are keyword-only.
     engine : str or Engine
         A registered engine name, ``"auto"`` or an instance.
     rng : int, SeedSequence or None
@@ -311,6 +325,11 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
         Continue ``checkpoint`` if it exists.
     max_blocks : int
         Blocks kept for burn-in and error bars.
+    ties : {"share", "canonical", "outer"}
+        The tie convention of the fields (:data:`~shearzone_graph.options.TIE_CONVENTIONS`).
+    options : RunOptions, optional
+        ``bands``, ``engine``, ``observe``, ``ties`` and ``max_blocks`` as one record; given,
+        it replaces those arguments.
 
     Returns
     -------
@@ -328,6 +347,22 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
     >>> res.bands, res.deterministic, res.m
     (1, True, 1.0)
     """
+    if args:
+        names = ("engine", "rng", "observe", "progress", "checkpoint", "resume", "max_blocks")
+        if len(args) > len(names):
+            raise TypeError(f"simulate() takes at most {2 + len(names)} positional arguments")
+        warnings.warn(f"simulate(scene, bands, {', '.join(names[:len(args)])}) by position is "
+                      "deprecated: pass them by name", DeprecationWarning, stacklevel=2)
+        given = dict(zip(names, args))
+        engine, rng = given.get("engine", engine), given.get("rng", rng)
+        observe, progress = given.get("observe", observe), given.get("progress", progress)
+        checkpoint, resume = given.get("checkpoint", checkpoint), given.get("resume", resume)
+        max_blocks = given.get("max_blocks", max_blocks)
+    if options is not None:
+        if not isinstance(options, RunOptions):
+            raise ValueError(f"options must be a RunOptions, got {options!r}")
+        bands, engine, observe = options.bands, options.engine, options.observe
+        ties, max_blocks = options.ties, options.max_blocks
     bands = check_count("bands", bands, 1, MAX_BANDS)
     if resume and checkpoint and os.path.exists(checkpoint):
         sim = Simulation.load(checkpoint, engine=engine)
@@ -341,23 +376,37 @@ def simulate(scene: Scene, bands: int = 2000, engine: EngineLike = "scipy", rng:
                     f"checkpoint {checkpoint!r} holds a run of another seed (entropy "
                     f"{sim.seedseq.entropy}, spawn key {list(sim.seedseq.spawn_key)}), not "
                     f"rng={rng!r}; pass rng=None to continue it, or another checkpoint")
+        if sim.ties != ties:
+            raise ValueError(f"checkpoint {checkpoint!r} holds a run with ties={sim.ties!r}, "
+                             f"not ties={ties!r}")
     else:
-        sim = Simulation(scene, engine=engine, seed=rng, observe=observe, max_blocks=max_blocks)
+        sim = Simulation(scene, engine=engine, rng=rng, observe=observe, max_blocks=max_blocks,
+                         ties=ties)
     sim.run_to(bands, progress=progress, checkpoint=checkpoint)
     return sim.result()
 
 
 # --- replicas -----------------------------------------------------------------------
 def _replica_job(args):
-    scene_dict, bands, engine, ss, observe = args
-    return simulate(Scene.from_dict(scene_dict), bands=bands, engine=engine, rng=ss,
-                    observe=observe, progress=False)
+    scene_dict, ss, opts = args
+    return simulate(Scene.from_dict(scene_dict), rng=ss, options=RunOptions(**opts),
+                    progress=False)
 
 
-def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
+class ReplicaRun(NamedTuple):
+    """What :func:`run_replicas` returns; unpacks as ``combined, results``."""
+
+    #: Replica means and standard errors of the headline numbers (:func:`combine_replicas`).
+    combined: dict
+    #: One :class:`SimulationResult` per replica, in replica order.
+    results: list
+
+
+def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4, *args,
                  engine: EngineLike = "scipy", rng: SeedLike = None, jobs: int = 1,
-                 observe: Iterable[str] = ("omega", "occurrence", "ends", "costs"),
-                 executor: Executor | None = None) -> tuple[dict, list[SimulationResult]]:
+                 observe: Iterable[str] = DEFAULT_OBSERVE,
+                 executor: Executor | None = None, ties: str = "share", max_blocks: int = 16,
+                 options: RunOptions | None = None) -> ReplicaRun:
     """Independent replicas of one scene (``SeedSequence.spawn`` children), in parallel.
 
     Parameters
@@ -368,6 +417,8 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
         Bands per replica.
     replicas : int
         Number of independent runs.
+    *args
+        The old positional spelling (``engine``, ``rng``, ``jobs``, ...): deprecated.
     engine : str or Engine
         A registered engine name, ``"auto"`` or an instance.
     rng : int, SeedSequence or None
@@ -379,14 +430,20 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
         Subset of ``("omega", "occurrence", "ends", "costs")``.
     executor : Executor, optional
         Where the replicas run (the same executors as sweeps: local pool, Dask).
+    ties : {"share", "canonical", "outer"}
+        The tie convention of the fields.
+    max_blocks : int
+        Blocks kept for burn-in and error bars, per replica.
+    options : RunOptions, optional
+        ``bands`` (per replica), ``engine``, ``observe``, ``ties`` and ``max_blocks`` as one
+        record; given, it replaces those arguments.
 
     Returns
     -------
-    combined : dict
-        Replica means and standard errors of the headline numbers
-        (:func:`combine_replicas`).
-    results : list of SimulationResult
-        One per replica, in replica order.
+    ReplicaRun
+        ``combined`` (replica means and standard errors of the headline numbers,
+        :func:`combine_replicas`) and ``results`` (one SimulationResult per replica, in
+        replica order); it unpacks as ``combined, results``.
 
     Notes
     -----
@@ -397,19 +454,34 @@ def run_replicas(scene: Scene, bands: int = 2000, replicas: int = 4,
     that guard runs the replicas in this process instead, with a ``RuntimeWarning``
     (:func:`~shearzone_graph.executor.unguarded_main_call`).
     """
-    bands = check_count("bands", bands, 1, MAX_BANDS)
+    if args:
+        names = ("engine", "rng", "jobs", "observe", "executor")
+        if len(args) > len(names):
+            raise TypeError(f"run_replicas() takes at most {3 + len(names)} positional "
+                            "arguments")
+        warnings.warn(f"run_replicas(scene, bands, replicas, {', '.join(names[:len(args)])}) "
+                      "by position is deprecated: pass them by name", DeprecationWarning,
+                      stacklevel=2)
+        given = dict(zip(names, args))
+        engine, rng, jobs = given.get("engine", engine), given.get("rng", rng), \
+            given.get("jobs", jobs)
+        observe, executor = given.get("observe", observe), given.get("executor", executor)
+    if options is None:
+        options = RunOptions(bands=bands, engine=engine if isinstance(engine, str) else
+                             engine.name, observe=observe, ties=ties, max_blocks=max_blocks)
+    elif not isinstance(options, RunOptions):
+        raise ValueError(f"options must be a RunOptions, got {options!r}")
     replicas = check_count("replicas", replicas, 1, 10**6)
     if executor is None:
         jobs = check_count("jobs", jobs, 1, 10**4)
     ss = seed_sequence(rng)
     children = ss.spawn(replicas)
-    args = [(scene.to_dict(), bands, engine if isinstance(engine, str) else engine.name, c,
-             tuple(observe)) for c in children]
+    jobs_args = [(scene.to_dict(), c, options.to_dict()) for c in children]
     if executor is None:
         with LocalExecutor(jobs) as ex:
-            results = ex.map(_replica_job, args)
+            results = ex.map(_replica_job, jobs_args)
     else:
-        results = executor.map(_replica_job, args)
-    return combine_replicas(results), results
+        results = executor.map(_replica_job, jobs_args)
+    return ReplicaRun(combine_replicas(results), results)
 
 

@@ -14,67 +14,26 @@ measured is :func:`shearzone_graph.analysis.analyse`.
 
 from __future__ import annotations
 
-import math
-from numbers import Integral
 
 import numpy as np
 
 from .analysis import seed_record
 from .engines import get_engine
 from .graph import RadialCutGraph
-from .observables import OBSERVABLES, BlockAccumulator
+from .observables import BlockAccumulator
 from .scene import Scene
+from .options import MAX_BANDS, TIE_CONVENTIONS, RunOptions, check_count
 from .strength import strength_from_xi
 
 __all__ = ["BandState", "seed_sequence", "check_count", "MAX_BANDS", "SERIES", "TIE_WEIGHT",
            "TIE_CONVENTIONS"]
-
-#: The most bands one run is asked for. A band costs at least tens of microseconds on the
-#: smallest lattice, so 10^9 bands are days of work: a larger number is a mistake (10**12
-#: typed for 10**2), not a run.
-MAX_BANDS = 10**9
 
 #: The per-band series every run records (the observables add to these).
 SERIES = ("mean_xi", "cost", "end_r", "end_h", "open_share", "wall")
 #: Integer weight of one band in the accumulated fields: divisible by every number of tied
 #: ends that can occur (at most 10 targets are one step of the 16-stencil from a site).
 TIE_WEIGHT = 2520
-#: ``share``: a band with k tied final steps counts 1/k for each (the default, tie-symmetric);
-#: ``canonical``: only the band the rule picks (its end: smallest r, then smallest h).
-#: ``outer``: only the last tied end (the mirror of ``canonical``; for measuring the side's effect).
-TIE_CONVENTIONS = ("share", "canonical", "outer")
 _TIMINGS = ("solve", "refresh", "observe")
-
-
-def check_count(name: str, value, minimum: int, maximum: int | None = None) -> int:
-    """``value`` as an int, or a ``ValueError`` naming ``name`` and the value.
-
-    An integral float (``2000.0``, as TOML or a computation may give it) is taken; ``2.5``,
-    ``"10"``, ``True``, NaN and infinities are not.
-
-    Examples
-    --------
-    >>> check_count("bands", 2000.0, 1)
-    2000
-    >>> check_count("bands", 2.5, 1)
-    Traceback (most recent call last):
-    ...
-    ValueError: bands must be an integer, got 2.5
-    """
-    if isinstance(value, bool) or not isinstance(value, Integral):
-        if isinstance(value, (float, np.floating)) and math.isfinite(value) \
-                and float(value).is_integer():
-            value = int(value)
-        else:
-            raise ValueError(f"{name} must be an integer, got {value!r}")
-    value = int(value)
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    if maximum is not None and value > maximum:
-        shown = value if value.bit_length() < 200 else f"an integer of {value.bit_length()} bits"
-        raise ValueError(f"{name} must be <= {maximum}, got {shown}")
-    return value
-
 
 def seed_sequence(rng) -> np.random.SeedSequence:
     """The run's ``SeedSequence`` from an int seed, a SeedSequence or None (fresh entropy).
@@ -145,9 +104,6 @@ class BandState:
         self.scene = scene
         self.engine = get_engine(engine, scene)
         self.engine.check(scene)
-        if not isinstance(ties, str) or ties not in TIE_CONVENTIONS:
-            raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
-                             f"got {ties!r}")
         self.observe = tuple(observe)
         self.ties = ties
         self.seedseq = seedseq
@@ -185,17 +141,11 @@ class BandState:
         -------
         BandState
         """
-        if ties not in TIE_CONVENTIONS:
-            raise ValueError(f"ties must be one of {', '.join(map(repr, TIE_CONVENTIONS))}; "
-                             f"got {ties!r}")
-        max_blocks = check_count("max_blocks", max_blocks, 2, 10**4)
-        if isinstance(observe, str):
-            raise ValueError(f"observe must be a collection of names, not the string {observe!r}; "
-                             f"e.g. observe=({observe!r},)")
-        bad = [o for o in observe if o not in OBSERVABLES]
-        if bad:
-            raise ValueError(f"observe must be among {', '.join(OBSERVABLES)}; got {bad[0]!r}")
-        observe = tuple(o for o in OBSERVABLES if o in observe)
+        # the one check of the run's options (the bands are the caller's: checked on run)
+        opts = RunOptions(engine=engine if isinstance(engine, str) else
+                          getattr(engine, "name", "engine"), observe=observe, ties=ties,
+                          max_blocks=max_blocks)
+        observe, ties, max_blocks = opts.observe, opts.ties, opts.max_blocks
         from .sizing import refuse_if_too_large
 
         # where the run starts, before its variates are drawn (a Scene is valid anywhere)
@@ -207,6 +157,17 @@ class BandState:
         fields = tuple(f for f in ("omega", "occurrence") if f in observe)
         acc = BlockAccumulator(scene, fields, max_blocks=max_blocks, band_weight=TIE_WEIGHT)
         return cls(scene, engine, ss, rng, xi, acc, observe, ties=ties)
+
+    def options(self) -> RunOptions:
+        """The run's options as they stand: bands run so far (at least 1), the engine's name,
+        what it observes, its tie convention and its block policy.
+
+        Returns
+        -------
+        RunOptions
+        """
+        return RunOptions(bands=max(self.n, 1), engine=self.engine.name, observe=self.observe,
+                          ties=self.ties, max_blocks=self.acc.max_blocks)
 
     @classmethod
     def from_checkpoint(cls, meta: dict, arrays: dict, engine=None, where: str = "checkpoint"):
@@ -238,14 +199,17 @@ class BandState:
             if xi.shape != scene.shape:
                 raise ValueError(f"xi has shape {xi.shape}, the scene {scene.shape}")
             acc = BlockAccumulator.from_state(meta["acc"], arrays, scene=scene)
-            observe = tuple(meta["observe"])
+            opts = RunOptions(engine=str(meta["engine"]), observe=tuple(meta["observe"]),
+                              ties=meta.get("ties", "share"),
+                              max_blocks=meta["acc"].get("max_blocks", 16))
+            observe = opts.observe
             n = int(meta["n"])
             # checkpoints before the engine record: every band by the recorded engine
             engine_bands = meta.get("engine_bands") or ({meta["engine"]: n} if n else {})
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ValueError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
         return cls(scene, engine or meta["engine"], ss, rng, xi, acc, observe,
-                   ties=meta.get("ties", "share"), n=n,
+                   ties=opts.ties, n=n,
                    series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
                    engine_bands=engine_bands)
 

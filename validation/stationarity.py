@@ -56,7 +56,7 @@ def run_scene(cs: StatScene) -> pd.DataFrame:
     rows = []
     for k in range(cs.runs):
         ss = np.random.SeedSequence(ROOT_SEED, spawn_key=(scene_word(sc), 4, k))
-        sim = Simulation(sc, engine=engine, seed=ss, observe=("omega",))
+        sim = Simulation(sc, engine=engine, rng=ss, observe=("omega",))
         sim.run_to(cs.bands, progress=False)
         for f in FRACTIONS:
             res = sim.result(min_burn_in=int(f * cs.bands))

@@ -171,18 +171,18 @@ draw_band(scene, graph.strength, b2, "Step 4: the next band on the refreshed fie
 #
 # ## 5. The ensemble builds the zone
 #
-# `Simulation(scene, seed=SEED)` repeats steps 2-4. Its first two bands are exactly the two above
+# `Simulation(scene, rng=SEED)` repeats steps 2-4. Its first two bands are exactly the two above
 # (same seed, same sequence of draws, and every engine returns the same band): the first cell
 # below checks it. omega(r, h) is the mean of the one-band fields over the bands kept after the
 # burn-in; the surface profile omega(r, H) is fitted by (1 - erf((r - R_c)/W))/2.
 
 # %%
-sim = Simulation(scene, seed=SEED)
+sim = Simulation(scene, rng=SEED)
 for mine in (b1, b2):
     theirs = sim.step()
     assert band_difference(mine, theirs) is None, band_difference(mine, theirs)
 
-sim = Simulation(scene, seed=SEED)
+sim = Simulation(scene, rng=SEED)
 snapshots = []
 for n in (1, 10, 100, 1000):
     sim.run(n - sim.n, progress=False)

@@ -30,9 +30,9 @@ def test_same_seed_identical_different_seed_not():
 @pytest.mark.parametrize("engine,paths", [("scipy", "free"), ("dag", "directed")])
 def test_resume_equals_uninterrupted(tmp_path, engine, paths):
     s = Scene(split_radius=14, fill_height=9, paths=paths)
-    whole = Simulation(s, engine=engine, seed=3)
+    whole = Simulation(s, engine=engine, rng=3)
     whole.run(150)
-    part = Simulation(s, engine=engine, seed=3)
+    part = Simulation(s, engine=engine, rng=3)
     part.run(70)
     ck = tmp_path / "run.npz"
     part.save(str(ck))
@@ -69,7 +69,7 @@ def _foreign_npz(path):
 
 
 def _truncated(path):
-    Simulation(Scene(split_radius=6, fill_height=3), seed=1).save(str(path))
+    Simulation(Scene(split_radius=6, fill_height=3), rng=1).save(str(path))
     path.write_bytes(path.read_bytes()[:200])
 
 
@@ -102,7 +102,7 @@ def test_forced_band_ensemble_is_that_band():
     # One cheap route: the column r = R_s straight up; everything else is
     # prohibitively strong (u scaled by 1e6 through the disorder range).
     s = Scene(split_radius=6, fill_height=4, disorder=0.0, margin=2)
-    sim = Simulation(s, seed=0)
+    sim = Simulation(s, rng=0)
     sim.xi[:] = 1.0
     sim.xi[6, :] = 1e-9
     u = s.u_max() * 1e6
@@ -230,7 +230,7 @@ def test_interrupt_writes_the_checkpoint_first(tmp_path, signum):
     sig = getattr(signal, signum)
     s = Scene(split_radius=10, fill_height=5)
     ck = str(tmp_path / "c.ckpt")
-    sim = Simulation(s, seed=6)
+    sim = Simulation(s, rng=6)
     solve = sim.engine.solve
     calls = []
 
@@ -260,7 +260,7 @@ def test_interrupt_without_checkpoint_is_immediate():
     import os
     import signal
 
-    sim = Simulation(Scene(split_radius=10, fill_height=5), seed=6)
+    sim = Simulation(Scene(split_radius=10, fill_height=5), rng=6)
     solve = sim.engine.solve
 
     def solve_then_signal(graph):

@@ -84,7 +84,7 @@ def test_ensemble_is_identical_on_every_engine(variant):
     s = Scene(split_radius=10, fill_height=7, disorder=0.5, **variant)
     out = {}
     for e in engines_for(s):
-        sim = Simulation(s, engine=e, seed=11)
+        sim = Simulation(s, engine=e, rng=11)
         sim.run(150, progress=False)
         out[e] = sim.result()
     ref = out["scipy"]
@@ -98,8 +98,8 @@ def test_ensemble_is_identical_on_every_engine(variant):
 
 def test_tie_conventions_differ_only_where_ties_are():
     s = Scene(split_radius=10, fill_height=6, disorder=0.5, cost_rule="arrival")
-    a = Simulation(s, seed=3, ties="share")
-    b = Simulation(s, seed=3, ties="canonical")
+    a = Simulation(s, rng=3, ties="share")
+    b = Simulation(s, rng=3, ties="canonical")
     a.run(100, progress=False)
     b.run(100, progress=False)
     # the same bands (the convention changes only what is counted) ...

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from shearzone_graph import (EngineUnavailable, Scene, minimal_band, path_cost,
                              strength_field)
@@ -138,6 +138,12 @@ def test_all_engines_agree(case):
 def test_power_of_two_scaling_is_exact(case, k):
     scene, u = case
     c = 2.0 ** k
+    # exact only while every weight and sum stays a normal float: a strength near the
+    # smallest normal scaled down (8.9e-308 * 2**-54) loses bits as a subnormal
+    live = u[u > 0]
+    tiny = np.finfo(float).tiny
+    assume(live.size == 0 or (live.min() * min(c, 1.0) / 4 >= tiny
+                              and live.max() * max(c, 1.0) * 4 * u.size < np.finfo(float).max))
     for e in engines_for(scene):
         b = minimal_band(scene, u, e)
         b2 = minimal_band(scene, u * c, e)

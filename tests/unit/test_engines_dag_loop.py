@@ -28,8 +28,8 @@ def full_backward(graph):
 def test_loop_bands_equal_the_oracles_and_the_field_stays_exact(rule, stencil, alpha):
     scene = Scene(split_radius=40, fill_height=30, disorder=alpha, paths="directed",
                   cost_rule=rule, stencil=stencil)
-    fast = Simulation(scene, engine="dag-numba", seed=4)
-    ref = Simulation(scene, engine="scipy", seed=4)
+    fast = Simulation(scene, engine="dag-numba", rng=4)
+    ref = Simulation(scene, engine="scipy", rng=4)
     modes = []
     for i in range(120):
         a, b = fast.step(), ref.step()

@@ -284,11 +284,11 @@ def test_run_options_refused_at_every_entry_point():
     from shearzone_graph import Simulation, run_replicas
 
     for call, field in [(lambda: simulate(TINY, bands=10**30, progress=False), "bands"),
-                        (lambda: Simulation(TINY, seed=0).run(2.5), "bands"),
-                        (lambda: Simulation(TINY, seed=0).run_to(float("nan")), "bands"),
-                        (lambda: Simulation(TINY, seed=0).run(2, checkpoint_every=-1),
+                        (lambda: Simulation(TINY, rng=0).run(2.5), "bands"),
+                        (lambda: Simulation(TINY, rng=0).run_to(float("nan")), "bands"),
+                        (lambda: Simulation(TINY, rng=0).run(2, checkpoint_every=-1),
                          "checkpoint_every"),
-                        (lambda: Simulation(TINY, seed=0, max_blocks=1.5), "max_blocks"),
+                        (lambda: Simulation(TINY, rng=0, max_blocks=1.5), "max_blocks"),
                         (lambda: simulate(TINY, bands=3, observe="omega"), "observe"),
                         (lambda: run_replicas(TINY, bands=3, replicas=0), "replicas"),
                         (lambda: run_replicas(TINY, bands=3, replicas=2, jobs=True), "jobs"),
@@ -301,7 +301,7 @@ def test_resume_with_another_seed_is_refused(tmp_path):
     from shearzone_graph import Simulation
 
     ck = str(tmp_path / "ck.npz")
-    sim = Simulation(TINY, seed=1)
+    sim = Simulation(TINY, rng=1)
     sim.run(10, progress=False)
     sim.save(ck)
     with pytest.raises(ValueError, match="another seed"):

@@ -381,7 +381,7 @@ def test_simulation_fields_equal_the_flood_fill_sum(paths):
     from shearzone_graph.fits import fit_profile_blocks
 
     s = Scene(split_radius=24, fill_height=20, disorder=0.3, paths=paths, stencil=16)
-    sim = Simulation(s, seed=7, max_blocks=4)
+    sim = Simulation(s, rng=7, max_blocks=4)
     flood = []
     for _ in range(60):
         b = sim.step()

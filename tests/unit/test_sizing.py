@@ -73,13 +73,13 @@ def test_estimate_bounds_a_run_at_the_transition(R_s, H, bands):
     s = Scene(R_s, H, disorder=0.0)
     engine = "incremental" if get_engine("incremental").unsupported(s) is None else "scipy"
     warm = Scene(8, 6, disorder=0.0)
-    w = Simulation(warm, engine=engine, seed=0)
+    w = Simulation(warm, engine=engine, rng=0)
     w.run(50, progress=False)
     w.result()
     _topology.cache_clear()
     tracemalloc.start()
     try:
-        sim = Simulation(s, engine=engine, seed=3)
+        sim = Simulation(s, engine=engine, rng=3)
         sim.run(bands, progress=False)
         sim.result()
         peak = tracemalloc.get_traced_memory()[1]
