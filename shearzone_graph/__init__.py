@@ -34,7 +34,8 @@ _TOPICS = {
         "register_engine": "engines", "Engine": "engines", "EngineUnavailable": "engines"},
     "The dynamics and what it measures": {
         "simulate": "dynamics", "Simulation": "dynamics", "run_replicas": "dynamics",
-        "SimulationResult": "analysis", "ZoneFit": "fits", "fit_profile": "fits"},
+        "RunOptions": "options", "SimulationResult": "analysis", "ZoneFit": "fits",
+        "fit_profile": "fits"},
     "Sweeps and the result store": {
         "sweep_grid": "config", "run_sweep": "sweep", "ResultStore": "store"},
     "The alpha = 1 continuum limit": {
