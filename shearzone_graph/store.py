@@ -94,11 +94,16 @@ class StoreError(ValueError):
     """The store file cannot be used; the message says why. The file is left untouched."""
 
 
-def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None) -> str:
+def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None,
+            options: dict | None = None) -> str:
     """Hex SHA-256 of the canonical JSON of a run's inputs.
 
     ``seed`` is the ``{"entropy", "spawn_key"}`` record of the run's
     ``SeedSequence``; ``scene`` a :class:`~shearzone_graph.Scene` or its dict.
+    ``options`` are the run's options that differ from the defaults
+    (:meth:`~shearzone_graph.options.RunOptions.key_fields`: ``ties``, ``observe``,
+    ``max_blocks``); they enter the key only when there are any, so a run with default
+    options keeps the key it always had.
 
     Examples
     --------
@@ -107,6 +112,9 @@ def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = No
     >>> len(k), k == run_key(Scene(10, 5), 100, {"entropy": 1, "spawn_key": [3, 0]}, "scipy",
     ...                      "0.1.0")
     (64, True)
+    >>> k == run_key(Scene(10, 5), 100, {"entropy": 1, "spawn_key": [3, 0]}, "scipy", "0.1.0",
+    ...              options={"ties": "outer"})
+    False
     """
     if version is None:
         version = __version__
@@ -114,6 +122,8 @@ def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = No
     doc = {"scene": sd, "bands": int(bands),
            "seed": {"entropy": seed["entropy"], "spawn_key": list(seed["spawn_key"])},
            "engine": str(engine), "version": str(version)}
+    if options:
+        doc["options"] = dict(options)
     return sha256(canonical_json(doc).encode()).hexdigest()
 
 

@@ -61,6 +61,8 @@ class RunSpec:
     spawn_key: tuple
     replica: int = 0
     values: dict = field(default_factory=dict, compare=False)
+    #: Run options that differ from the defaults (``RunOptions.key_fields``): part of the key.
+    options: dict = field(default_factory=dict)
 
     @property
     def seed_record(self) -> dict:
@@ -68,21 +70,26 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        return run_key(self.scene, self.bands, self.seed_record, self.engine)
+        return run_key(self.scene, self.bands, self.seed_record, self.engine,
+                       options=self.options)
 
     def seed_sequence(self) -> np.random.SeedSequence:
         return np.random.SeedSequence(self.seed, spawn_key=tuple(self.spawn_key))
 
     def to_dict(self) -> dict:
         """The resolved configuration stored with the result (plain JSON)."""
-        return {"scene": self.scene.to_dict(), "bands": self.bands, "engine": self.engine,
-                "seed": self.seed_record, "replica": self.replica, "values": dict(self.values)}
+        d = {"scene": self.scene.to_dict(), "bands": self.bands, "engine": self.engine,
+             "seed": self.seed_record, "replica": self.replica, "values": dict(self.values)}
+        if self.options:
+            d["options"] = dict(self.options)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "RunSpec":
         return cls(Scene.from_dict(d["scene"]), int(d["bands"]), d["engine"],
                    int(d["seed"]["entropy"]), tuple(d["seed"]["spawn_key"]),
-                   int(d.get("replica", 0)), dict(d.get("values", {})))
+                   int(d.get("replica", 0)), dict(d.get("values", {})),
+                   dict(d.get("options", {})))
 
     def describe(self) -> str:
         """The run in one line: the scene's description, then length, engine and replica."""
@@ -117,7 +124,7 @@ def execute_run(spec: dict):
     rs = RunSpec.from_dict(spec)
     t0 = time.perf_counter()
     result = simulate(rs.scene, bands=rs.bands, engine=rs.engine, rng=rs.seed_sequence(),
-                      progress=False)
+                      progress=False, **rs.options)
     return spec, result, time.perf_counter() - t0
 
 

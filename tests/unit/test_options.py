@@ -71,3 +71,19 @@ def test_a_checkpoint_of_another_tie_convention_is_refused(tmp_path):
         simulate(S, bands=20, checkpoint=ck, resume=True, progress=False)
     assert simulate(S, bands=20, checkpoint=ck, resume=True, ties="outer",
                     progress=False).options["ties"] == "outer"
+
+
+def test_options_other_than_the_defaults_enter_the_store_key():
+    from shearzone_graph.store import run_key
+    from shearzone_graph.sweep import RunSpec, execute_run
+
+    seed = {"entropy": 1, "spawn_key": [3, 0]}
+    assert RunOptions().key_fields() == {}
+    assert RunOptions(ties="outer").key_fields() == {"ties": "outer"}
+    plain = run_key(S, 100, seed, "scipy", "0.1.0")
+    assert run_key(S, 100, seed, "scipy", "0.1.0", options={}) == plain   # old keys stay
+    assert run_key(S, 100, seed, "scipy", "0.1.0", options={"ties": "outer"}) != plain
+    a = RunSpec(S, 30, "scipy", 1, (3, 0))
+    b = RunSpec(S, 30, "scipy", 1, (3, 0), options=RunOptions(ties="outer").key_fields())
+    assert a.key != b.key and RunSpec.from_dict(b.to_dict()).key == b.key
+    assert execute_run(b.to_dict())[1].options["ties"] == "outer"
