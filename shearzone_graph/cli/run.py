@@ -207,7 +207,9 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
             for note in res.notes:
                 if not note.startswith("error_too_short:"):
                     print(f"note     replica {i}: {note}")
-        print(f"wrote    {out / 'result.json'}, {out}/replica_0..{replicas - 1}/"
+        print(f"wrote    {out / 'result.json'}, "
+              + ("" if args.no_figure else f"{out / 'figure.png'}, ")
+              + f"{out}/replica_0..{replicas - 1}/"
               + (f", {json_path}" if json_path is not None else ""))
     return 0
 
