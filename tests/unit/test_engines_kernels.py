@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from shearzone_graph import Scene
-from shearzone_graph import observables, rules
+from shearzone_graph import rules
+from shearzone_graph.observables import geometry
 from shearzone_graph._numba_args import readonly
 
 pytest.importorskip("numba", reason="numba is not installed (optional extra 'fast')")
@@ -50,7 +51,7 @@ def test_refresh_sites_of_long_walks_compiled_equal_numpy(name, monkeypatch):
 
 def test_touches_itself_compiled_equal_numpy(monkeypatch):
     scene = Scene(split_radius=12, fill_height=9)
-    geom = observables._BandGeometry(scene)
+    geom = geometry.BandGeometry(scene)
     rng = np.random.default_rng(1)
     n_r, n_h = scene.shape
     walls = []
@@ -61,7 +62,7 @@ def test_touches_itself_compiled_equal_numpy(monkeypatch):
                                       np.clip(w[:, 1], 0, n_h - 1)]).astype(np.int64))
     fast = [geom.touches_itself(w) for w in walls]
     assert (geom.stamp == -1).all() and 0 < sum(fast) < len(fast)
-    monkeypatch.setattr(observables, "_kernels", lambda: None)
+    monkeypatch.setattr(geometry, "_kernels", lambda: None)
     assert fast == [geom.touches_itself(w) for w in walls]
 
 
@@ -76,14 +77,14 @@ def test_row_crossing_updates_compiled_equal_numpy(stencil, paths):
         s = Scene(split_radius=int(rng.integers(2, 30)), fill_height=int(rng.integers(1, 30)),
                   disorder=float(rng.choice([0.0, 0.5, 1.0])), stencil=stencil, paths=paths)
         sites = minimal_band(s, strength_field(s, rng), "scipy").sites.astype(np.int64)
-        kb, _ = observables._knight_blockers(sites)
+        kb, _ = geometry.knight_blockers(sites)
         n_r, n_h = s.shape
-        got = observables._omega2_kernel()(readonly(sites),   # as the package calls it
+        got = geometry._omega2_kernel()(readonly(sites),   # as the package calls it
                                            readonly(np.ascontiguousarray(kb, dtype=np.int64)),
                                            n_r, n_h)
-        want = observables._omega2_updates_numpy(sites, kb, n_r, n_h)
-        np.testing.assert_array_equal(observables._dense_from_updates(s, *got),
-                                      observables._dense_from_updates(s, *want))
+        want = geometry._omega2_updates_numpy(sites, kb, n_r, n_h)
+        np.testing.assert_array_equal(geometry.dense_from_updates(s, *got),
+                                      geometry.dense_from_updates(s, *want))
 
 
 def test_conformance_over_many_fields_of_one_scene_builds_the_topology_once(monkeypatch):
@@ -112,11 +113,11 @@ def test_knight_step_test_compiled_equals_numpy_and_keeps_omega(monkeypatch):
     from shearzone_graph.rules import Stencil
 
     rng = np.random.default_rng(3)
-    has = observables._knight_kernel()
+    has = geometry._knight_kernel()
     moves = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1),
                       (1, 2), (2, 1), (-1, 2), (-2, 1), (1, -2), (2, -1), (-1, -2), (-2, -1)])
     scene = Scene(split_radius=30, fill_height=20, stencil=16)
-    geom = observables._BandGeometry(scene)
+    geom = geometry.BandGeometry(scene)
     paths, n_knight = [], 0
     for _ in range(400):
         k = int(rng.integers(1, 40))
@@ -129,7 +130,7 @@ def test_knight_step_test_compiled_equals_numpy_and_keeps_omega(monkeypatch):
                        & (w[:, 1] < scene.shape[1])])
     assert 0 < n_knight < 400
     fast = [geom.omega2_updates(p) for p in paths if len(p) >= 2]
-    monkeypatch.setattr(observables, "_knight_kernel", lambda: None)
+    monkeypatch.setattr(geometry, "_knight_kernel", lambda: None)
     for p, got in zip([p for p in paths if len(p) >= 2], fast):
         want = geom.omega2_updates(p)
         assert (got is None) == (want is None)

@@ -276,7 +276,7 @@ def _random_walk_band(scene, rng):
 
 
 def test_accumulation_equals_flood_fill_on_random_walks():
-    from shearzone_graph.observables import _BandGeometry
+    from shearzone_graph.observables.geometry import BandGeometry
 
     rng = np.random.default_rng(3)
     row_rule = 0
@@ -287,7 +287,7 @@ def test_accumulation_equals_flood_fill_on_random_walks():
         p = _random_walk_band(s, rng)
         np.testing.assert_array_equal(_one_band_omega2(s, p), band_omega2_flood(s, p),
                                       err_msg=f"{s} {p.tolist()}")
-        row_rule += _BandGeometry(s).omega2_updates(p) is not None
+        row_rule += BandGeometry(s).omega2_updates(p) is not None
     assert row_rule > 200    # most walks are measured by the row rule, not the fallback
 
 

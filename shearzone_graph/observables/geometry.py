@@ -1,4 +1,4 @@
-"""What one band does to the cut, and how the ensemble is accumulated.
+"""What one band does to the cut: its ``2 * omega`` field, by flood fill or row crossings.
 
 One band splits the cut: the inner part turns with the disk (omega = 1), the
 outer part stands (omega = 0), band sites count 1/2. Inner is the
@@ -14,8 +14,9 @@ for the flood, and it keeps omega = 0.
 Two ways to the same integers
 -----------------------------
 :func:`band_omega2_flood` labels the 4-connected regions of the whole lattice:
-the definition, kept as the test oracle. :class:`BlockAccumulator` gets the
-same integers from the band alone, in ``O(band length)`` per band:
+the definition, kept as the test oracle. :class:`BandGeometry` (which the block
+accumulator calls) gets the same integers from the band alone, in ``O(band length)``
+per band:
 
 * Close the band into a loop outside the lattice: from its end straight up
   past the surface (open band) or left past the axis (closed band), down
@@ -43,29 +44,21 @@ detected in ``O(band length)`` and measured by the flood fill, so the
 integers are identical in every case. ``tests/unit/test_observables.py`` compares
 both on bands of every engine and variant.
 
-Fields are accumulated as integers (``2 * omega``: 2 inner, 1 band), so sums
-are exact and a resumed run reproduces an uninterrupted one bit for bit.
 """
 
 from __future__ import annotations
 
 import functools
-from typing import Iterable
 
 import numpy as np
 
-from ._numba_args import readonly
-from .rules import Stencil
-from .scene import Scene
-from ._jit import jit, numba_missing
+from .._numba_args import readonly
+from ..rules import Stencil
+from ..scene import Scene
+from .._jit import jit, numba_missing
 
-__all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAccumulator",
-           "OBSERVABLES"]
-
-OBSERVABLES = ("omega", "occurrence", "ends", "costs")
-
-#: Fields a :class:`BlockAccumulator` can hold.
-FIELDS = ("omega", "occurrence")
+__all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BandGeometry",
+           "knight_blockers", "dense_from_updates"]
 
 #: The 4-neighbour connectivity of the flood fill (scipy.ndimage's
 #: ``generate_binary_structure(2, 1)``; ndimage itself is imported by the flood fill only, the
@@ -75,7 +68,7 @@ _EIGHT = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (
                   dtype=np.int64)
 
 
-def _knight_blockers(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def knight_blockers(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sites right of each knight segment, which must stop a 4-connected flood.
 
     Returns ``(blockers, steps)``: the ``(k, 2)`` blocker sites and the index
@@ -105,8 +98,8 @@ def _knight_blockers(sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def band_omega2_flood(scene: Scene, sites: np.ndarray) -> np.ndarray:
     """``2 * omega`` of one band by 4-connected flood fill (any path variant).
 
-    The definition, in ``O(lattice)`` per band: the oracle that
-    :class:`BlockAccumulator` is tested against.
+    The definition, in ``O(lattice)`` per band: the oracle that the
+    row-crossing rule is tested against.
 
     Parameters
     ----------
@@ -124,7 +117,7 @@ def band_omega2_flood(scene: Scene, sites: np.ndarray) -> np.ndarray:
     band = np.zeros(shape, dtype=bool)
     band[sites[:, 0], sites[:, 1]] = True
     wall = band.copy()
-    kb, _ = _knight_blockers(sites)
+    kb, _ = knight_blockers(sites)
     if len(kb):
         wall[kb[:, 0], kb[:, 1]] = True
     from scipy import ndimage
@@ -173,7 +166,7 @@ def band_omega2_directed(scene: Scene, sites: np.ndarray) -> np.ndarray:
     return out
 
 
-class _BandGeometry:
+class BandGeometry:
     """Scratch space of one scene for the row-crossing rule (one stamp array)."""
 
     def __init__(self, scene: Scene):
@@ -220,7 +213,7 @@ class _BandGeometry:
         if knights is not None and not knights(readonly(sites)):
             kb, wall = _NO_BLOCKERS, sites      # no knight step (always so on stencil 8)
         else:
-            kb, kstep = _knight_blockers(sites)
+            kb, kstep = knight_blockers(sites)
             if len(kb):
                 wall = np.insert(sites, kstep + 1, kb, axis=0)
             else:
@@ -235,7 +228,7 @@ class _BandGeometry:
 
 
 def _omega2_updates_numpy(sites, kb, n_r, n_h):
-    """The row-crossing updates of :meth:`_BandGeometry.omega2_updates`, in numpy."""
+    """The row-crossing updates of :meth:`BandGeometry.omega2_updates`, in numpy."""
     r, h = sites[:, 0], sites[:, 1]
     lo_is_a = h[:-1] <= h[1:]
     rl = np.where(lo_is_a, r[:-1], r[1:])
@@ -394,7 +387,7 @@ def _knight_kernel():
 
 @functools.lru_cache(maxsize=None)
 def _kernels():
-    """The compiled :meth:`_BandGeometry.touches_itself` (numba), or None without numba."""
+    """The compiled :meth:`BandGeometry.touches_itself` (numba), or None without numba."""
     if numba_missing():
         return None
 
@@ -431,7 +424,7 @@ def _kernels():
     return touches_itself
 
 
-def _dense_from_updates(scene: Scene, pos: np.ndarray, val: np.ndarray) -> np.ndarray:
+def dense_from_updates(scene: Scene, pos: np.ndarray, val: np.ndarray) -> np.ndarray:
     n_r, n_h = scene.shape
     D = np.zeros((n_r + 1) * n_h, dtype=np.int64)
     np.add.at(D, pos, val)
@@ -454,296 +447,8 @@ def band_omega2(scene: Scene, sites: np.ndarray) -> np.ndarray:
     -------
     ndarray of int8, shape ``scene.shape``
     """
-    up = _BandGeometry(scene).omega2_updates(sites)
+    up = BandGeometry(scene).omega2_updates(sites)
     if up is None:
         return band_omega2_flood(scene, sites)
-    return _dense_from_updates(scene, *up).astype(np.int8)
+    return dense_from_updates(scene, *up).astype(np.int8)
 
-
-class _Sparse:
-    """A block held as its updates (flat positions and int64 values) until it is dense.
-
-    Adding to it is ``O(updates)``; :meth:`dense` sums the updates into a new
-    array once (integers: the order of the additions does not matter).
-    """
-
-    __slots__ = ("pos", "val", "count")
-
-    def __init__(self):
-        self.pos, self.val, self.count = [], [], 0
-
-    def add(self, pos, val) -> None:
-        self.pos.append(pos)
-        self.val.append(val)
-        self.count += len(pos)
-
-    def extend(self, other: "_Sparse") -> None:
-        self.pos += other.pos
-        self.val += other.val
-        self.count += other.count
-
-    def into(self, arr: np.ndarray) -> np.ndarray:
-        """Add the updates into ``arr`` (in place) and return it."""
-        if self.count:
-            np.add.at(arr.reshape(-1), np.concatenate(self.pos), np.concatenate(self.val))
-        return arr
-
-    def dense(self, shape) -> np.ndarray:
-        return self.into(np.zeros(shape, dtype=np.int64))
-
-
-class BlockAccumulator:
-    """Exact integer sums of per-band fields, in blocks of consecutive bands.
-
-    Blocks start one band long; whenever ``2 * max_blocks`` blocks are
-    complete, neighbours are merged and the block length doubles. Burn-in is
-    discarded in whole blocks, and the blocks feed the jackknife error bars.
-    Storage is ``O(max_blocks * lattice)``, independent of the run length;
-    the work per band is ``O(band length)``.
-
-    Parameters
-    ----------
-    scene : Scene
-        The scene whose bands are accumulated (a shape tuple is accepted for
-        the dense methods :meth:`add` and :meth:`add_field` only).
-    fields : iterable of {"omega", "occurrence"}
-    max_blocks : int
-    band_weight : int
-        The sum of the weights given to :meth:`add_band` between two
-        :meth:`close_band` calls (checked there). Ties share a band among its
-        ``k`` tied ends with integer weights ``band_weight // k``; choose
-        ``band_weight`` divisible by every ``k`` that can occur (840, the
-        least common multiple of 1..8, serves up to 8 tied ends).
-
-    Notes
-    -----
-    How the band dynamics calls it, once per band::
-
-        acc = BlockAccumulator(scene, ("omega", "occurrence"), max_blocks, band_weight=W)
-        for sites_k, w_k in zip(paths_of_tied_ends, weights):   # sum(w_k) == W
-            acc.add_band(sites_k, w_k)
-        acc.close_band()
-
-    and to read it, ``blocks, lengths, first = acc.blocks("omega", burn_in)``:
-    each block holds the int64 sum over its bands of ``weight * 2 * omega_b``
-    (``omega``) or ``weight * [site on band]`` (``occurrence``), so the mean
-    field of a block is ``block / (2 * length * band_weight)`` for omega and
-    ``block / (length * band_weight)`` for the occurrence.
-
-    Internally omega is kept as a difference array along ``r`` (the band's
-    row crossings) and summed once per block read; :meth:`state` writes plain
-    fields, so checkpoints do not depend on the representation. A block is
-    held as its list of updates until they number a quarter of the lattice's
-    sites, and only then as a lattice-sized array: short blocks (the first
-    bands of a run, when blocks are one band long) cost ``O(band length)``
-    too, and merging blocks is ``O(band length)`` per band amortised.
-    """
-
-    def __init__(self, scene, fields: Iterable[str], max_blocks: int = 16, band_weight: int = 1):
-        if isinstance(scene, Scene):
-            self.scene = scene
-            self.shape = scene.shape
-        else:
-            self.scene = None
-            self.shape = tuple(int(x) for x in scene)
-        self.fields = tuple(fields)
-        bad = [f for f in self.fields if f not in FIELDS]
-        if bad:
-            raise ValueError(f"fields must be among {', '.join(FIELDS)}; got {bad[0]!r}")
-        self.max_blocks = int(max_blocks)
-        if isinstance(band_weight, bool) or int(band_weight) != band_weight or band_weight < 1:
-            raise ValueError(f"band_weight must be an integer >= 1, got {band_weight!r}")
-        self.band_weight = int(band_weight)
-        n_r, n_h = self.shape
-        self._store_shape = {f: ((n_r + 1, n_h) if f == "omega" else (n_r, n_h))
-                             for f in self.fields}
-        self.block_len = 1
-        # a block held as updates becomes dense beyond this many of them
-        self._dense_at = max(64, (n_r + 1) * n_h // 4)
-        self.done = {f: [] for f in self.fields}   # complete blocks (internal form)
-        self.cur = {f: _Sparse() for f in self.fields}
-        self.cur_n = 0
-        self.n_done = 0                             # bands in complete blocks
-        self._cur_weight = 0                        # add_band weight since the last close
-        self._geom = _BandGeometry(self.scene) if self.scene is not None else None
-
-    def _zeros(self, f):
-        return np.zeros(self._store_shape[f], dtype=np.int64)
-
-    def _dense(self, f, block) -> np.ndarray:
-        """A block as its (internal) array: a dense block itself, a sparse one summed."""
-        return block.dense(self._store_shape[f]) if isinstance(block, _Sparse) else block
-
-    def _cur_dense(self, f) -> np.ndarray:
-        """The current block of ``f``, made dense (for whole-field additions)."""
-        self.cur[f] = self._dense(f, self.cur[f])
-        return self.cur[f]
-
-    def _add_updates(self, f, pos, val) -> None:
-        b = self.cur[f]
-        if isinstance(b, _Sparse):
-            b.add(pos, val)
-            if b.count > self._dense_at:
-                self._cur_dense(f)
-        else:
-            np.add.at(b.reshape(-1), pos, val)
-
-    def _merge(self, f, a, b):
-        """The sum of two blocks (in place in one of them when it is dense)."""
-        if isinstance(a, _Sparse) and isinstance(b, _Sparse):
-            a.extend(b)
-            return self._dense(f, a) if a.count > self._dense_at else a
-        if isinstance(a, _Sparse):
-            return a.into(b)
-        if isinstance(b, _Sparse):
-            return b.into(a)
-        a += b
-        return a
-
-    # --- adding ---------------------------------------------------------------------
-    def add_band(self, sites: np.ndarray, weight: int = 1) -> None:
-        """Add one band (or one tied end's share of it) with an integer weight.
-
-        Parameters
-        ----------
-        sites : ndarray of int, shape (k, 2)
-            The band's ``(r, h)`` sites in path order, split point first.
-        weight : int
-            Integer weight (exact, int64); the weights of one band must sum to
-            ``band_weight`` before :meth:`close_band`.
-        """
-        if self._geom is None:
-            raise ValueError("add_band needs the accumulator to be built from a Scene")
-        if isinstance(weight, bool) or int(weight) != weight or weight < 1:
-            raise ValueError(f"weight must be an integer >= 1, got {weight!r}")
-        w = int(weight)
-        sites = np.asarray(sites, dtype=np.int64)
-        n_h = self.shape[1]
-        if "omega" in self.cur:
-            up = self._geom.omega2_updates(sites)
-            if up is None:          # the band touches itself: the flood fill decides
-                f = band_omega2_flood(self.scene, sites).astype(np.int64)
-                self._add_dense_omega(w * f)
-            else:
-                pos, val = up
-                self._add_updates("omega", pos, w * val)
-        if "occurrence" in self.cur:
-            self._add_updates("occurrence", sites[:, 0] * n_h + sites[:, 1],
-                              np.full(len(sites), w, dtype=np.int64))
-        self._cur_weight += w
-
-    def _add_dense_omega(self, arr) -> None:
-        D = self._cur_dense("omega")
-        D[:-1] += arr
-        D[1:] -= arr
-
-    def add(self, name: str, where, value) -> None:
-        """Add ``value`` at ``where`` (an index expression) to the occurrence field (dense)."""
-        if name == "omega":
-            raise ValueError("omega is added per band (add_band) or as a whole field (add_field)")
-        self._cur_dense(name)[where] += value
-
-    def add_field(self, name: str, arr) -> None:
-        """Add a whole field (``O(lattice)``; :meth:`add_band` is the fast way)."""
-        arr = np.asarray(arr, dtype=np.int64)
-        if name == "omega":
-            self._add_dense_omega(arr)
-        else:
-            self._cur_dense(name)[...] += arr
-
-    def close_band(self) -> None:
-        """End the current band (after its :meth:`add_band` calls)."""
-        if self._cur_weight and self._cur_weight != self.band_weight:
-            raise ValueError(f"the weights added for this band sum to {self._cur_weight}, "
-                             f"not band_weight = {self.band_weight}")
-        self._cur_weight = 0
-        self.cur_n += 1
-        if self.cur_n == self.block_len:
-            for f in self.fields:
-                self.done[f].append(self.cur[f])
-                self.cur[f] = _Sparse()
-            self.n_done += self.cur_n
-            self.cur_n = 0
-            if self.fields and len(self.done[self.fields[0]]) == 2 * self.max_blocks:
-                for f in self.fields:
-                    b = self.done[f]
-                    # in place where dense: no new lattice-sized arrays
-                    self.done[f] = [self._merge(f, b[2 * i], b[2 * i + 1])
-                                    for i in range(self.max_blocks)]
-                self.block_len *= 2
-
-    # --- reading --------------------------------------------------------------------
-    def _field(self, f, block) -> np.ndarray:
-        block = self._dense(f, block)
-        if f == "omega":
-            return np.cumsum(block, axis=0)[:-1]
-        return block
-
-    @property
-    def fallback_fraction(self) -> float:
-        """Fraction of bands so far whose omega was measured by the flood fill."""
-        g = self._geom
-        return g.fallbacks / g.bands if g is not None and g.bands else 0.0
-
-    def blocks(self, name: str, skip_bands: int = 0):
-        """Blocks of ``name`` from band ``skip_bands`` on (rounded up to a block boundary).
-
-        Returns
-        -------
-        blocks : list of ndarray of int64, shape ``scene.shape``
-            Weighted sums over each block's bands (see the class notes).
-        lengths : list of int
-            Bands per block. The block being filled is included with its own
-            (shorter) length, so every band after the burn-in is used;
-            estimators weight blocks by length.
-        first_band : int
-            The first band used.
-        """
-        first = -(-skip_bands // self.block_len)   # ceil: only whole blocks after burn-in
-        bl = [self._field(name, b) for b in self.done[name][first:]]
-        lens = [self.block_len] * len(bl)
-        if self.cur_n and first * self.block_len <= self.n_done:
-            bl.append(self._field(name, self.cur[name]))
-            lens.append(self.cur_n)
-        return bl, lens, min(first * self.block_len, self.n_done)
-
-    # --- checkpoints ------------------------------------------------------------------
-    def state(self) -> tuple[dict, dict]:
-        """``(meta, arrays)``: JSON-ready numbers and plain int64 fields per block."""
-        d = {"block_len": self.block_len, "cur_n": self.cur_n, "n_done": self.n_done,
-             "max_blocks": self.max_blocks, "shape": list(self.shape), "fields": list(self.fields),
-             "band_weight": self.band_weight}
-        arrays = {}
-        for f in self.fields:
-            arrays[f"cur_{f}"] = self._field(f, self.cur[f])
-            arrays[f"done_{f}"] = (np.stack([self._field(f, b) for b in self.done[f]])
-                                   if self.done[f] else np.zeros((0,) + self.shape, dtype=np.int64))
-        return d, arrays
-
-    @classmethod
-    def from_state(cls, d: dict, arrays: dict, scene: Scene | None = None) -> "BlockAccumulator":
-        """Inverse of :meth:`state` (checkpoints without ``band_weight`` have weight 1).
-
-        Parameters
-        ----------
-        d, arrays
-            What :meth:`state` returned.
-        scene : Scene, optional
-            Needed to continue with :meth:`add_band`.
-        """
-        shape = tuple(d["shape"])
-        if scene is not None and tuple(scene.shape) != shape:
-            raise ValueError(f"accumulator shape {shape} does not match the scene {scene.shape}")
-        acc = cls(scene if scene is not None else shape, d["fields"], d["max_blocks"],
-                  band_weight=d.get("band_weight", 1))
-        acc.block_len, acc.cur_n, acc.n_done = d["block_len"], d["cur_n"], d["n_done"]
-        for f in acc.fields:
-            acc.cur[f] = acc._internal(f, arrays[f"cur_{f}"])
-            acc.done[f] = [acc._internal(f, b) for b in arrays[f"done_{f}"]]
-        return acc
-
-    def _internal(self, f, arr) -> np.ndarray:
-        arr = np.asarray(arr, dtype=np.int64)
-        if f == "omega":
-            return np.diff(arr, axis=0, prepend=0, append=0) if arr.size else self._zeros(f)
-        return arr.copy()

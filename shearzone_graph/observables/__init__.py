@@ -1,0 +1,18 @@
+"""What one band does to the cut, and how the ensemble is accumulated.
+
+* :mod:`~shearzone_graph.observables.geometry` - the ``2 * omega`` field of one band: the
+  flood-fill oracle :func:`band_omega2_flood` and the row-crossing rule :func:`band_omega2`
+  (:func:`band_omega2_directed` for directed bands), with their compiled kernels.
+* :mod:`~shearzone_graph.observables.accumulator` - :class:`BlockAccumulator`, the exact
+  integer sums of per-band fields in blocks whose length doubles.
+"""
+
+from __future__ import annotations
+
+from .accumulator import BlockAccumulator
+from .geometry import band_omega2, band_omega2_directed, band_omega2_flood
+
+__all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAccumulator",
+           "OBSERVABLES"]
+
+OBSERVABLES = ("omega", "occurrence", "ends", "costs")
