@@ -21,6 +21,7 @@ import numpy as np
 
 from ._version import __version__
 from .fits import ZoneFit, fit_profile_blocks
+from .observables.registry import observed
 from .scene import Scene
 from .stats import (ErrorBlocks, Stationarity, block_jackknife, error_blocks, group_blocks,
                     integrated_time, replica_estimate, stationarity)
@@ -182,6 +183,10 @@ class SimulationResult:
     options : dict
         The run's options (:class:`~shearzone_graph.options.RunOptions`: bands, engine,
         observe, ties, max_blocks), so that a run with ``ties="outer"`` says so.
+    per_band : dict of str to ndarray
+        Per-band series of the observed observables that have no field of their own
+        (e.g. ``lengths``, the sites of each band, with ``observe`` including
+        ``"lengths"``; all bands, burn-in included).
     """
 
     scene: Scene
@@ -218,6 +223,7 @@ class SimulationResult:
     error_tau: float = float("nan")
     bands_needed: int = 0
     options: dict = field(default_factory=dict)
+    per_band: dict = field(default_factory=dict)
 
     @property
     def retained(self) -> int:
@@ -324,7 +330,6 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     costs = np.array(state.series["cost"])
     mean_xi = np.array(state.series["mean_xi"])
     end_r = np.array(state.series["end_r"], dtype=np.int64)
-    end_h = np.array(state.series["end_h"], dtype=np.int64)
     # tied ends share the band: its open share, not only its canonical end's kind
     is_open = np.array(state.series.get("open_share") or (end_r > 0), dtype=float)
     notes = list(notes)
@@ -397,7 +402,12 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         tau, neff = _times(state, burn_in, costs, is_open, end_r, mean_xi)
     if plan.too_short:
         notes.append(plan.note)
-    keep_series = "costs" in state.observe or "ends" in state.observe
+    # what the observed series put in the result: its own fields, or per_band
+    exposed = {"costs": None, "ends_r": None, "ends_h": None, "kinds_open": None}
+    per_band = {}
+    for obs in observed(state.observe):
+        for k, v in obs.result(state.series).items():
+            (exposed if k in exposed else per_band)[k] = v
     wall = np.asarray(state.series.get("wall", []), dtype=float)[burn_in:]
     wall_fraction = float(wall.mean()) if wall.size else float("nan")
     if wall_fraction > 0.01:
@@ -407,18 +417,14 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         scene=sc, engine=state.engine_label, seed=seed_record(state.seedseq),
         version=__version__, bands=state.n, burn_in=int(burn_in), omega=omega,
         occurrence=occurrence, surface=surface, axis=axis, m=m, m_err=m_err,
-        costs=costs if "costs" in state.observe else None,
-        ends_r=end_r if "ends" in state.observe else None,
-        ends_h=end_h if "ends" in state.observe else None,
-        kinds_open=(end_r > 0) if keep_series else None,
-        mean_xi=mean_xi, stationary=stationary,
+        **exposed, mean_xi=mean_xi, stationary=stationary,
         stationarity={k: asdict(v) for k, v in verdicts.items()}, tau_int=tau, n_eff=neff,
         n_blocks=n_blocks, block_len=block_len, timings=dict(state.timings),
         deterministic=state.deterministic, wall_fraction=wall_fraction,
         notes=notes,
         bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands),
         error_too_short=plan.too_short, error_tau=plan.tau, bands_needed=plan.bands_needed,
-        options=state.options().to_dict())
+        options=state.options().to_dict(), per_band=per_band)
 
 
 

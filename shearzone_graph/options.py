@@ -14,6 +14,8 @@ from numbers import Integral
 
 import numpy as np
 
+from .observables.registry import DEFAULT_OBSERVE, REGISTRY
+
 __all__ = ["RunOptions", "check_count", "MAX_BANDS", "TIE_CONVENTIONS", "DEFAULT_OBSERVE"]
 
 #: The most bands one run is asked for. A band costs at least tens of microseconds on the
@@ -25,8 +27,6 @@ MAX_BANDS = 10**9
 #: (1/k each, the default), ``canonical`` (the chosen end only), ``outer`` (the last only).
 TIE_CONVENTIONS = ("share", "canonical", "outer")
 
-#: What a run records unless told otherwise.
-DEFAULT_OBSERVE = ("omega", "occurrence", "ends", "costs")
 
 
 def check_count(name: str, value, minimum: int, maximum: int | None = None) -> int:
@@ -110,11 +110,11 @@ class RunOptions:
             observe = tuple(observe)
         except TypeError:
             raise ValueError(f"observe must be a collection of names, got {observe!r}") from None
-        bad = [o for o in observe if o not in DEFAULT_OBSERVE]
+        bad = [o for o in observe if o not in REGISTRY]
         if bad:
-            raise ValueError(f"observe must be among {', '.join(DEFAULT_OBSERVE)}; "
+            raise ValueError(f"observe must be among {', '.join(REGISTRY)}; "
                              f"got {bad[0]!r}")
-        set_("observe", tuple(o for o in DEFAULT_OBSERVE if o in observe))
+        set_("observe", tuple(o for o in REGISTRY if o in observe))
 
     def to_dict(self) -> dict:
         """The options as a JSON-ready dict (``observe`` as a list).

@@ -163,7 +163,9 @@ def estimate(scene, engine: str = "scipy", observe=("omega", "occurrence"),
         # marks, and a scipy solve if the field were not what it claims (transient)
         parts["fallback"] = 9 * n + scipy_arrays
     if dynamics:
-        fields = [f for f in observe if f in ("omega", "occurrence")]
+        from .observables.registry import field_names
+
+        fields = field_names(observe)
         acc = len(fields) * (2 * int(max_blocks) + 1) * 8 * (n_sites + scene.shape[1])
         parts["dynamics"] = 8 * n_sites * 4 + acc               # xi, u_max, masks, stamp
         parts["series"] = SERIES_BYTES * int(bands)

@@ -21,6 +21,7 @@ from .analysis import seed_record
 from .engines import get_engine
 from .graph import RadialCutGraph
 from .observables import BlockAccumulator
+from .observables.registry import DEFAULT_OBSERVE, field_names, observed
 from .scene import Scene
 from .options import MAX_BANDS, TIE_CONVENTIONS, RunOptions, check_count
 from .strength import strength_from_xi
@@ -113,7 +114,10 @@ class BandState:
         self.graph = RadialCutGraph(scene, strength_from_xi(scene, xi))
         self.acc = acc
         self.n = int(n)
-        self.series = {k: list((series or {}).get(k, ())) for k in SERIES}
+        #: the observed observables that record their own per-band series
+        self.recorders = tuple(o for o in observed(self.observe) if o.records)
+        keys = SERIES + tuple(k for o in self.recorders for k in o.records)
+        self.series = {k: list((series or {}).get(k, ())) for k in keys}
         self.timings = {k: float((timings or {}).get(k, 0.0)) for k in _TIMINGS}
         self.live = ~scene.target_mask()
         self.n_live = int(self.live.sum())
@@ -124,7 +128,7 @@ class BandState:
     # --- construction ---------------------------------------------------------------
     @classmethod
     def new(cls, scene: Scene, engine="scipy", seed=None,
-            observe=("omega", "occurrence", "ends", "costs"), max_blocks: int = 16,
+            observe=DEFAULT_OBSERVE, max_blocks: int = 16,
             ties: str = "share"):
         """A run at its start: fresh variates drawn from the seed's generator.
 
@@ -133,7 +137,8 @@ class BandState:
         scene : Scene
         engine : str or Engine
         seed : int, SeedSequence or None
-        observe : iterable of {"omega", "occurrence", "ends", "costs"}
+        observe : iterable of str
+            Names in :data:`~shearzone_graph.observables.registry.REGISTRY`.
         max_blocks : int
         ties : {"share", "canonical", "outer"}
 
@@ -154,7 +159,7 @@ class BandState:
         ss = seed_sequence(seed)
         rng = np.random.default_rng(ss)
         xi = rng.random(scene.shape)
-        fields = tuple(f for f in ("omega", "occurrence") if f in observe)
+        fields = field_names(observe)
         acc = BlockAccumulator(scene, fields, max_blocks=max_blocks, band_weight=TIE_WEIGHT)
         return cls(scene, engine, ss, rng, xi, acc, observe, ties=ties)
 

@@ -73,6 +73,9 @@ def observe(state: BandState, band: Band) -> None:
     state.series["end_h"].append(band.end[1])
     state.series["open_share"].append(open_share(band))
     state.series["wall"].append(int(band.touched_wall))
+    for obs in state.recorders:
+        for key, value in obs.record(band).items():
+            state.series[key].append(value)
 
 
 def refresh(state: BandState, band: Band) -> np.ndarray:

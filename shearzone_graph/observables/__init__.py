@@ -5,14 +5,18 @@
   (:func:`band_omega2_directed` for directed bands), with their compiled kernels.
 * :mod:`~shearzone_graph.observables.accumulator` - :class:`BlockAccumulator`, the exact
   integer sums of per-band fields in blocks whose length doubles.
+* :mod:`~shearzone_graph.observables.registry` - the :class:`Observable` type (a per-site
+  field or a per-band series) and :data:`REGISTRY`, the one registry of them.
 """
 
 from __future__ import annotations
 
 from .accumulator import BlockAccumulator
 from .geometry import band_omega2, band_omega2_directed, band_omega2_flood
+from .registry import DEFAULT_OBSERVE, REGISTRY, Observable
 
 __all__ = ["band_omega2", "band_omega2_flood", "band_omega2_directed", "BlockAccumulator",
-           "OBSERVABLES"]
+           "OBSERVABLES", "Observable", "REGISTRY", "DEFAULT_OBSERVE"]
 
-OBSERVABLES = ("omega", "occurrence", "ends", "costs")
+#: The names of every registered observable.
+OBSERVABLES = tuple(REGISTRY)

@@ -13,12 +13,11 @@ from typing import Iterable
 import numpy as np
 
 from ..scene import Scene
-from .geometry import BandGeometry, band_omega2_flood
+from .geometry import BandGeometry
+from .registry import FIELDS, REGISTRY
 
 __all__ = ["BlockAccumulator", "FIELDS"]
 
-#: Fields a :class:`BlockAccumulator` can hold.
-FIELDS = ("omega", "occurrence")
 
 
 class _Sparse:
@@ -68,6 +67,7 @@ class BlockAccumulator:
         The scene whose bands are accumulated (a shape tuple is accepted for
         the dense methods :meth:`add` and :meth:`add_field` only).
     fields : iterable of {"omega", "occurrence"}
+        Field observables (:data:`~shearzone_graph.observables.registry.FIELDS`).
     max_blocks : int
     band_weight : int
         The sum of the weights given to :meth:`add_band` between two
@@ -116,8 +116,8 @@ class BlockAccumulator:
             raise ValueError(f"band_weight must be an integer >= 1, got {band_weight!r}")
         self.band_weight = int(band_weight)
         n_r, n_h = self.shape
-        self._store_shape = {f: ((n_r + 1, n_h) if f == "omega" else (n_r, n_h))
-                             for f in self.fields}
+        self._obs = {f: REGISTRY[f] for f in self.fields}
+        self._store_shape = {f: o.store_shape(self.shape) for f, o in self._obs.items()}
         self.block_len = 1
         # a block held as updates becomes dense beyond this many of them
         self._dense_at = max(64, (n_r + 1) * n_h // 4)
@@ -127,9 +127,6 @@ class BlockAccumulator:
         self.n_done = 0                             # bands in complete blocks
         self._cur_weight = 0                        # add_band weight since the last close
         self._geom = BandGeometry(self.scene) if self.scene is not None else None
-
-    def _zeros(self, f):
-        return np.zeros(self._store_shape[f], dtype=np.int64)
 
     def _dense(self, f, block) -> np.ndarray:
         """A block as its (internal) array: a dense block itself, a sparse one summed."""
@@ -179,38 +176,25 @@ class BlockAccumulator:
             raise ValueError(f"weight must be an integer >= 1, got {weight!r}")
         w = int(weight)
         sites = np.asarray(sites, dtype=np.int64)
-        n_h = self.shape[1]
-        if "omega" in self.cur:
-            up = self._geom.omega2_updates(sites)
-            if up is None:          # the band touches itself: the flood fill decides
-                f = band_omega2_flood(self.scene, sites).astype(np.int64)
-                self._add_dense_omega(w * f)
+        for f, obs in self._obs.items():
+            up = obs.band_updates(self._geom, sites)
+            if up is None:          # e.g. omega of a band that touches itself: the flood fill
+                obs.add_dense(self._cur_dense(f), w * obs.band_field(self.scene, sites))
             else:
                 pos, val = up
-                self._add_updates("omega", pos, w * val)
-        if "occurrence" in self.cur:
-            self._add_updates("occurrence", sites[:, 0] * n_h + sites[:, 1],
-                              np.full(len(sites), w, dtype=np.int64))
+                self._add_updates(f, pos, w * val)
         self._cur_weight += w
 
-    def _add_dense_omega(self, arr) -> None:
-        D = self._cur_dense("omega")
-        D[:-1] += arr
-        D[1:] -= arr
-
     def add(self, name: str, where, value) -> None:
-        """Add ``value`` at ``where`` (an index expression) to the occurrence field (dense)."""
-        if name == "omega":
-            raise ValueError("omega is added per band (add_band) or as a whole field (add_field)")
+        """Add ``value`` at ``where`` (an index expression) to a field held as it is read (dense)."""
+        if self._obs[name].difference:
+            raise ValueError(f"{name} is added per band (add_band) or as a whole field "
+                             "(add_field)")
         self._cur_dense(name)[where] += value
 
     def add_field(self, name: str, arr) -> None:
         """Add a whole field (``O(lattice)``; :meth:`add_band` is the fast way)."""
-        arr = np.asarray(arr, dtype=np.int64)
-        if name == "omega":
-            self._add_dense_omega(arr)
-        else:
-            self._cur_dense(name)[...] += arr
+        self._obs[name].add_dense(self._cur_dense(name), np.asarray(arr, dtype=np.int64))
 
     def close_band(self) -> None:
         """End the current band (after its :meth:`add_band` calls)."""
@@ -235,10 +219,7 @@ class BlockAccumulator:
 
     # --- reading --------------------------------------------------------------------
     def _field(self, f, block) -> np.ndarray:
-        block = self._dense(f, block)
-        if f == "omega":
-            return np.cumsum(block, axis=0)[:-1]
-        return block
+        return self._obs[f].to_field(self._dense(f, block))
 
     @property
     def fallback_fraction(self) -> float:
@@ -304,7 +285,4 @@ class BlockAccumulator:
         return acc
 
     def _internal(self, f, arr) -> np.ndarray:
-        arr = np.asarray(arr, dtype=np.int64)
-        if f == "omega":
-            return np.diff(arr, axis=0, prepend=0, append=0) if arr.size else self._zeros(f)
-        return arr.copy()
+        return self._obs[f].from_field(arr, self.shape)

@@ -436,3 +436,34 @@ def test_blocks_held_as_updates_equal_dense_blocks(max_blocks, dense_at):
     m1, a1 = fast.state()
     m2, a2 = dense.state()
     assert m1 == m2 and all(np.array_equal(a1[k], a2[k]) for k in a2)
+
+
+def test_registry_holds_the_default_set_and_a_band_length_series():
+    """Each observable is registered once; "lengths" records the sites of each band."""
+    from shearzone_graph import Scene, simulate
+    from shearzone_graph.observables import DEFAULT_OBSERVE, REGISTRY
+
+    assert DEFAULT_OBSERVE == ("omega", "occurrence", "ends", "costs")
+    assert [REGISTRY[n].kind for n in DEFAULT_OBSERVE] == ["field", "field", "series", "series"]
+    sc = Scene(split_radius=8, fill_height=5, disorder=0.5)
+    plain = simulate(sc, 40, rng=3)
+    more = simulate(sc, 40, rng=3, observe=DEFAULT_OBSERVE + ("lengths",))
+    assert plain.per_band == {}
+    lengths = more.per_band["lengths"]
+    assert lengths.shape == (40,) and lengths.dtype == np.int64 and (lengths >= 2).all()
+    np.testing.assert_array_equal(more.omega, plain.omega)
+    np.testing.assert_array_equal(more.costs, plain.costs)
+    assert more.to_dict()["per_band"]["lengths"] == lengths.tolist()
+
+
+def test_band_length_series_is_each_bands_sites_and_survives_a_checkpoint():
+    from shearzone_graph import Scene
+    from shearzone_graph.state import BandState
+    from shearzone_graph.step import step
+
+    st = BandState.new(Scene(split_radius=8, fill_height=5, disorder=0.5), seed=2,
+                       observe=("omega", "lengths"))
+    sizes = [len(step(st).sites) for _ in range(10)]
+    assert st.series["length"] == sizes
+    back = BandState.from_checkpoint(*st.checkpoint())
+    assert back.series["length"] == sizes and back.observe == ("omega", "lengths")
