@@ -121,7 +121,9 @@ def main(argv=None) -> int:
         import atexit
 
         atexit.register(_exit.leave_after_interrupt)   # first registered, so run last
-    _exit.install_signal_handlers(announce=False)    # guarded() below says when it is ready
+    # guarded() below says when it is ready; the console script defers an interrupt that
+    # lands inside an import to the import's end
+    _exit.install_signal_handlers(announce=False, defer=owns_process)
     if owns_process:
         # an ASCII-only terminal or PYTHONIOENCODING=ascii: what cannot be encoded is escaped,
         # not a UnicodeEncodeError after the work is done

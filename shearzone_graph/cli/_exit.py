@@ -50,8 +50,51 @@ def record_interrupt(status: int) -> None:
     stopping, interrupt_status = True, status
 
 
-def _terminated(signum, frame):
+#: Imports running in the main thread, and the signals that arrived during them.
+_importing = 0
+_deferred: list = []
+
+
+def _interrupt(signum: int):
+    _deferred.clear()
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Interrupted(signum)
+
+
+def _terminated(signum, frame):
+    """SIGTERM's (and Ctrl-C's) handler: unwind now, or as soon as an import is done.
+
+    An exception raised inside an import can leave a compiled module half made (numpy then
+    refuses to load again: "cannot load module more than once per process"), and some
+    libraries turn it into an ``ImportError`` that an optional import swallows, so the
+    interrupt would be lost. Inside an import the signal waits for its end.
+    """
+    if _importing:
+        _deferred.append(signum)
+        return
+    _interrupt(signum)
+
+
+def _deferring_import(original):
+    import threading
+
+    main = threading.main_thread()
+
+    def __import__(name, globals=None, locals=None, fromlist=(), level=0):
+        global _importing
+        if threading.current_thread() is not main:
+            return original(name, globals, locals, fromlist, level)
+        _importing += 1
+        try:
+            return original(name, globals, locals, fromlist, level)
+        finally:
+            _importing -= 1
+            if not _importing and _deferred:
+                _interrupt(_deferred[0])
+
+    __import__.defers_interrupts = True
+    return __import__
 
 
 def _resend(signum: int) -> None:
@@ -88,19 +131,32 @@ def unraisable(hook):
     return on_unraisable
 
 
-def install_signal_handlers(announce: bool = True) -> None:
+def install_signal_handlers(announce: bool = True, defer: bool = False) -> None:
     """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
     stopped and stores closed; runs already committed stay committed.
 
     With ``announce``, the caller's ready file (``SHEARZONE_READY_FILE``) is created last;
     only :func:`~shearzone_graph.cli.kit.guarded` announces, from inside its ``try``, so a
-    signal that arrives as the file appears still gets the one line."""
+    signal that arrives as the file appears still gets the one line.
+
+    With ``defer`` (a process that is the command: the console script, a tool started
+    by ``shearzone validate``/``bench``), Ctrl-C and SIGTERM that arrive during an import
+    act when it is done (:func:`_terminated`); ``main()`` called from Python leaves the
+    caller's imports and Ctrl-C alone."""
     try:
         signal.signal(signal.SIGTERM, _terminated)
-        if signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
+        if defer and signal.getsignal(signal.SIGINT) in (signal.SIG_DFL,
+                                                          signal.default_int_handler):
+            signal.signal(signal.SIGINT, _terminated)
+        elif signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
             signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread (embedded use): leave the handlers alone
         pass
+    if defer:
+        import builtins
+
+        if not getattr(builtins.__import__, "defers_interrupts", False):
+            builtins.__import__ = _deferring_import(builtins.__import__)
     if not getattr(sys.unraisablehook, "wraps_interrupts", False):
         sys.unraisablehook = unraisable(sys.unraisablehook)
     ready = os.environ.get(READY_ENV) if announce else None

@@ -274,7 +274,7 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     try:
         # inside the try: a signal that lands while the handlers are (re)installed, just
         # after a caller's ready file appeared, still gets the one line
-        _exit.install_signal_handlers()
+        _exit.install_signal_handlers(defer=bool(os.environ.get(PROG_ENV)))
         status = int(fn() or 0)
         if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
             sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line

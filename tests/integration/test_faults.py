@@ -452,3 +452,27 @@ def test_an_interrupted_run_writes_its_checkpoint_and_continues(tmp_path):
     done = subprocess.run(more, env=ENV, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert f"{held + 20} bands" in done.stdout
+
+
+def test_an_interrupt_inside_an_import_acts_when_the_import_is_done(tmp_path):
+    """A signal that lands in an import left numpy half loaded ("cannot load module more than
+    once per process": a traceback) or was turned into an ImportError that an optional
+    import swallowed (the run went on): the console script now lets the import finish."""
+    (tmp_path / "slow_module.py").write_text(
+        "import os, signal, time\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "time.sleep(0.05)\n"
+        "DONE = True\n")
+    script = (
+        "import sys\n"
+        "from shearzone_graph.cli import _exit\n"
+        "_exit.install_signal_handlers(announce=False, defer=True)\n"
+        "try:\n"
+        "    import slow_module\n"
+        "except _exit.Interrupted as exc:\n"
+        "    print('interrupted after the import:', sys.modules['slow_module'].DONE, exc.signum)\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=60,
+                          env={**ENV, "PYTHONPATH": f"{tmp_path}{os.pathsep}{ENV['PYTHONPATH']}"})
+    assert proc.stdout == f"interrupted after the import: True {int(signal.SIGTERM)}\n", \
+        proc.stdout + proc.stderr
