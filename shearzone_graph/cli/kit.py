@@ -250,6 +250,15 @@ def user_errors() -> tuple[type[BaseException], ...]:
     return (InputError, ConfigError, StoreError, ExecutorError, LatticeTooLarge)
 
 
+def _started_as_a_tool() -> bool:
+    """Whether this process is a tool that ``shearzone validate``/``bench`` started: it is
+    then the command, and defers an interrupt inside an import (``main()`` of a tool called
+    from Python, a test's, leaves the caller's Ctrl-C and imports alone)."""
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    return bool(os.environ.get(PROG_ENV)) and spec is not None and \
+        spec.name.split(".")[0] in ("validation", "benchmarks")
+
+
 def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     """Run ``fn()`` as a command named ``prog``: its exit status, or one line on stderr.
 
@@ -274,7 +283,7 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     try:
         # inside the try: a signal that lands while the handlers are (re)installed, just
         # after a caller's ready file appeared, still gets the one line
-        _exit.install_signal_handlers(defer=bool(os.environ.get(PROG_ENV)))
+        _exit.install_signal_handlers(defer=_started_as_a_tool())
         status = int(fn() or 0)
         if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
             sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line
