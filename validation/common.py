@@ -65,7 +65,18 @@ ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validat
 # K_SIGMA total errors of it, where the total error combines the statistical error with the
 # systematic errors measured for that claim (finite size, fit range, scaling exponent, ...).
 K_SIGMA = 2.0
-GRADES = ("reproduced", "differs", "not tested")
+GRADES = ("reproduced", "differs", "not decisive", "not tested")
+# A claim must be able to fail. It is "not decisive", never "reproduced", when
+# * it names an obvious alternative (beta = 1/2 against the paper's 2/3; k = 2/3, no break,
+#   against "the collapse breaks") and that alternative lies within the claim's window, the
+#   K_SIGMA total errors that grade it: had the alternative been measured, the claim would
+#   have been graded the same (an equality: |alternative - paper| <= K_SIGMA x total; a claim
+#   of a difference from the alternative: |ours - alternative| <= K_SIGMA x total), or
+# * one of its systematic errors is unknown (NaN): its window is unknown, and the statistical
+#   error alone never makes a claim reproduced, or
+# * the entry names a reason (an exponent through two sizes has no degree of freedom and no
+#   size-range systematic).
+# The claim's detail says which alternative, or which systematic, and why.
 # A claim decided by a fit carries that fit's FitQuality (chi^2, dof, p). A fit that its own
 # chi^2 rejects (p < shearzone_graph.fits.P_REJECT = 0.05) has its statistical error scaled by
 # sqrt(chi^2/dof) before grading, and the claim says "scaled". A rejected fit can take a
@@ -77,11 +88,38 @@ GRADES = ("reproduced", "differs", "not tested")
 def total_error(stat: float, systematics: dict | None = None) -> float:
     """Quadrature sum of the statistical error and every measured systematic error.
 
-    A non-finite systematic is left out (it shows in the claim's detail as ``nan``); a
+    A non-finite systematic is left out of the sum (it shows in the claim's detail as
+    ``nan``, and :func:`grade` makes the claim "not decisive": its window is unknown); a
     non-finite statistical error makes the total non-finite.
     """
     parts = [stat] + [abs(v) for v in (systematics or {}).values() if np.isfinite(v)]
     return float(np.sqrt(np.sum(np.square(parts))))
+
+
+def unknown_systematics(systematics: dict | None) -> list[str]:
+    """Names of the systematic errors that are not finite (not measured)."""
+    return [k for k, v in (systematics or {}).items() if v is None or not np.isfinite(v)]
+
+
+def _alt_text(name: str, value: float) -> str:
+    return f"{name} = {value:.4g}" if name else f"{value:.4g}"
+
+
+def _undecided(verdict: str, systematics: dict, reasons: list[str]) -> tuple[str, str]:
+    """The verdict after the rule of decisiveness (beside ``GRADES``) and its phrase.
+
+    ``reasons`` are the entry's and the alternatives' reasons; an unknown systematic adds
+    one. A "differs" of an equality stays "differs" unless a systematic is unknown (a larger
+    error could bring it within the window); the caller passes only the reasons that apply.
+    """
+    unknown = unknown_systematics(systematics)
+    if unknown:
+        reasons = [f"systematic unknown ({', '.join(unknown)} is nan): the window is unknown, "
+                   "and the statistical error alone cannot decide the claim"] + list(reasons)
+        return "not decisive", "not decisive: " + "; ".join(reasons)
+    if reasons and verdict == "reproduced":
+        return "not decisive", "not decisive: " + "; ".join(reasons)
+    return verdict, ""
 
 
 @dataclass
@@ -149,14 +187,18 @@ def _judge(stat: float, stat0: float, systematics: dict, fit: FitQuality | None,
 
 
 def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict | None = None,
-          detail: str = "", paper_label=None, fit: FitQuality | None = None, **kw) -> Claim:
+          detail: str = "", paper_label=None, fit: FitQuality | None = None,
+          alternatives: dict | None = None, undecided: str = "", **kw) -> Claim:
     """Grade ``ours`` against the published ``paper`` value.
 
     ``reproduced`` if ``|ours - paper| <= K_SIGMA * total``, ``differs`` otherwise (the
     detail gives the difference and its significance), ``not tested`` if there is no
     finite number or no finite error to judge it with. ``fit``: the quality of the fit
     that gives ``ours``; a rejected one has ``stat`` scaled, and cannot by that scaling
-    make the claim reproduced (the rule beside ``K_SIGMA``).
+    make the claim reproduced (the rule beside ``K_SIGMA``). ``alternatives``: ``{name:
+    value}`` of the obvious alternatives; a claim whose window ``paper +- K_SIGMA x total``
+    holds one is "not decisive", as is one with an unknown (NaN) systematic or an
+    ``undecided`` reason (the rule beside ``GRADES``).
     """
     systematics = dict(systematics or {})
     stat0 = float(stat)
@@ -175,20 +217,27 @@ def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict 
         lambda s: s <= K_SIGMA)
     text = (f"difference {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat {stat:.2g}"
             f"{_syst_text(systematics)})")
+    lo, hi = paper - K_SIGMA * tot, paper + K_SIGMA * tot
+    reasons = [f"the alternative {_alt_text(n, v)} lies within the window paper +- "
+               f"{K_SIGMA:g} x total = [{lo:.4g}, {hi:.4g}]: the claim cannot exclude it"
+               for n, v in (alternatives or {}).items() if lo <= v <= hi]
+    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []))
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
-                 detail="; ".join(t for t in (text, fit_text, note, detail) if t),
+                 detail="; ".join(t for t in (why, text, fit_text, note, detail) if t),
                  systematics=systematics, total_err=tot, difference=d, significance=sig,
                  fit=fit_rec, **kw)
 
 
 def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
                   systematics: dict | None = None, detail: str = "", below: bool = False,
-                  paper_label=None, fit: FitQuality | None = None, **kw) -> Claim:
+                  paper_label=None, fit: FitQuality | None = None, undecided: str = "",
+                  **kw) -> Claim:
     """Grade a one-sided claim: ``ours > threshold`` (``below``: ``ours < threshold``).
 
     ``reproduced`` only if ours lies more than ``K_SIGMA`` total errors on the claimed
-    side; an effect that is not resolved, or has the wrong sign, ``differs``. ``fit`` as
-    in :func:`grade`.
+    side; an effect that is not resolved, or has the wrong sign, ``differs``. ``fit``,
+    ``undecided`` and an unknown systematic as in :func:`grade`. (A claim that ours differs
+    from an alternative value is :func:`grade_apart`.)
     """
     systematics = dict(systematics or {})
     stat0 = float(stat)
@@ -208,8 +257,53 @@ def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
         lambda s: s > K_SIGMA)
     text = (f"{'below' if below else 'above'} the threshold by {d:+.3g} = {sig:+.1f} total "
             f"errors (total {tot:.2g}: stat {stat:.2g}{_syst_text(systematics)})")
+    verdict, why = _undecided(verdict, systematics, [undecided] if undecided else [])
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
-                 detail="; ".join(t for t in (text, fit_text, note, detail) if t),
+                 detail="; ".join(t for t in (why, text, fit_text, note, detail) if t),
+                 systematics=systematics, total_err=tot, difference=d, significance=sig,
+                 fit=fit_rec, **kw)
+
+
+def grade_apart(claim: str, ours: float, stat: float, alternative: float, name: str = "",
+                systematics: dict | None = None, detail: str = "", paper_label=None,
+                fit: FitQuality | None = None, undecided: str = "", **kw) -> Claim:
+    """Grade a claim that ``ours`` differs from the ``alternative`` (``name`` says what it
+    stands for, e.g. "k = 2/3 (no break)").
+
+    ``reproduced`` if ``|ours - alternative| > K_SIGMA * total`` (under the scaled and the
+    unscaled error of a rejected fit, as in :func:`grade`); otherwise the alternative lies
+    within the window ``ours +- K_SIGMA x total`` and the claim is "not decisive": the data
+    do not exclude the alternative, and a difference smaller than the window is not
+    resolved (the claim names no size of the difference that could contradict it).
+    ``difference`` is ``ours - alternative``, ``significance`` its size in total errors.
+    """
+    systematics = dict(systematics or {})
+    stat0 = float(stat)
+    stat, fit_rec, fit_text = _fit_record(stat0, fit)
+    tot = total_error(stat, systematics)
+    label = paper_label if paper_label is not None else f"!= {alternative:.4g}"
+    tol = f"|ours - {alternative:.4g}| > {K_SIGMA:g} x total error"
+    if not (np.isfinite(ours) and np.isfinite(tot)):
+        return Claim(claim, label, float(ours), float(stat), tol, "not tested",
+                     detail="; ".join(t for t in (detail, fit_text) if t),
+                     systematics=systematics, fit=fit_rec, **kw)
+    d = float(ours - alternative)
+    tot, sig, verdict, note = _judge(
+        stat, stat0, systematics, fit,
+        lambda t: abs(d) / t if t > 0 else (0.0 if d == 0 else float("inf")),
+        lambda s: s > K_SIGMA)
+    reasons = []
+    if verdict != "reproduced":
+        lo, hi = ours - K_SIGMA * tot, ours + K_SIGMA * tot
+        reasons.append(f"the alternative {_alt_text(name, alternative)} lies within the window "
+                       f"ours +- {K_SIGMA:g} x total = [{lo:.4g}, {hi:.4g}]: the data do not "
+                       "exclude it")
+        verdict = "reproduced"   # the reasons below make it not decisive
+    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []))
+    text = (f"ours - alternative {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat "
+            f"{stat:.2g}{_syst_text(systematics)})")
+    return Claim(claim, label, float(ours), float(stat), tol, verdict,
+                 detail="; ".join(t for t in (why, text, fit_text, note, detail) if t),
                  systematics=systematics, total_err=tot, difference=d, significance=sig,
                  fit=fit_rec, **kw)
 

@@ -20,7 +20,8 @@ from shearzone_graph import Scene
 from shearzone_graph.fits import FitQuality, fit_quality
 
 from . import continuum_table
-from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_exceeds,
+from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_apart,
+                     grade_exceeds,
                      not_tested, pd)
 
 
@@ -347,6 +348,10 @@ FIG3 = {"quick": dict(sets=((0.43, (20, 40)), (0.0, (40,))), ratios=(0.2, 0.35, 
 # whose spread is the fit-range systematic.
 BETA_RANGE = (0.0, 0.5)
 BETA_ALTERNATIVES = ((0.0, 0.4), (0.2, 0.5))
+# the obvious alternative to the paper's beta = 2/3: a diffusive width, W ~ H^(1/2)
+BETA_ALTERNATIVE = {"beta (diffusive width)": 0.5}
+# the alternative to "the collapse breaks" and "W_c deviates from R_s^(2/3)": no break
+NO_BREAK = "k = 2/3 (no break)"
 
 
 def fig3_build(form):
@@ -391,7 +396,7 @@ def fig3_analyse(form, table, arrays, outdir):
                          fit_range=syst, **_quality_cols(bq)))
         claims.append(grade(f"Fig. 3: W ~ H^beta, beta close to 2/3 (alpha={a:g}, R_s={rs}, "
                             f"H/R_s <= {BETA_RANGE[1]:g})", b, be, 2 / 3,
-                            {"fit range": syst}, fit=bq))
+                            {"fit range": syst}, fit=bq, alternatives=BETA_ALTERNATIVE))
     # collapse of W/R_s^(2/3) at alpha = 0.43: W ~ R_s^k at fixed H/R_s, k = 2/3 if it collapses
     col = t[(t["disorder"] == 0.43) & (t["surface_status"] == "ok")]
     ks, quality = [], {}
@@ -433,11 +438,12 @@ def fig3_analyse(form, table, arrays, outdir):
                             + f"; size range: k without the smallest R_s; the two largest "
                             f"sizes only (R_s = {largest}): k = {kl_bar:.3f}+-{kl_err:.3f}"))
         for r in K[K["x"] > 0.6 + 1e-9].itertuples():
-            claims.append(grade_exceeds(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
-                                        f"H/R_s={r.x:g} differs from 2/3", abs(r.k - 2 / 3),
-                                        r.k_err_unscaled, 0.0, {"size range": r.fit_range},
-                                        fit=quality[r.x],
-                                        detail=f"k = {r.k:.3f}; ours is |k - 2/3|"))
+            claims.append(grade_apart(f"Fig. 3: the collapse breaks near H/R_s = 0.7: k at "
+                                      f"H/R_s={r.x:g} differs from 2/3", r.k,
+                                      r.k_err_unscaled, 2 / 3, NO_BREAK,
+                                      {"size range": r.fit_range}, fit=quality[r.x],
+                                      detail=f"ours is k, graded on |k - 2/3| > {K_SIGMA:g} x "
+                                      "total error"))
     # alpha = 0 wider than alpha = 0.43 at the same R_s
     for rs in sorted(set(t[t["disorder"] == 0.0]["split_radius"])
                      & set(t[t["disorder"] == 0.43]["split_radius"])):
@@ -566,19 +572,22 @@ def fig4_analyse(form, table, arrays, outdir):
         wc.append(dict(x=x, k=k, k_err=ke * kq.scale, **_quality_cols(kq)))
         fr = {"size range": abs(k2 - k) if np.isfinite(k2) else np.nan}
         how = "weighted fit of ln W_c on ln R_s; size range: without the smallest R_s"
+        two = ("two sizes: the line through them has no degree of freedom and no size-range "
+               "systematic" if sub["split_radius"].nunique() == 2 else "")
         if near:
             gaps = ", ".join(f"R_s={int(r.split_radius)}: {_gap_over_width(r._asdict()):.2f}"
                              for r in sub.itertuples())
-            claims.append(grade_exceeds(f"Fig. 4: near the transition W_c deviates from "
-                                        f"R_s^(2/3): H/R_s={x:g} (R_s = {sizes})",
-                                        abs(k - 2 / 3), ke, 0.0, fr, fit=kq,
-                                        detail=f"k = {k:.3f}; ours is |k - 2/3|; {how}; "
+            claims.append(grade_apart(f"Fig. 4: near the transition W_c deviates from "
+                                      f"R_s^(2/3): H/R_s={x:g} (R_s = {sizes})",
+                                      k, ke, 2 / 3, NO_BREAK, fr, fit=kq, undecided=two,
+                                      detail=f"ours is k, graded on |k - 2/3| > {K_SIGMA:g} x "
+                                        f"total error; {how}; "
                                         "axis fits at the boundary included (status: "
                                         + ", ".join(sorted(set(sub["axis_status"])))
                                         + f"); (H - h_top)/W_c: {gaps}"))
         else:
             claims.append(grade(f"Fig. 4: W_c ~ R_s^(2/3) at H/R_s={x:g} (R_s = {sizes})", k, ke,
-                                2 / 3, fr, detail=how, fit=kq))
+                                2 / 3, fr, detail=how, fit=kq, undecided=two))
     cont = continuum_table.curves()
     cont = cont[cont["H_over_Rs"] >= 0.75]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))

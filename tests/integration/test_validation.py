@@ -22,7 +22,8 @@ import pytest
 from shearzone_graph.store import ResultStore
 from validation import calibration
 from validation.__main__ import main
-from validation.common import GRADES, K_SIGMA, REGISTRY, grade, grade_exceeds, run_entry
+from validation.common import (GRADES, K_SIGMA, REGISTRY, grade, grade_apart, grade_exceeds,
+                               run_entry)
 from validation.regrade import DOCS_DATA, regrade
 from validation.report import claim_rows
 
@@ -170,6 +171,56 @@ def test_grade_rule_can_fail():
     assert grade_exceeds("x", 1.0, 1.0, 5.0, below=True).verdict == "reproduced"
     assert K_SIGMA == 2.0   # stated once, in docs/validation.md as well
     assert "within 2 total errors" in (ROOT / "docs" / "validation.md").read_text()
+
+
+def test_a_window_that_holds_the_alternative_is_not_decisive():
+    # beta = 0.66 +- 0.1 against 2/3: within the window, but so is 1/2 (2/3 - 0.2 < 1/2)
+    c = grade("x", 0.66, 0.1, 2 / 3, alternatives={"beta": 0.5})
+    assert c.verdict == "not decisive" and "beta = 0.5" in c.detail and "window" in c.detail
+    # the same number with a window that excludes 1/2 is reproduced
+    assert grade("x", 0.66, 0.05, 2 / 3, alternatives={"beta": 0.5}).verdict == "reproduced"
+    # a difference from the window stays one
+    assert grade("x", 0.9, 0.05, 2 / 3, alternatives={"beta": 0.5}).verdict == "differs"
+    # "breaks": |k - 2/3| > K_SIGMA total errors, not > 0
+    c = grade_apart("x", 0.735, 0.04, 2 / 3, "k = 2/3 (no break)")
+    assert c.verdict == "not decisive" and "k = 2/3 (no break)" in c.detail
+    assert math.isclose(c.difference, 0.735 - 2 / 3) and c.significance < K_SIGMA
+    assert grade_apart("x", 0.9, 0.04, 2 / 3).verdict == "reproduced"
+    assert grade_apart("x", 0.6, 0.01, 2 / 3).verdict == "reproduced"
+    assert grade_apart("x", float("nan"), 0.01, 2 / 3).verdict == "not tested"
+
+
+def test_an_unknown_systematic_is_never_dropped():
+    # on the statistical error alone this is reproduced (0.5 errors); the systematic is unknown
+    for c in (grade("x", 1.0 + 5e-4, 1e-3, 1.0, {"size range": float("nan")}),
+              grade_exceeds("x", 10.0, 1.0, 0.0, {"size range": float("nan")}),
+              grade_apart("x", 10.0, 1.0, 0.0, systematics={"size range": float("nan")})):
+        assert c.verdict == "not decisive" and "systematic unknown (size range" in c.detail
+    c = grade("x", 1.0, 1e-3, 1.0, undecided="two sizes: no degree of freedom")
+    assert c.verdict == "not decisive" and "two sizes" in c.detail
+    assert "not decisive" in GRADES
+
+
+def test_committed_claims_cannot_pass_with_the_alternative_in_their_window():
+    """No committed claim is reproduced with the obvious alternative inside its window, or with
+    an unknown systematic."""
+    fig3 = json.loads((DOCS_DATA / "fig3.json").read_text())
+    fig4 = json.loads((DOCS_DATA / "fig4.json").read_text())
+    betas = [c for c in fig3["claims"] if "beta close to 2/3" in c["claim"]]
+    assert betas
+    for c in betas:
+        inside = abs(0.5 - 2 / 3) <= K_SIGMA * c["total_err"]
+        assert c["verdict"] in (("not decisive", "differs") if inside else
+                                ("reproduced", "differs")), c["claim"]
+    assert any(c["verdict"] == "not decisive" for c in betas)
+    for c in fig3["claims"] + fig4["claims"]:
+        if "breaks near" in c["claim"] or "W_c deviates" in c["claim"]:
+            reproduced = abs(c["ours"] - 2 / 3) > K_SIGMA * c["total_err"]
+            assert c["verdict"] == ("reproduced" if reproduced else "not decisive"), c["claim"]
+        if any(v is None for v in c["systematics"].values()):
+            assert c["verdict"] == "not decisive", c["claim"]
+    two = next(c for c in fig4["claims"] if "W_c ~ R_s^(2/3) at H/R_s=2 " in c["claim"])
+    assert two["verdict"] == "not decisive" and "two sizes" in two["detail"]
 
 
 def test_a_rejected_fit_scales_its_error_and_cannot_give_a_reproduced():
