@@ -538,7 +538,12 @@ def fig4_analyse(form, table, arrays, outdir):
                                         0.0, syst, detail=detail + "; ours is |h_top/R_s - "
                                         f"continuum| (signed: {_f(row['htop_over_Rs']) - c:+.4f}); "
                                         f"(H - h_top)/W_c = {_gap_over_width(row):.2f}, "
-                                        f"m = {_f(row['m']):.3f}"))
+                                        f"m = {_f(row['m']):.3f}",
+                                        undecided="" if row["axis_status"] == "ok" else
+                                        f"the axis fit ends at the boundary (status "
+                                        f"{row['axis_status']}, m = {_f(row['m']):.2f}): h_top "
+                                        "is where the fit stops, so its distance from the "
+                                        "continuum is not a measured deviation"))
         elif x > FIG4_ABOVE:
             claims.append(grade_exceeds(f"Fig. 4: h_top/R_s lies above the continuum at "
                                         f"H/R_s={x:g} (R_s={int(row['split_radius'])})",

@@ -221,6 +221,9 @@ def test_committed_claims_cannot_pass_with_the_alternative_in_their_window():
             assert c["verdict"] == "not decisive", c["claim"]
     two = next(c for c in fig4["claims"] if "W_c ~ R_s^(2/3) at H/R_s=2 " in c["claim"])
     assert two["verdict"] == "not decisive" and "two sizes" in two["detail"]
+    near = next(c for c in fig4["claims"] if "near the transition h_top" in c["claim"])
+    assert "status ok" in near["detail"] or (near["verdict"] == "not decisive"
+                                             and "ends at the boundary" in near["detail"])
 
 
 def test_a_rejected_fit_scales_its_error_and_cannot_give_a_reproduced():
