@@ -24,6 +24,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from hashlib import sha256
+from typing import Callable
 
 import numpy as np
 
@@ -144,7 +145,8 @@ class SweepReport:
 
 def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
               executor: Executor | None = None,
-              progress: bool | None = None, source: str | None = None) -> SweepReport:
+              progress: bool | None = None, source: str | None = None,
+              on_stored: Callable[[RunSpec], None] | None = None) -> SweepReport:
     """Run every planned run that ``store`` does not hold yet; store each as it finishes.
 
     Parameters
@@ -159,6 +161,8 @@ def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
         A tqdm bar over runs; None shows it only when stderr is a terminal.
     source : str, optional
         Recorded in each run's stored configuration (the grid file).
+    on_stored : callable, optional
+        Called with each run's spec right after the run is stored (in this process).
 
     Returns
     -------
@@ -210,6 +214,8 @@ def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
                 store.put(key, result, cfg, wall_seconds=wall, values=spec.values)
                 report.done += 1
                 log.info("stored %s (%.1f s)", spec.describe(), wall)
+                if on_stored is not None:
+                    on_stored(spec)
             if bar is not None:
                 bar.update(1)
     finally:

@@ -618,11 +618,16 @@ def fig4_analyse(form, table, arrays, outdir):
 # --------------------------------------------------------------------------- Fig. 5
 FIG5 = {"quick": dict(rss=(10, 15, 20), ratios=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0), bands=200,
                       replicas=1),
-        "full": dict(rss=(15, 35, 75, 150, 300), ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
-                                                    0.9, 0.95, 1.0, 1.1), bands=None,
-                     extra=((600, (0.6, 0.65, 0.7, 0.725, 0.75, 0.8, 0.85)),
-                            # the transition's width at 600 is 0.028: five points across it
-                            (1200, (0.71, 0.73, 0.74, 0.75, 0.76))), replicas=1)}
+        "full": dict(rss=(15, 35, 75, 90, 150, 300),
+                     ratios=(0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0, 1.1),
+                     bands=None,
+                     # the transition's width is 0.028 at R_s = 600 and 1200: points 0.01
+                     # apart across it, and one on each plateau
+                     extra=((600, (0.7, 0.71, 0.72, 0.725, 0.73, 0.74, 0.75, 0.76, 0.8)),
+                            (1200, (0.71, 0.72, 0.73, 0.74, 0.75, 0.76))),
+                     # independent replicas from this R_s on (their spread is the error):
+                     # single runs there are shorter than their own slow relaxation needs
+                     replicas=1, replicas_from=(300, 4))}
 # the finite-size fit uses sizes from this R_s on as its alternative (size-range systematic)
 FIG5_MIN_RS_ALT = 75
 # bootstrap replicates of the per-size fits (each replicate refits every size)
@@ -633,8 +638,11 @@ def fig5_build(form):
     g = FIG5[form]
     pts = [(rs, x) for rs in g["rss"] for x in g["ratios"]]
     pts += [(rs, x) for rs, xs in g.get("extra", ()) for x in xs]
+    big, reps = g.get("replicas_from", (np.inf, g["replicas"]))
     return unique_points([Point(rounded_scene(rs, x, 0.0), g["bands"] or full_bands(rs),
-                                observe=("omega",), replicas=g["replicas"]) for rs, x in pts])
+                                observe=("omega",),
+                                replicas=reps if rs >= big else g["replicas"])
+                          for rs, x in pts])
 
 
 def _mstep(x, xc, d):
