@@ -46,6 +46,25 @@ def transition() -> SimpleNamespace:
     return SimpleNamespace(**json.loads(TRANSITION.read_text()))
 
 
+LATTICE_BIAS = Path(__file__).resolve().parents[1] / "docs" / "figures" / "continuum" / \
+    "lattice_bias.csv"
+
+
+def lattice_switch(stencil: int = 8) -> tuple[float, int]:
+    """The alpha = 1 lattice's own switch H/R_s at the largest R_s measured, and that R_s.
+
+    From the committed ``docs/figures/continuum/lattice_bias.csv``
+    (``python -m validation.lattice_bias``): the midpoint between the last open and the
+    first closed integer H, over R_s.
+    """
+    t = pd.read_csv(LATTICE_BIAS)
+    t = t[(t["quantity"] == "switch") & (t["stencil"] == stencil)]
+    if t.empty:
+        raise KeyError(f"no stencil-{stencil} switch in {LATTICE_BIAS.name}")
+    row = t.sort_values("R_s").iloc[-1]
+    return float(row["lattice"]), int(row["R_s"])
+
+
 def curves() -> pd.DataFrame:
     """The committed table (columns as ``shearzone_graph.unger_curves`` returns them)."""
     return pd.read_csv(TABLE)

@@ -12,6 +12,7 @@ ensemble arrays for maps), so the committed CSV regrades every claim
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -22,7 +23,7 @@ from shearzone_graph.fits import FitQuality, fit_quality
 from . import continuum_table
 from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_apart,
                      grade_exceeds,
-                     not_tested, pd)
+                     not_tested, pd, total_error)
 
 
 def _agg() -> None:
@@ -732,6 +733,118 @@ def _x_inf(rsv, xc, nu_inv):
     return float(coef[0]), A @ coef
 
 
+#: The floor on m's error where m is compared (the per-size fit's weights use the same).
+M_ERR_FLOOR = 0.01
+
+
+def m_rises(table) -> pd.DataFrame:
+    """Each step of m between neighbouring H/R_s at one size, in combined errors.
+
+    ``z = (m[i+1] - m[i]) / sqrt(e_i^2 + e_{i+1}^2)`` with each error floored at
+    ``M_ERR_FLOOR``: positive where m rises with the filling, which the physics forbids
+    (a deeper layer closes the zone more often, never less).
+    """
+    rows = []
+    for rs, sub in table.groupby("split_radius"):
+        sub = sub.sort_values("x")
+        x, m = sub["x"].to_numpy(float), sub["m"].to_numpy(float)
+        e = np.maximum(sub["m_err"].fillna(0).to_numpy(float), M_ERR_FLOOR)
+        for i in range(len(x) - 1):
+            rows.append(dict(split_radius=int(rs), x_from=x[i], x_to=x[i + 1],
+                             rise=float(m[i + 1] - m[i]),
+                             z=float((m[i + 1] - m[i]) / np.hypot(e[i], e[i + 1]))))
+    return pd.DataFrame(rows, columns=["split_radius", "x_from", "x_to", "rise", "z"])
+
+
+def _monotone_claim(rises) -> Claim:
+    worst = rises.loc[rises["z"].idxmax()] if len(rises) else None
+    z = float(worst["z"]) if worst is not None else float("nan")
+    verdict = "not tested" if worst is None else ("reproduced" if z <= K_SIGMA else "differs")
+    per = ", ".join(f"R_s={int(rs)}: {g['z'].max():+.1f}" for rs, g in
+                    rises.groupby("split_radius"))
+    detail = ("" if worst is None else
+              f"largest rise: R_s = {int(worst['split_radius'])}, H/R_s {worst['x_from']:.4g} -> "
+              f"{worst['x_to']:.4g}, m {worst['rise']:+.3f} = {z:+.1f} combined errors (floor "
+              f"{M_ERR_FLOOR:g}); largest step up per size: {per}")
+    return Claim("Fig. 5: m(H/R_s) falls at every size (no rise beyond the errors)",
+                 "falls", z, float("nan"),
+                 f"no step up beyond {K_SIGMA:g} combined errors", verdict, detail=detail,
+                 difference=z, significance=z)
+
+
+def _fss_subsets(rsv, xc, err, nu_inv) -> list[dict]:
+    """The finite-size fit over every subset of at least half the sizes (and 3)."""
+    n = len(rsv)
+    k0 = max(3, (n + 1) // 2)
+    out = []
+    for k in range(k0, n + 1):
+        for idx in itertools.combinations(range(n), k):
+            idx = list(idx)
+            x, pred = _x_inf(rsv[idx], xc[idx], nu_inv)
+            q = fit_quality(xc[idx] - pred, err[idx], 2)
+            out.append(dict(sizes=[int(r) for r in rsv[idx]], n_sizes=k, x_inf=x,
+                            chi2_dof=q.chi2_dof, p=q.p, rejected=bool(q.rejected)))
+    return out
+
+
+def _fss_decision(cands, stat, syst, tot, F) -> dict:
+    """Which candidate limits the data exclude, and what a decision would take.
+
+    A candidate is excluded when x_inf lies more than ``K_SIGMA`` total errors from it.
+    With two or more left, separating the closest two needs a total error of at most
+    their distance / (2 K_SIGMA) (a measurement at one of them then excludes the other
+    with room for its own scatter); the statistical error shrinks as 1/sqrt(bands), the
+    systematics (exponent, size subsets) do not.
+    """
+    left = [c for c in cands if not c["excluded"]]
+    out = dict(left=[c["name"] for c in left], decided=None, needed_total=None,
+               systematic_total=total_error(0.0, syst), bands_factor=None)
+    largest = int(F["split_radius"].max())
+    if len(left) == 1:
+        out["decided"] = left[0]["name"]
+        out["text"] = (f"decided at {K_SIGMA:g} total errors: x_c(inf) = {left[0]['x']:.4f} "
+                       f"({left[0]['name']}); every other candidate excluded")
+        return out
+    if not left:
+        out["text"] = (f"every candidate excluded at {K_SIGMA:g} total errors: x_c(inf) lies at "
+                       "none of them")
+        return out
+    pairs = [(abs(a["x"] - b["x"]), a, b) for i, a in enumerate(left) for b in left[i + 1:]]
+    sep, a, b = min(pairs, key=lambda t: t[0])
+    need = sep / (2 * K_SIGMA)
+    S = out["systematic_total"]
+    out["needed_total"] = need
+    txt = (f"not decided at {K_SIGMA:g} total errors: {len(left)} candidates left "
+           f"({', '.join(c['name'] for c in left)}); telling {a['name']} ({a['x']:.4f}) from "
+           f"{b['name']} ({b['x']:.4f}) needs a total error of at most {need:.4f} (now "
+           f"{tot:.4f}: stat {stat:.4f}, systematics {S:.4f})")
+    if S >= need:
+        txt += (": the systematics alone exceed it, so longer runs cannot decide; they shrink "
+                f"only with sizes beyond R_s = {largest} (the extrapolation's lever and the "
+                "exponent), each size's x_c to the error the larger sizes have now")
+    else:
+        f = (stat / np.sqrt(need ** 2 - S ** 2)) ** 2
+        out["bands_factor"] = float(f)
+        txt += (f": at the present sizes, about {f:.1f} times the bands at every point "
+                "(the statistical error falling as 1/sqrt(bands), the systematics fixed)")
+    out["text"] = txt
+    return out
+
+
+def _decision_claim(xinf, tot, cands, decision) -> Claim:
+    d = decision["decided"]
+    verdict = "not decisive" if d is None and decision["left"] else (
+        "reproduced" if d == "paper" else "differs")
+    detail = decision["text"] + "; " + ", ".join(
+        f"{c['name']} {c['x']:.4f}: {c['significance']:.1f} total errors"
+        + (" (excluded)" if c["excluded"] else "") for c in cands)
+    return Claim("Fig. 5: x_c(inf) at 0.735 (paper), not at the continuum switch, the continuum "
+                 "open family's end or the stencil-8 lattice's alpha = 1 switch",
+                 0.735, float(xinf), float(tot),
+                 f"each candidate excluded beyond {K_SIGMA:g} total errors; decided when one "
+                 "is left", verdict, detail=detail, total_err=float(tot))
+
+
 def fig5_analyse(form, table, arrays, outdir):
     g = FIG5[form]
     n_boot = FIG5_BOOT[form]
@@ -763,7 +876,8 @@ def fig5_analyse(form, table, arrays, outdir):
         good &= ok
     failed = int((~good).sum())
     B = B[good]                    # (replicates, sizes, 2)
-    claims = []
+    rises = m_rises(t)
+    claims = [_monotone_claim(rises)]
     # each size's errors: the bootstrap's spread, scaled by sqrt(chi2/dof) where the size's
     # own chi^2 rejects its erf (p < 0.05); the unscaled spread is kept beside them
     mq = {rs: _m_quality(*data[rs], fits[rs]) for rs in sizes}
@@ -775,7 +889,10 @@ def fig5_analyse(form, table, arrays, outdir):
                            chi2=mq[rs].chi2, **_quality_cols(mq[rs]))
                       for i, rs in enumerate(sizes)])
     boot_note = f"{len(B)} bootstrap replicates, {failed} with a failed fit dropped"
-    params = dict(g, fits=F.to_dict("records"), bootstrap=dict(replicates=len(B), failed=failed))
+    params = dict(g, fits=F.to_dict("records"), bootstrap=dict(replicates=len(B), failed=failed),
+                  monotone=dict(largest_z=float(rises["z"].max()) if len(rises) else None,
+                                steps_up_beyond=int((rises["z"] > K_SIGMA).sum()),
+                                steps=int(len(rises))))
     if len(F) >= 3 and len(B):
         rsv = F["split_radius"].to_numpy(float)
         lr = np.log(rsv)
@@ -806,45 +923,60 @@ def fig5_analyse(form, table, arrays, outdir):
         lo = _x_inf(rsv, xc, max(nu_inv - K_SIGMA * slope_err_scaled, 0.1))[0]
         hi = _x_inf(rsv, xc, nu_inv + K_SIGMA * slope_err_scaled)[0]
         s_exp = max(abs(lo - xinf), abs(hi - xinf)) / K_SIGMA
-        x_big = _x_inf(rsv[big], xc[big], nu_inv)[0] if big.sum() >= 3 else float("nan")
         x_one = _x_inf(rsv, xc, 1.0)[0]
-        syst = {"shift exponent": s_exp,
-                f"size range (R_s >= {FIG5_MIN_RS_ALT})": abs(x_big - xinf)}
+        # every subset of at least half the sizes (and 3), fitted with the same exponent:
+        # the spread of the subsets whose own fit is accepted is the size-range systematic
+        subs = _fss_subsets(rsv, xc, np.maximum(F["x_c_err"].to_numpy(), 1e-4), nu_inv)
+        ok_x = np.array([d["x_inf"] for d in subs if not d["rejected"]])
+        s_sub = float(ok_x.std()) if len(ok_x) >= 2 else float("nan")
+        syst = {"shift exponent": s_exp, "size subsets": s_sub}
         tr = continuum_table.transition()
+        lat, lat_rs = continuum_table.lattice_switch(8)
+        cand = (("paper", 0.735), ("continuum switch", tr.switch),
+                ("continuum open family vanishes", tr.open_vanishes),
+                (f"stencil-8 lattice switch at alpha = 1 (R_s = {lat_rs})", lat))
         c = grade("Fig. 5: transition point (H/R_s)_c from finite-size scaling", xinf, xinf_err,
-                  0.735, syst, detail="", fit=fq)
+                  0.735, syst, detail="", fit=fq, alternatives=dict(cand[1:]))
         tot = c.total_err
+        sub_txt = (f"{len(subs)} size subsets of >= {subs[0]['n_sizes'] if subs else 0} sizes, "
+                   f"{len(ok_x)} with an accepted fit: x_inf {ok_x.min():.4f} to "
+                   f"{ok_x.max():.4f} (systematic: their std)" if len(ok_x) else
+                   f"{len(subs)} size subsets, none with an accepted fit")
         c.detail += (f"; x_c(R_s) = x_inf + a R_s^(-{nu_inv:.2f}), chi2/dof = {fss_chi2:.2f} "
                      f"(with the unscaled per-size errors {fq_raw.chi2_dof:.2f}, p = "
                      f"{fq_raw.p:.2g}); "
                      f"exponent 1/nu +- {K_SIGMA:g} sigma gives {min(lo, hi):.4f} to "
                      f"{max(lo, hi):.4f} (systematic: that half-range / {K_SIGMA:g}); exponent 1 "
-                     f"gives {x_one:.4f}; R_s >= {FIG5_MIN_RS_ALT} only gives {x_big:.4f}; "
-                     f"against the continuum: open family vanishes {tr.open_vanishes:.4f} "
-                     f"({abs(xinf - tr.open_vanishes) / tot:.1f} total errors), switch "
-                     f"{tr.switch:.4f} ({abs(xinf - tr.switch) / tot:.1f}); per size: " +
+                     f"gives {x_one:.4f}; {sub_txt}; per size: " +
                      ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" + (" (scaled)" if sc else "")
                                for r, a, b, sc in zip(F["split_radius"], F["x_c"], F["x_c_err"],
                                                       F["scaled"])) + "; " + boot_note)
         claims.append(c)
-        # the three candidate limits, each in total errors of x_inf
-        cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot)
-                 for n, v in (("paper", 0.735), ("open family vanishes", tr.open_vanishes),
-                              ("switch", tr.switch))]
+        # the candidate limits, each in total errors of x_inf, and what would decide them
+        cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot,
+                      excluded=bool(abs(xinf - v) > K_SIGMA * tot)) for n, v in cand]
+        decision = _fss_decision(cands, xinf_err * fq.scale, syst, tot, F)
+        claims.append(_decision_claim(xinf, tot, cands, decision))
         params.update(width_law=dict(slope=slope, slope_err=slope_err_scaled,
                                      slope_err_unscaled=slope_err, **_quality_cols(wq)))
         params.update(fss=dict(nu_inv=nu_inv, x_inf=xinf, x_inf_err=xinf_err * fq.scale,
                                x_inf_err_unscaled=xinf_err, chi2_dof=fss_chi2, dof=fq.dof,
                                p=fq.p, scaled=fq.rejected, chi2_dof_unscaled_inputs=fq_raw.chi2_dof,
                                p_unscaled_inputs=fq_raw.p,
-                               exponent_range=[lo, hi], exponent_one=x_one, large_sizes=x_big,
-                               total_err=tot, candidates=cands))
+                               exponent_range=[lo, hi], exponent_one=x_one,
+                               subsets=subs, subsets_accepted=int(len(ok_x)),
+                               subsets_systematic=s_sub, total_err=tot, candidates=cands,
+                               decision=decision))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     xs = np.linspace(0.4, 1.2, 200)
-    for rs, (x, m, e) in data.items():
-        a1.errorbar(x, m, e, fmt="o", ms=4, capsize=2, label=f"R_s={rs}")
+    # one colour per size for its points and its curve, from a sequential palette by R_s
+    cmap = plt.get_cmap("viridis")
+    order = sorted(data)
+    colour = {rs: cmap(0.92 * i / max(len(order) - 1, 1)) for i, rs in enumerate(order)}
+    for rs, (x, m, e) in sorted(data.items()):
+        a1.errorbar(x, m, e, fmt="o", ms=4, capsize=2, color=colour[rs], label=f"R_s={rs}")
         if rs in fits:
-            a1.plot(xs, _mstep(xs, *fits[rs]), "-", lw=1)
+            a1.plot(xs, _mstep(xs, *fits[rs]), "-", lw=1, color=colour[rs])
     t_tr = continuum_table.transition()
     for v, ls in ((t_tr.switch, "-"), (t_tr.closed_appears, ":"), (t_tr.open_vanishes, ":")):
         a1.axvline(v, color="k", ls=ls, lw=0.8)

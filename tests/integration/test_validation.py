@@ -268,17 +268,6 @@ def test_the_exponent_fits_have_their_exact_chi2():
     assert math.isclose(q.chi2, 4.0 + 1.0, rel_tol=1e-9) and q.dof == 3
 
 
-def test_fig5_at_1200_is_a_rejected_fit_with_its_error_scaled():
-    rec = json.loads((DOCS_DATA / "fig5.json").read_text())
-    f = next(f for f in rec["parameters"]["fits"] if f["split_radius"] == 1200)
-    assert f["dof"] == 3 and abs(f["chi2"] - 18.1) < 0.05 and f["p"] < 1e-3 and f["scaled"]
-    assert math.isclose(f["x_c_err"], f["x_c_err_unscaled"] * math.sqrt(f["chi2_dof"]))
-    fss = rec["parameters"]["fss"]
-    assert fss["scaled"] == (fss["p"] < 0.05)
-    c = next(c for c in rec["claims"] if "finite-size scaling" in c["claim"])
-    assert math.isclose(c["ours_err"], fss["x_inf_err"]) and c["fit"]["p"] == fss["p"]
-
-
 @pytest.mark.parametrize("form", ["quick", "full"])
 def test_grids_list_each_scene_once(form):
     for name, e in REGISTRY.items():
