@@ -20,7 +20,7 @@ import numpy as np
 from shearzone_graph import Scene
 from shearzone_graph.fits import FitQuality, fit_quality
 
-from . import continuum_table
+from . import continuum_table, lattice_limit
 from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_apart,
                      grade_exceeds,
                      not_tested, pd, total_error)
@@ -507,6 +507,55 @@ def _gap_over_width(row) -> float:
     return (_f(row["fill_height"]) - _f(row["h_top"])) / _f(row["W_c"])
 
 
+def _lattice_row(lat, row, stencil):
+    hit = lat[(lat["stencil"] == stencil) & (lat["split_radius"] == int(row["split_radius"]))
+              & (lat["fill_height"] == int(row["fill_height"]))]
+    return None if hit.empty else hit.iloc[0]
+
+
+def _lattice_share(row, c, lat) -> str:
+    """The part of h_top's deviation from the continuum that the alpha = 1 lattice's own bias
+    (lattice - continuum, same R_s, H and stencil) accounts for."""
+    d = _f(row["htop_over_Rs"]) - c
+    parts = []
+    for st in lattice_limit.STENCILS:
+        r = _lattice_row(lat, row, st)
+        if r is None:
+            continue
+        if r["kind"] != "closed":
+            parts.append(f"stencil {st}: the alpha = 1 band is open at this H")
+            continue
+        b = float(r["bias"])
+        head = f"stencil {st}: alpha = 1 lattice {float(r['htop_over_Rs']):.4f}, bias {b:+.4f}"
+        parts.append(head + (f" = {b / d:.0%} of the deviation {d:+.4f}" if b * d > 0 else
+                             f", of the other sign than the deviation {d:+.4f}: it accounts "
+                             "for none of it"))
+    return ("; lattice bias at alpha = 1 (" + "; ".join(parts) + ")") if parts else ""
+
+
+def _lattice_limit_claims(row, c, syst, lat) -> list:
+    """h_top/R_s graded against the alpha = 1 lattice's own value (stencils 8 and 16)."""
+    out = []
+    x = _f(row["htop_over_Rs"])
+    where = f"H/R_s={row['x']:g} (R_s={int(row['split_radius'])})"
+    for st in lattice_limit.STENCILS:
+        r = _lattice_row(lat, row, st)
+        name = f"Fig. 4: h_top/R_s at the alpha = 1 lattice's own value, stencil {st}: {where}"
+        if r is None:
+            out.append(not_tested(name, "alpha = 1 lattice",
+                                  "not in validation/lattice_limit.csv"))
+        elif r["kind"] != "closed":
+            out.append(not_tested(name, "alpha = 1 lattice",
+                                  f"the stencil-{st} band at alpha = 1 is open at this H (end "
+                                  f"r = {int(r['end_r'])}): that lattice has no h_top here"))
+        else:
+            out.append(grade(name, x, _f(row["htop_err"]), float(r["htop_over_Rs"]), syst,
+                             paper_label=f"{float(r['htop_over_Rs']):.4f} (lattice)",
+                             detail=f"continuum {c:.4f}; the alpha = 1 band ends at h = "
+                                    f"{int(r['end_h'])} (validation/lattice_limit.csv)"))
+    return out
+
+
 def fig4_analyse(form, table, arrays, outdir):
     g = FIG4[form]
     t = table.copy()
@@ -523,6 +572,7 @@ def fig4_analyse(form, table, arrays, outdir):
     t = t[exact].reset_index(drop=True)
     g = dict(g, dropped_inexact_H=dropped) if dropped else g
     claims = []
+    lat = lattice_limit.read()
     for x, sub in t.groupby(t["x"].map(_xkey)):
         sub = sub.sort_values("split_radius")
         row = sub.iloc[-1]
@@ -553,7 +603,10 @@ def fig4_analyse(form, table, arrays, outdir):
         else:
             claims.append(grade(f"Fig. 4: h_top/R_s follows the continuum at H/R_s={x:g} "
                                 f"(R_s={int(row['split_radius'])})", _f(row["htop_over_Rs"]),
-                                _f(row["htop_err"]), c, syst, detail=detail))
+                                _f(row["htop_err"]), c, syst,
+                                detail=detail + _lattice_share(row, c, lat)))
+        if x >= lattice_limit.MIN_X - 1e-9:
+            claims += _lattice_limit_claims(row, c, syst, lat)
     if not (t["x"] > FIG4_ABOVE + 1e-9).any():
         claims.append(not_tested(f"Fig. 4: h_top/R_s lies above the continuum for H/R_s > "
                                  f"{FIG4_ABOVE:g} (zones touch the bottom)", "> continuum",
@@ -932,9 +985,10 @@ def fig5_analyse(form, table, arrays, outdir):
         syst = {"shift exponent": s_exp, "size subsets": s_sub}
         tr = continuum_table.transition()
         lat, lat_rs = continuum_table.lattice_switch(8)
+        # (names without "=" or ",": the page picks them as candidates[name=...])
         cand = (("paper", 0.735), ("continuum switch", tr.switch),
-                ("continuum open family vanishes", tr.open_vanishes),
-                (f"stencil-8 lattice switch at alpha = 1 (R_s = {lat_rs})", lat))
+                ("continuum open end", tr.open_vanishes),
+                ("stencil-8 lattice switch", lat))
         c = grade("Fig. 5: transition point (H/R_s)_c from finite-size scaling", xinf, xinf_err,
                   0.735, syst, detail="", fit=fq, alternatives=dict(cand[1:]))
         tot = c.total_err
@@ -965,7 +1019,11 @@ def fig5_analyse(form, table, arrays, outdir):
                                p_unscaled_inputs=fq_raw.p,
                                exponent_range=[lo, hi], exponent_one=x_one,
                                subsets=subs, subsets_accepted=int(len(ok_x)),
-                               subsets_systematic=s_sub, total_err=tot, candidates=cands,
+                               subsets_systematic=s_sub, subsets_min_sizes=(
+                                   subs[0]["n_sizes"] if subs else None),
+                               subsets_range=[float(ok_x.min()), float(ok_x.max())]
+                               if len(ok_x) else None,
+                               lattice_switch_rs=lat_rs, total_err=tot, candidates=cands,
                                decision=decision))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     xs = np.linspace(0.4, 1.2, 200)
@@ -994,7 +1052,8 @@ def fig5_analyse(form, table, arrays, outdir):
         a2.legend(fontsize=8)
     _save(fig, outdir, "fig5")
     cols = ["split_radius", "fill_height", "x", "m", "m_err", "tau_open", "bands", "burn_in",
-            "wall_fraction"]
+            "wall_fraction", "replicas", "bands_per_run", "m_within_err", "m_spread",
+            "error_too_short", "too_short_runs", "wall_s"]
     return claims, t[_present(t, cols)], params
 
 

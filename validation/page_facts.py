@@ -46,12 +46,27 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     fits = {int(f["split_radius"]): f for f in rec["parameters"]["fits"]}
     wb, ws = fits[big], fits[small]
     d = wb["width"] - ws["width"]
-    ext = [e["compute_s"] / 3600 for e in rec.get("extended_with", [])
-           if e["split_radius"] == big]
+    # the campaign's runs (fig5_runs.csv): those it ran carry an engine; the rest are the
+    # single runs of the earlier grid, kept as replica 0
+    runs = pd.read_csv(Path(src) / "fig5_runs.csv")
+    ran = runs[runs["engine"].notna()]
+    run_h = ran[ran["split_radius"] == big]["wall_s"] / 3600
+    short = []
+    for r in t[(t["split_radius"] >= rec["parameters"]["replicas_from"][0])].itertuples():
+        if r.replicas < rec["parameters"]["replicas_from"][1]:
+            short.append(f"R_s = {int(r.split_radius)}, H/R_s = {r.x:.3g}: {int(r.replicas)}")
+    inside = t[(t["split_radius"].isin([small, big])) & (t["m"] > TRANSITION_M[0])
+               & (t["m"] < TRANSITION_M[1])]
     return {
         "big": big, "small": small,
-        "ext_h_min": min(ext, default=float("nan")), "ext_h_max": max(ext, default=float("nan")),
-        "ext_h_total": sum(ext),
+        "run_h_min": float(run_h.min()) if len(run_h) else float("nan"),
+        "run_h_max": float(run_h.max()) if len(run_h) else float("nan"),
+        "campaign_runs": int(len(ran)), "campaign_h": float(ran["wall_s"].sum() / 3600),
+        "kept_runs": int(len(runs) - len(ran)),
+        "points_short": len(short),
+        "short_text": "; ".join(short) if short else "none",
+        "m_err_max_inside": float(inside["m_err"].max()) if len(inside) else float("nan"),
+        "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= 0.05).all() else "no",
         "neff_min": float(neff.min()), "neff_max": float(neff.max()),
         "neff_x_lo": float(tb["x"].min()), "neff_x_hi": float(tb["x"].max()),
         "tau_shared_x": shared[0]["x_big"] if shared else None,
@@ -64,7 +79,8 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "width_change_sig": abs(d) / (wb["width_err"] ** 2 + ws["width_err"] ** 2) ** 0.5,
         "tau_small_min": float(ts["tau_open"].min()), "tau_small_max": float(ts["tau_open"].max()),
         "tau_big_min": float(tb["tau_open"].min()), "tau_big_max": float(tb["tau_open"].max()),
-        "burn_in_big_max": int(tb["burn_in"].max()), "bands_big": int(tb["bands"].max()),
+        "burn_in_big_max": int(tb["burn_in"].max()),
+        "bands_big": int((tb["bands_per_run"] if "bands_per_run" in tb else tb["bands"]).max()),
     }
 
 

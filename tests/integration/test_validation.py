@@ -405,3 +405,20 @@ def test_stationarity_study_runs(tmp_path):
     runs, tab = stationarity.study("quick", tmp_path)
     assert len(tab) == 2 * len(stationarity.OBS) and np.isfinite(tab["shift"]).all()
     assert (tab["burn_in"] >= tab["burn_in_mser"]).all()
+
+
+def test_lattice_limit_table_is_what_the_lattice_gives():
+    """validation/lattice_limit.csv: the alpha = 1 bands re-solved at R_s = 90 and 150."""
+    from validation import lattice_limit
+
+    t = lattice_limit.read()
+    pts = [(90, 90), (90, 72), (150, 180)]
+    got = pd.DataFrame(lattice_limit.rows(pts, log=lambda s: None))
+    for r in got.itertuples():
+        row = t[(t["stencil"] == r.stencil) & (t["split_radius"] == r.split_radius)
+                & (t["fill_height"] == r.fill_height)].iloc[0]
+        assert row["kind"] == r.kind and row["end_h"] == r.end_h and row["end_r"] == r.end_r
+    # the grid's closed range is all there, both stencils
+    assert len(t) == 2 * len(lattice_limit.grid_points())
+    # stencil 8 at alpha = 1 runs along the bottom (h_top = 0) wherever it is closed
+    assert (t[(t["stencil"] == 8) & (t["kind"] == "closed")]["end_h"] == 0).all()
