@@ -297,6 +297,26 @@ def fig2_analyse(form, table, arrays, outdir):
         e = float(np.hypot(a6.loc[x, "Rc_err"], a0.loc[x, "Rc_err"]))
         claims.append(grade_exceeds(f"Fig. 2: more disorder lowers R_c: R_c/R_s(alpha=0.6) - "
                                     f"R_c/R_s(alpha=0) at H/R_s={x:g}", d, e, 0.0))
+    # the ordering over all four alphas, per H/R_s: R_c/R_s rises with alpha at every
+    # neighbouring pair; graded on the least resolved pair
+    alphas = sorted(main["disorder"].unique())
+    by_a = {a: _by_x(main[main["disorder"] == a]) for a in alphas}
+    common = sorted(set.intersection(*(set(v.index) for v in by_a.values()))) if alphas else []
+    for x in common:
+        steps = []
+        for lo_a, hi_a in zip(alphas, alphas[1:]):
+            d = float(by_a[hi_a].loc[x, "Rc_over_Rs"] - by_a[lo_a].loc[x, "Rc_over_Rs"])
+            e = float(np.hypot(by_a[hi_a].loc[x, "Rc_err"], by_a[lo_a].loc[x, "Rc_err"]))
+            steps.append((d / e if e > 0 else np.inf, d, e, lo_a, hi_a))
+        z, d, e, lo_a, hi_a = min(steps)
+        claims.append(grade_exceeds(
+            f"Fig. 2: R_c is ordered by alpha ({', '.join(f'{a:g}' for a in alphas)}) at "
+            f"H/R_s={x:g}: the least resolved step", d, e, 0.0,
+            detail=f"ours: R_c/R_s(alpha={hi_a:g}) - R_c/R_s(alpha={lo_a:g}); every step: " +
+            ", ".join(f"{b:g}-{a:g}: {dd:+.4f} ({zz:+.1f} sigma)"
+                      for zz, dd, ee, a, b in steps)))
+    claims.append(not_tested("Fig. 2: the continuum overestimates the experiment's R_c above "
+                             "H/R_s ~ 0.25", "experiment", OUT_OF_SCOPE))
     # log-log slope at the two smallest H/R_s against 2.5 (the paper: deviates slightly)
     sub = main[main["disorder"] == 0.5].sort_values("x")
     y = 1 - sub["Rc_over_Rs"].to_numpy()
@@ -372,6 +392,17 @@ def _beta(sub, lo, hi):
                          (sub["W_err"] / sub["W"])[ok])
 
 
+OUT_OF_SCOPE = ("out of scope: the paper compares the continuum with experiment; this project "
+                "models the lattice and the continuum, no experiment")
+
+
+def no_criterion(claim: str, paper, ours: float, detail: str) -> Claim:
+    """A claim whose number is measured but which names no scale to grade it by."""
+    return Claim(claim, paper, float(ours), float("nan"), "the paper names no scale",
+                 "not decisive", detail="not decisive: the paper names no scale to grade "
+                 "against; " + detail)
+
+
 def size_exponent(sub, value, err):
     """Exponent k of ``value ~ R_s^k`` over the sizes in ``sub`` (weighted), its error and the
     line's :class:`FitQuality` (no degree of freedom with two sizes)."""
@@ -445,6 +476,44 @@ def fig3_analyse(form, table, arrays, outdir):
                                       {"size range": r.fit_range}, fit=quality[r.x],
                                       detail=f"ours is k, graded on |k - 2/3| > {K_SIGMA:g} x "
                                       "total error"))
+    # the alpha = 0 curves: the same collapse, W ~ R_s^k at fixed H/R_s <= 0.5
+    c0 = t[(t["disorder"] == 0.0) & (t["surface_status"] == "ok") & (t["x"] <= 0.5 + 1e-9)]
+    k0 = []
+    for x, sub in c0.groupby(c0["x"].map(_xkey)):
+        if sub["split_radius"].nunique() >= 2:
+            k, ke, _ = size_exponent(sub, "W", "W_err")
+            if np.isfinite(k) and np.isfinite(ke) and ke > 0:
+                k0.append((x, k, ke))
+    if k0:
+        w0 = np.array([1 / e ** 2 for _, _, e in k0])
+        kb0 = float(np.sum(w0 * np.array([k for _, k, _ in k0])) / w0.sum())
+        q0 = fit_quality(np.array([k for _, k, _ in k0]) - kb0, np.array([e for _, _, e in k0]), 1)
+        sizes0 = ", ".join(str(int(r)) for r in sorted(c0["split_radius"].unique()))
+        claims.append(grade("Fig. 3: the alpha = 0 curves collapse too: W ~ R_s^k with k = 2/3 "
+                            "at fixed H/R_s <= 0.5", kb0, float(1 / np.sqrt(w0.sum())), 2 / 3,
+                            fit=q0, undecided="two sizes (R_s = " + sizes0 + "): each k runs "
+                            "through two points, with no size-range systematic"
+                            if c0["split_radius"].nunique() == 2 else "",
+                            detail="weighted mean of k over H/R_s; per H/R_s: " + ", ".join(
+                                f"{x:g}: {k:.3f}+-{e:.3f}" for x, k, e in k0)))
+    # the mechanism offered for the loss of collapse near 0.7: W comparable to R_c
+    near = t[(t["disorder"] == 0.43) & (t["x"].map(_xkey) == _xkey(0.7))].sort_values(
+        "split_radius")
+    if len(near):
+        ratio = near["W"] / near["R_c"]
+        top = near.iloc[-1]
+        claims.append(grade_exceeds(
+            f"Fig. 3: the collapse breaks because W becomes comparable to R_c (H/R_s=0.7, "
+            f"R_s={int(top['split_radius'])})", float(top["W"] / top["R_c"]),
+            float(top["W_err"] / top["R_c"]), 0.5,
+            detail="ours: W/R_c; 'comparable' read as W/R_c > 1/2; W/R_c per R_s: " + ", ".join(
+                f"{int(r)}: {v:.3f}" for r, v in zip(near["split_radius"], ratio))
+            + " (falling with R_s: the zone narrows against R_c as the lattice grows)"))
+    claims.append(not_tested("Fig. 3: the erf describes the surface profile well away from the "
+                             "boundaries", "erf fits",
+                             "the committed table keeps each fit's status, not its chi2; every "
+                             "run's fit reports chi2/dof and p (result.surface), and at high "
+                             "statistics they reject the erf (the notes of the runs)"))
     # alpha = 0 wider than alpha = 0.43 at the same R_s
     for rs in sorted(set(t[t["disorder"] == 0.0]["split_radius"])
                      & set(t[t["disorder"] == 0.43]["split_radius"])):
@@ -556,6 +625,62 @@ def _lattice_limit_claims(row, c, syst, lat) -> list:
     return out
 
 
+def _fig4_shape_claims(t) -> list:
+    """The closed zones' shape: they flatten with H, h_top/R_s collapses over R_s, and the
+    zones touch the bottom beyond H/R_s = 2; the half-Gaussian fit is not implemented."""
+    out = []
+    ok = t[(t["axis_status"] == "ok") & (t["x"] >= FIG4_NEAR - 1e-9)]
+    steps = []
+    for rs, sub in ok.groupby("split_radius"):
+        sub = sub.sort_values("x")
+        h, e, x = (sub[c].to_numpy(float) for c in ("htop_over_Rs", "htop_err", "x"))
+        for i in range(len(sub) - 1):
+            d, de = h[i] - h[i + 1], float(np.hypot(e[i], e[i + 1]))
+            steps.append((d / de if de > 0 else np.inf, d, de, int(rs), x[i], x[i + 1]))
+    if steps:
+        z, d, de, rs, x0, x1 = min(steps)
+        out.append(grade_exceeds("Fig. 4: closed zones flatten as H grows: h_top/R_s falls with "
+                                 "H/R_s at every R_s (the least resolved step)", d, de, 0.0,
+                                 detail=f"ours: h_top/R_s at H/R_s={x0:g} minus at {x1:g}, "
+                                 f"R_s = {rs}; {len(steps)} steps, the smallest "
+                                 f"{z:+.1f} sigma (axis fits with status ok)"))
+    pairs = []
+    for x, sub in ok.groupby(ok["x"].map(_xkey)):
+        sub = sub.sort_values("split_radius")
+        if len(sub) >= 2:
+            a, b = sub.iloc[-2], sub.iloc[-1]
+            d = float(b["htop_over_Rs"] - a["htop_over_Rs"])
+            de = float(np.hypot(a["htop_err"], b["htop_err"]))
+            pairs.append((abs(d) / de if de > 0 else np.inf, d, de, x, int(a["split_radius"]),
+                          int(b["split_radius"])))
+    if pairs:
+        z, d, de, x, r0, r1 = max(pairs)
+        out.append(grade("Fig. 4: h_top/R_s collapses over R_s (the largest difference between "
+                         "the two largest sizes at one H/R_s)", d, de, 0.0,
+                         detail=f"ours: h_top/R_s(R_s={r1}) - h_top/R_s(R_s={r0}) at H/R_s={x:g}; "
+                         "every H/R_s: " + ", ".join(f"{xx:g} ({a}->{b}): {dd:+.4f} = "
+                                                     f"{zz:.1f} sigma"
+                                                     for zz, dd, _, xx, a, b in pairs)))
+    deep = t[(t["x"] > FIG4_ABOVE + 1e-9) & t["W_c"].notna()].sort_values("split_radius")
+    if len(deep):
+        r = deep.iloc[-1]
+        gap = float((r["h_top"] - r["W_c"]) / r["split_radius"])
+        ge = float(np.hypot(_f(r["h_top_err"]), _f(r["W_c_err"])) / r["split_radius"])
+        out.append(grade_exceeds(f"Fig. 4: beyond H/R_s = {FIG4_ABOVE:g} the zones touch the "
+                                 f"bottom: h_top < W_c at H/R_s={r['x']:g} "
+                                 f"(R_s={int(r['split_radius'])})", gap, ge, 0.0, below=True,
+                                 detail=f"ours: (h_top - W_c)/R_s; h_top = {r['h_top']:.2f}, "
+                                 f"W_c = {r['W_c']:.2f}, h_top/W_c = "
+                                 f"{r['h_top'] / r['W_c']:.2f} (read as: the bottom lies within "
+                                 "one erf width of the zone's centre, where the strain rate is "
+                                 "above 1/e of its peak)"))
+    out.append(not_tested("Fig. 4: the half-Gaussian fit of the axis profile works only for R_s "
+                          "below about 30", "R_s < 30",
+                          "the axis profile is fitted with an erf only (shearzone_graph.fits); "
+                          "no half-Gaussian fit is implemented"))
+    return out
+
+
 def fig4_analyse(form, table, arrays, outdir):
     g = FIG4[form]
     t = table.copy()
@@ -607,6 +732,7 @@ def fig4_analyse(form, table, arrays, outdir):
                                 detail=detail + _lattice_share(row, c, lat)))
         if x >= lattice_limit.MIN_X - 1e-9:
             claims += _lattice_limit_claims(row, c, syst, lat)
+    claims += _fig4_shape_claims(t)
     if not (t["x"] > FIG4_ABOVE + 1e-9).any():
         claims.append(not_tested(f"Fig. 4: h_top/R_s lies above the continuum for H/R_s > "
                                  f"{FIG4_ABOVE:g} (zones touch the bottom)", "> continuum",
@@ -931,6 +1057,17 @@ def fig5_analyse(form, table, arrays, outdir):
     B = B[good]                    # (replicates, sizes, 2)
     rises = m_rises(t)
     claims = [_monotone_claim(rises)]
+    claims.append(not_tested("Fig. 5: the lattice model shows hysteresis", "hysteresis",
+                             "every point starts from a fresh field at its own H; hysteresis "
+                             "needs runs that carry the field from one H to the next, which "
+                             "the model as implemented does not do"))
+    if "burn_in" in t and len(t):
+        per = (t.assign(frac=t["burn_in"] / t["bands"]).groupby("split_radius")["frac"].max())
+        claims.append(no_criterion(
+            "Fig. 5: the steady state is reached fast", "fast", float(per.max()),
+            "ours: the largest fraction of a point's bands that its burn-in rule discarded; "
+            "per R_s: " + ", ".join(f"{int(r)}: {v:.2f}" for r, v in per.items()) + " (the "
+            "transition's slow relaxation, tau_open, sets it at the largest sizes)"))
     # each size's errors: the bootstrap's spread, scaled by sqrt(chi2/dof) where the size's
     # own chi^2 rejects its erf (p < 0.05); the unscaled spread is kept beside them
     mq = {rs: _m_quality(*data[rs], fits[rs]) for rs in sizes}
@@ -1006,6 +1143,28 @@ def fig5_analyse(form, table, arrays, outdir):
                                for r, a, b, sc in zip(F["split_radius"], F["x_c"], F["x_c_err"],
                                                       F["scaled"])) + "; " + boot_note)
         claims.append(c)
+        # the paper: x_c lies close to the upper limit of the continuum's hysteresis window
+        claims.append(grade("Fig. 5: x_c lies close to the upper hysteresis limit (the "
+                            "continuum's open family ends)", xinf, xinf_err, tr.open_vanishes,
+                            syst, fit=fq, paper_label=f"{tr.open_vanishes:.4f}",
+                            alternatives={"paper's x_c": 0.735,
+                                          "continuum switch": tr.switch}))
+        # alpha = 1 as the lattice version of the Unger model: its own switch per stencil
+        lb = pd.read_csv(continuum_table.LATTICE_BIAS)
+        for st in (8, 16):
+            sw = lb[(lb["quantity"] == "switch") & (lb["stencil"] == st)].sort_values("R_s")
+            if len(sw) >= 2:
+                a, b = sw.iloc[-2], sw.iloc[-1]
+                claims.append(grade(
+                    f"Fig. 5: alpha = 1 is a lattice version of the Unger model: its switch "
+                    f"(stencil {st}, R_s = {int(b['R_s'])}) at the continuum's",
+                    float(b["lattice"]), 0.5 / float(b["R_s"]) / np.sqrt(3), tr.switch,
+                    {f"finite size (R_s {int(a['R_s'])} -> {int(b['R_s'])})":
+                     abs(float(b["lattice"]) - float(a["lattice"]))},
+                    paper_label=f"{tr.switch:.4f}",
+                    detail="ours: the midpoint between the last open and the first closed "
+                    "integer H, over R_s (docs/continuum.md); stat: that half-step as a "
+                    "uniform error"))
         # the candidate limits, each in total errors of x_inf, and what would decide them
         cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot,
                       excluded=bool(abs(xinf - v) > K_SIGMA * tot)) for n, v in cand]
