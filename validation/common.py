@@ -65,8 +65,15 @@ ROOT_SEED = 20070111  # the paper's arXiv month, as a fixed root for all validat
 # K_SIGMA total errors of it, where the total error combines the statistical error with the
 # systematic errors measured for that claim (finite size, fit range, scaling exponent, ...).
 K_SIGMA = 2.0
-GRADES = ("reproduced", "differs", "not decisive", "not tested")
-# A claim must be able to fail. It is "not decisive", never "reproduced", when
+GRADES = ("reproduced", "contradicted", "unresolved", "not tested")
+# * reproduced: the claim holds within K_SIGMA total errors and could have failed;
+# * contradicted: the data exclude it at more than K_SIGMA total errors (an equality that
+#   misses by more, a one-sided claim whose opposite is resolved); the detail gives the
+#   reason: the difference, its size in total errors, and what the entry knows of its cause;
+# * unresolved: the data do not decide it; the detail says what would (the total error that
+#   would resolve the effect, the alternative to exclude, the systematic to measure);
+# * not tested: the committed data hold no number for it (the detail says why).
+# A claim must be able to fail. It is "unresolved", never "reproduced", when
 # * it names an obvious alternative (beta = 1/2 against the paper's 2/3; k = 2/3, no break,
 #   against "the collapse breaks") and that alternative lies within the claim's window, the
 #   K_SIGMA total errors that grade it: had the alternative been measured, the claim would
@@ -76,20 +83,22 @@ GRADES = ("reproduced", "differs", "not decisive", "not tested")
 #   error alone never makes a claim reproduced, or
 # * the entry names a reason (an exponent through two sizes has no degree of freedom and no
 #   size-range systematic).
-# The claim's detail says which alternative, or which systematic, and why.
+# A one-sided claim whose effect lies within K_SIGMA total errors of its threshold is
+# unresolved, on either side. The claim's detail says which alternative, systematic or
+# reason, and what would decide it.
 # A claim decided by a fit carries that fit's FitQuality (chi^2, dof, p). A fit that its own
 # chi^2 rejects (p < shearzone_graph.fits.P_REJECT = 0.05) has its statistical error scaled by
 # sqrt(chi^2/dof) before grading, and the claim says "scaled". A rejected fit can take a
 # "reproduced" away, never give one: such a claim is reproduced only if it is under both the
 # scaled and the unscaled error (the scaled error widens an equality's window and narrows a
-# one-sided claim's margin; agreement that the widening alone creates stays "differs").
+# one-sided claim's margin); agreement that the widening alone creates is "unresolved".
 
 
 def total_error(stat: float, systematics: dict | None = None) -> float:
     """Quadrature sum of the statistical error and every measured systematic error.
 
     A non-finite systematic is left out of the sum (it shows in the claim's detail as
-    ``nan``, and :func:`grade` makes the claim "not decisive": its window is unknown); a
+    ``nan``, and :func:`grade` makes the claim "unresolved": its window is unknown); a
     non-finite statistical error makes the total non-finite.
     """
     parts = [stat] + [abs(v) for v in (systematics or {}).values() if np.isfinite(v)]
@@ -105,21 +114,32 @@ def _alt_text(name: str, value: float) -> str:
     return f"{name} = {value:.4g}" if name else f"{value:.4g}"
 
 
-def _undecided(verdict: str, systematics: dict, reasons: list[str]) -> tuple[str, str]:
+def _undecided(verdict: str, systematics: dict, reasons: list[str],
+               decide: str = "") -> tuple[str, str]:
     """The verdict after the rule of decisiveness (beside ``GRADES``) and its phrase.
 
     ``reasons`` are the entry's and the alternatives' reasons; an unknown systematic adds
-    one. A "differs" of an equality stays "differs" unless a systematic is unknown (a larger
-    error could bring it within the window); the caller passes only the reasons that apply.
+    one (and makes any verdict unresolved: a larger error could change it). ``decide`` says
+    what would decide the claim; the caller passes only the reasons that apply.
     """
     unknown = unknown_systematics(systematics)
     if unknown:
         reasons = [f"systematic unknown ({', '.join(unknown)} is nan): the window is unknown, "
                    "and the statistical error alone cannot decide the claim"] + list(reasons)
-        return "not decisive", "not decisive: " + "; ".join(reasons)
+        return "unresolved", "unresolved: " + "; ".join(reasons) + (
+            f"; decided by measuring {', '.join(unknown)}")
     if reasons and verdict == "reproduced":
-        return "not decisive", "not decisive: " + "; ".join(reasons)
+        return "unresolved", "unresolved: " + "; ".join(reasons) + (f"; {decide}" if decide
+                                                                    else "")
     return verdict, ""
+
+
+def _needed(d: float, tot: float) -> str:
+    """What resolves an effect ``d`` at ``K_SIGMA``: the total error it needs, against now."""
+    if not np.isfinite(d) or d == 0:
+        return f"no total error resolves an effect of 0 (now {tot:.2g})"
+    return (f"resolving it at {K_SIGMA:g} total errors needs a total error below "
+            f"{abs(d) / K_SIGMA:.2g} (now {tot:.2g}, {tot * K_SIGMA / abs(d):.1f} times that)")
 
 
 @dataclass
@@ -175,14 +195,15 @@ def _judge(stat: float, stat0: float, systematics: dict, fit: FitQuality | None,
     """Total error, significance and verdict under the rule of a rejected fit (see K_SIGMA)."""
     tot = total_error(stat, systematics)
     sig = distance(tot)
-    verdict = "reproduced" if passes(sig) else "differs"
+    verdict = "reproduced" if passes(sig) else "contradicted"
     note = ""
     if verdict == "reproduced" and fit is not None and fit.rejected:
         sig0 = distance(total_error(stat0, systematics))
         if not passes(sig0):
-            verdict = "differs"
-            note = (f"reproduced only with the scaled error ({sig0:.1f} total errors unscaled): "
-                    "a rejected fit cannot make a claim reproduced")
+            verdict = "unresolved"
+            note = (f"unresolved: reproduced only with the scaled error ({sig0:.1f} total "
+                    "errors unscaled): a rejected fit cannot make a claim reproduced; decided "
+                    "by a fit that its own chi2 accepts")
     return tot, sig, verdict, note
 
 
@@ -191,13 +212,13 @@ def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict 
           alternatives: dict | None = None, undecided: str = "", **kw) -> Claim:
     """Grade ``ours`` against the published ``paper`` value.
 
-    ``reproduced`` if ``|ours - paper| <= K_SIGMA * total``, ``differs`` otherwise (the
+    ``reproduced`` if ``|ours - paper| <= K_SIGMA * total``, ``contradicted`` otherwise (the
     detail gives the difference and its significance), ``not tested`` if there is no
     finite number or no finite error to judge it with. ``fit``: the quality of the fit
     that gives ``ours``; a rejected one has ``stat`` scaled, and cannot by that scaling
     make the claim reproduced (the rule beside ``K_SIGMA``). ``alternatives``: ``{name:
     value}`` of the obvious alternatives; a claim whose window ``paper +- K_SIGMA x total``
-    holds one is "not decisive", as is one with an unknown (NaN) systematic or an
+    holds one is "unresolved", as is one with an unknown (NaN) systematic or an
     ``undecided`` reason (the rule beside ``GRADES``).
     """
     systematics = dict(systematics or {})
@@ -218,10 +239,19 @@ def grade(claim: str, ours: float, stat: float, paper: float, systematics: dict 
     text = (f"difference {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat {stat:.2g}"
             f"{_syst_text(systematics)})")
     lo, hi = paper - K_SIGMA * tot, paper + K_SIGMA * tot
+    inside = {n: v for n, v in (alternatives or {}).items() if lo <= v <= hi}
     reasons = [f"the alternative {_alt_text(n, v)} lies within the window paper +- "
                f"{K_SIGMA:g} x total = [{lo:.4g}, {hi:.4g}]: the claim cannot exclude it"
-               for n, v in (alternatives or {}).items() if lo <= v <= hi]
-    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []))
+               for n, v in inside.items()]
+    decide = ""
+    if inside:
+        gap = min(abs(v - paper) for v in inside.values())
+        decide = (f"telling them apart needs a total error below {gap / (2 * K_SIGMA):.2g} "
+                  f"(now {tot:.2g})")
+    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []),
+                              decide)
+    if verdict == "contradicted" and not why:
+        why = f"contradicted: ours lies {sig:.1f} total errors from the paper's value"
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
                  detail="; ".join(t for t in (why, text, fit_text, note, detail) if t),
                  systematics=systematics, total_err=tot, difference=d, significance=sig,
@@ -235,7 +265,8 @@ def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
     """Grade a one-sided claim: ``ours > threshold`` (``below``: ``ours < threshold``).
 
     ``reproduced`` only if ours lies more than ``K_SIGMA`` total errors on the claimed
-    side; an effect that is not resolved, or has the wrong sign, ``differs``. ``fit``,
+    side; ``contradicted`` if it lies more than that on the other side; ``unresolved``
+    between (the detail gives the total error that would resolve it). ``fit``,
     ``undecided`` and an unknown systematic as in :func:`grade`. (A claim that ours differs
     from an alternative value is :func:`grade_apart`.)
     """
@@ -258,6 +289,13 @@ def grade_exceeds(claim: str, ours: float, stat: float, threshold: float,
     text = (f"{'below' if below else 'above'} the threshold by {d:+.3g} = {sig:+.1f} total "
             f"errors (total {tot:.2g}: stat {stat:.2g}{_syst_text(systematics)})")
     verdict, why = _undecided(verdict, systematics, [undecided] if undecided else [])
+    if verdict == "contradicted" and not why:
+        if sig < -K_SIGMA:
+            why = (f"contradicted: ours lies on the other side of {threshold:g}, "
+                   f"{-sig:.1f} total errors from it")
+        else:
+            verdict = "unresolved"
+            why = f"unresolved: the effect is {sig:+.1f} total errors; " + _needed(d, tot)
     return Claim(claim, label, float(ours), float(stat), tol, verdict,
                  detail="; ".join(t for t in (why, text, fit_text, note, detail) if t),
                  systematics=systematics, total_err=tot, difference=d, significance=sig,
@@ -272,7 +310,7 @@ def grade_apart(claim: str, ours: float, stat: float, alternative: float, name: 
 
     ``reproduced`` if ``|ours - alternative| > K_SIGMA * total`` (under the scaled and the
     unscaled error of a rejected fit, as in :func:`grade`); otherwise the alternative lies
-    within the window ``ours +- K_SIGMA x total`` and the claim is "not decisive": the data
+    within the window ``ours +- K_SIGMA x total`` and the claim is "unresolved": the data
     do not exclude the alternative, and a difference smaller than the window is not
     resolved (the claim names no size of the difference that could contradict it).
     ``difference`` is ``ours - alternative``, ``significance`` its size in total errors.
@@ -293,13 +331,16 @@ def grade_apart(claim: str, ours: float, stat: float, alternative: float, name: 
         lambda t: abs(d) / t if t > 0 else (0.0 if d == 0 else float("inf")),
         lambda s: s > K_SIGMA)
     reasons = []
+    decide = ""
     if verdict != "reproduced":
         lo, hi = ours - K_SIGMA * tot, ours + K_SIGMA * tot
         reasons.append(f"the alternative {_alt_text(name, alternative)} lies within the window "
                        f"ours +- {K_SIGMA:g} x total = [{lo:.4g}, {hi:.4g}]: the data do not "
                        "exclude it")
-        verdict = "reproduced"   # the reasons below make it not decisive
-    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []))
+        decide = _needed(d, tot)
+        verdict = "reproduced"   # the reasons below make it unresolved
+    verdict, why = _undecided(verdict, systematics, reasons + ([undecided] if undecided else []),
+                              decide)
     text = (f"ours - alternative {d:+.3g} = {sig:.1f} total errors (total {tot:.2g}: stat "
             f"{stat:.2g}{_syst_text(systematics)})")
     return Claim(claim, label, float(ours), float(stat), tol, verdict,

@@ -281,14 +281,16 @@ def fig2_analyse(form, table, arrays, outdir):
         f"{g['size_check']['rs']})")
     tol = f"best in at least {CONFIDENCE:.3f} of resamples ({K_SIGMA:g} one-sided sigma)"
     p05 = conf.get(0.5, 0.0)
+    v, why = best_of(conf, 0.5)
     claims.append(Claim("Fig. 2: alpha = 0.5 matches 1 - R_c/R_s = (H/R_s)^2.5 best (of 0, 0.43, "
-                        "0.5, 0.6)", 0.5, p05, float("nan"), tol,
-                        "reproduced" if p05 >= CONFIDENCE else "differs", detail=detail))
+                        "0.5, 0.6)", 0.5, p05, float("nan"), tol, v,
+                        detail="; ".join(t for t in (why, detail) if t)))
     pc = pair / N_BOOT
+    v, why = best_of({"0.43 or 0.5": pc, "0 or 0.6": 1 - pc}, "0.43 or 0.5")
     claims.append(Claim("Fig. 2: alpha ~ 0.5 (0.43 or 0.5) matches the law better than 0 and 0.6",
-                        "0.43-0.5", pc, float("nan"), tol,
-                        "reproduced" if pc >= CONFIDENCE else "differs",
-                        detail="ours: fraction of resamples in which 0.43 or 0.5 is best"))
+                        "0.43-0.5", pc, float("nan"), tol, v,
+                        detail="; ".join(t for t in (why, "ours: fraction of resamples in "
+                                                     "which 0.43 or 0.5 is best") if t)))
     # more disorder lowers R_c, per H/R_s
     a0 = _by_x(main[main["disorder"] == 0.0])
     a6 = _by_x(main[main["disorder"] == 0.6])
@@ -396,11 +398,26 @@ OUT_OF_SCOPE = ("out of scope: the paper compares the continuum with experiment;
                 "models the lattice and the continuum, no experiment")
 
 
+def best_of(conf: dict, who) -> tuple[str, str]:
+    """The verdict of "``who`` is best" from the fraction of resamples each candidate wins.
+
+    Reproduced when ``who`` wins at least ``CONFIDENCE`` of them, contradicted when another
+    does, unresolved otherwise (no candidate wins that often: longer runs would decide).
+    """
+    if conf.get(who, 0.0) >= CONFIDENCE:
+        return "reproduced", ""
+    other = [k for k, c in conf.items() if k != who and c >= CONFIDENCE]
+    if other:
+        return "contradicted", f"contradicted: {other[0]} is best in {conf[other[0]]:.2f} of resamples"
+    return "unresolved", (f"unresolved: no candidate is best in {CONFIDENCE:.3f} of resamples; "
+                          "smaller errors (more bands or replicas) would decide it")
+
+
 def no_criterion(claim: str, paper, ours: float, detail: str) -> Claim:
     """A claim whose number is measured but which names no scale to grade it by."""
     return Claim(claim, paper, float(ours), float("nan"), "the paper names no scale",
-                 "not decisive", detail="not decisive: the paper names no scale to grade "
-                 "against; " + detail)
+                 "unresolved", detail="unresolved: the paper names no scale to grade "
+                 "against, and a stated scale would decide it; " + detail)
 
 
 def size_exponent(sub, value, err):
@@ -938,10 +955,14 @@ def m_rises(table) -> pd.DataFrame:
 def _monotone_claim(rises) -> Claim:
     worst = rises.loc[rises["z"].idxmax()] if len(rises) else None
     z = float(worst["z"]) if worst is not None else float("nan")
-    verdict = "not tested" if worst is None else ("reproduced" if z <= K_SIGMA else "differs")
+    verdict = "not tested" if worst is None else ("reproduced" if z <= K_SIGMA
+                                                  else "contradicted")
     per = ", ".join(f"R_s={int(rs)}: {g['z'].max():+.1f}" for rs, g in
                     rises.groupby("split_radius"))
     detail = ("" if worst is None else
+              ("contradicted: m rises beyond its errors, which the physics forbids: the errors "
+               "understate the scatter there (single runs shorter than their relaxation need); "
+               if z > K_SIGMA else "") +
               f"largest rise: R_s = {int(worst['split_radius'])}, H/R_s {worst['x_from']:.4g} -> "
               f"{worst['x_to']:.4g}, m {worst['rise']:+.3f} = {z:+.1f} combined errors (floor "
               f"{M_ERR_FLOOR:g}); largest step up per size: {per}")
@@ -1012,8 +1033,8 @@ def _fss_decision(cands, stat, syst, tot, F) -> dict:
 
 def _decision_claim(xinf, tot, cands, decision) -> Claim:
     d = decision["decided"]
-    verdict = "not decisive" if d is None and decision["left"] else (
-        "reproduced" if d == "paper" else "differs")
+    verdict = "unresolved" if d is None and decision["left"] else (
+        "reproduced" if d == "paper" else "contradicted")
     detail = decision["text"] + "; " + ", ".join(
         f"{c['name']} {c['x']:.4f}: {c['significance']:.1f} total errors"
         + (" (excluded)" if c["excluded"] else "") for c in cands)
@@ -1334,10 +1355,11 @@ def variants_analyse(form, table, arrays, outdir):
     claims = [Claim("Variant study: the default variant (free paths, midpoint rule, stencil 8) "
                     "reproduces 1 - R_c/R_s = (H/R_s)^2.5 at alpha = 0.5 best", PAPER_VARIANT, p,
                     float("nan"), f"best in at least {CONFIDENCE:.3f} of resamples",
-                    "reproduced" if p >= CONFIDENCE else "differs", variant=ranked[0],
-                    detail="ours: fraction of resamples (R_c/R_s within its error) in which it is "
+                    best_of(conf, PAPER_VARIANT)[0], variant=ranked[0],
+                    detail="; ".join(t for t in (best_of(conf, PAPER_VARIANT)[1], "ours: "
+                    "fraction of resamples (R_c/R_s within its error) in which it is "
                     "best; RMS deviation of R_c/R_s from the law at H/R_s = 0.25, 0.5 (+- its "
-                    "spread over resamples): " + listing)]
+                    "spread over resamples): " + listing) if t))]
     # the paper's text read literally: nearest and next-nearest neighbours (stencil 8),
     # S = sum u_i dl_i (the arrival rule) and "the directed path" (directed paths)
     if LITERAL_VARIANT in score:

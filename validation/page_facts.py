@@ -104,7 +104,7 @@ def calibration_facts(folder: Path | None = None) -> dict:
             "bands_min": int(s["bands"].min()), "bands_max": int(s["bands"].max()),
             "transition_min": float(tr["ratio"].min()), "transition_max": float(tr["ratio"].max()),
             "transition_rs": int(tr["split_radius"].iloc[0]),
-            # a "differs" beyond this many total errors stays one with errors single_max larger
+            # a "contradicted" beyond this many total errors stays one with errors single_max larger
             "survives": K_SIGMA * float(s["ratio"].max()),
             "transition_bands": int(tr["bands"].iloc[0])}
 

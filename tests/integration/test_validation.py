@@ -3,7 +3,8 @@
 * every entry's quick form runs (one test each, well under 20 s), writes its PNG,
   CSV and JSON, shows the physics it is about (e.g. the quick Fig. 5 transition
   lies between H/R_s = 0.70 and 0.85), and regrades to the same claims from its CSV;
-* the grading rule: a 5-sigma deviation differs, a 1-sigma one is reproduced;
+* the grading rule: a 5-sigma deviation is contradicted, a 1-sigma one reproduced, an
+  unresolved effect says what would resolve it;
 * the committed claims (docs/figures/validation/*.json) are what the committed CSVs
   give, and docs/validation.md's table is what those claims print;
 * grids never list a scene twice, and grids grouped by H/R_s have exact H/R_s;
@@ -157,33 +158,40 @@ def test_unknown_entry_is_an_error(tmp_path, capsys):
 
 # --- the grading rule ---------------------------------------------------------------------
 def test_grade_rule_can_fail():
-    assert grade("x", 1.0 + 5e-3, 1e-3, 1.0).verdict == "differs"
+    c = grade("x", 1.0 + 5e-3, 1e-3, 1.0)
+    assert c.verdict == "contradicted" and "contradicted: ours lies 5.0 total errors" in c.detail
     c = grade("x", 1.0 + 1e-3, 1e-3, 1.0)
     assert c.verdict == "reproduced" and math.isclose(c.significance, 1.0)
     # a measured systematic widens the total error in quadrature
     c = grade("x", 1.0 + 5e-3, 1e-3, 1.0, {"finite size": 3e-3})
     assert math.isclose(c.total_err, math.sqrt(1e-6 + 9e-6)) and c.verdict == "reproduced"
     assert grade("x", float("nan"), 1e-3, 1.0).verdict == "not tested"
-    # one-sided: an unresolved effect is not reproduced, nor is one of the wrong sign
+    # one-sided: an unresolved effect is not reproduced (and says what would resolve it); one
+    # resolved on the other side is contradicted
     assert grade_exceeds("x", 3.0, 1.0, 0.0).verdict == "reproduced"
-    assert grade_exceeds("x", 1.5, 1.0, 0.0).verdict == "differs"
-    assert grade_exceeds("x", 3.0, 1.0, 5.0, below=True).verdict == "differs"
+    c = grade_exceeds("x", 1.5, 1.0, 0.0)
+    assert c.verdict == "unresolved" and "needs a total error below 0.75 (now 1" in c.detail
+    assert grade_exceeds("x", 3.0, 1.0, 5.0, below=True).verdict == "unresolved"
+    c = grade_exceeds("x", 8.0, 1.0, 5.0, below=True)
+    assert c.verdict == "contradicted" and "other side of 5" in c.detail
     assert grade_exceeds("x", 1.0, 1.0, 5.0, below=True).verdict == "reproduced"
     assert K_SIGMA == 2.0   # stated once, in docs/validation.md as well
     assert "within 2 total errors" in (ROOT / "docs" / "validation.md").read_text()
 
 
-def test_a_window_that_holds_the_alternative_is_not_decisive():
+def test_a_window_that_holds_the_alternative_is_unresolved():
     # beta = 0.66 +- 0.1 against 2/3: within the window, but so is 1/2 (2/3 - 0.2 < 1/2)
     c = grade("x", 0.66, 0.1, 2 / 3, alternatives={"beta": 0.5})
-    assert c.verdict == "not decisive" and "beta = 0.5" in c.detail and "window" in c.detail
+    assert c.verdict == "unresolved" and "beta = 0.5" in c.detail and "window" in c.detail
+    assert "telling them apart needs a total error below 0.042" in c.detail
     # the same number with a window that excludes 1/2 is reproduced
     assert grade("x", 0.66, 0.05, 2 / 3, alternatives={"beta": 0.5}).verdict == "reproduced"
     # a difference from the window stays one
-    assert grade("x", 0.9, 0.05, 2 / 3, alternatives={"beta": 0.5}).verdict == "differs"
+    assert grade("x", 0.9, 0.05, 2 / 3, alternatives={"beta": 0.5}).verdict == "contradicted"
     # "breaks": |k - 2/3| > K_SIGMA total errors, not > 0
     c = grade_apart("x", 0.735, 0.04, 2 / 3, "k = 2/3 (no break)")
-    assert c.verdict == "not decisive" and "k = 2/3 (no break)" in c.detail
+    assert c.verdict == "unresolved" and "k = 2/3 (no break)" in c.detail
+    assert "needs a total error below" in c.detail
     assert math.isclose(c.difference, 0.735 - 2 / 3) and c.significance < K_SIGMA
     assert grade_apart("x", 0.9, 0.04, 2 / 3).verdict == "reproduced"
     assert grade_apart("x", 0.6, 0.01, 2 / 3).verdict == "reproduced"
@@ -195,10 +203,11 @@ def test_an_unknown_systematic_is_never_dropped():
     for c in (grade("x", 1.0 + 5e-4, 1e-3, 1.0, {"size range": float("nan")}),
               grade_exceeds("x", 10.0, 1.0, 0.0, {"size range": float("nan")}),
               grade_apart("x", 10.0, 1.0, 0.0, systematics={"size range": float("nan")})):
-        assert c.verdict == "not decisive" and "systematic unknown (size range" in c.detail
+        assert c.verdict == "unresolved" and "systematic unknown (size range" in c.detail
+        assert "decided by measuring size range" in c.detail
     c = grade("x", 1.0, 1e-3, 1.0, undecided="two sizes: no degree of freedom")
-    assert c.verdict == "not decisive" and "two sizes" in c.detail
-    assert "not decisive" in GRADES
+    assert c.verdict == "unresolved" and "two sizes" in c.detail
+    assert GRADES == ("reproduced", "contradicted", "unresolved", "not tested")
 
 
 def test_committed_claims_cannot_pass_with_the_alternative_in_their_window():
@@ -210,19 +219,19 @@ def test_committed_claims_cannot_pass_with_the_alternative_in_their_window():
     assert betas
     for c in betas:
         inside = abs(0.5 - 2 / 3) <= K_SIGMA * c["total_err"]
-        assert c["verdict"] in (("not decisive", "differs") if inside else
-                                ("reproduced", "differs")), c["claim"]
-    assert any(c["verdict"] == "not decisive" for c in betas)
+        assert c["verdict"] in (("unresolved", "contradicted") if inside else
+                                ("reproduced", "contradicted")), c["claim"]
+    assert any(c["verdict"] == "unresolved" for c in betas)
     for c in fig3["claims"] + fig4["claims"]:
         if "breaks near" in c["claim"] or "W_c deviates" in c["claim"]:
             reproduced = abs(c["ours"] - 2 / 3) > K_SIGMA * c["total_err"]
-            assert c["verdict"] == ("reproduced" if reproduced else "not decisive"), c["claim"]
+            assert c["verdict"] == ("reproduced" if reproduced else "unresolved"), c["claim"]
         if any(v is None for v in c["systematics"].values()):
-            assert c["verdict"] == "not decisive", c["claim"]
+            assert c["verdict"] == "unresolved", c["claim"]
     two = next(c for c in fig4["claims"] if "W_c ~ R_s^(2/3) at H/R_s=2 " in c["claim"])
-    assert two["verdict"] == "not decisive" and "two sizes" in two["detail"]
+    assert two["verdict"] == "unresolved" and "two sizes" in two["detail"]
     near = next(c for c in fig4["claims"] if "near the transition h_top" in c["claim"])
-    assert "status ok" in near["detail"] or (near["verdict"] == "not decisive"
+    assert "status ok" in near["detail"] or (near["verdict"] == "unresolved"
                                              and "ends at the boundary" in near["detail"])
 
 
@@ -233,7 +242,7 @@ def test_a_rejected_fit_scales_its_error_and_cannot_give_a_reproduced():
     s = math.sqrt(6.0)
     # an accepted fit: the error as it is, the verdict as without a fit
     c = grade("x", 1.0 + 5e-3, 1e-3, 1.0, fit=accepted)
-    assert c.verdict == "differs" and c.ours_err == 1e-3 and c.fit["p"] == accepted.p
+    assert c.verdict == "contradicted" and c.ours_err == 1e-3 and c.fit["p"] == accepted.p
     # a rejected fit: the error scaled by sqrt(chi2/dof), the table says so
     c = grade("x", 1.0 + 1e-3, 1e-3, 1.0, fit=rejected)
     assert c.verdict == "reproduced" and math.isclose(c.ours_err, 1e-3 * s)
@@ -243,12 +252,12 @@ def test_a_rejected_fit_scales_its_error_and_cannot_give_a_reproduced():
     # 4 unscaled errors off: the scaling alone would make it agree, which it may not
     c = grade("x", 1.0 + 4e-3, 1e-3, 1.0, fit=rejected)
     assert math.isclose(c.significance, 4.0 / s) and c.significance < K_SIGMA
-    assert c.verdict == "differs" and "a rejected fit cannot make a claim reproduced" in c.detail
-    assert grade("x", 1.0 + 4e-3, 1e-3, 1.0, fit=accepted).verdict == "differs"
+    assert c.verdict == "unresolved" and "a rejected fit cannot make a claim reproduced" in c.detail
+    assert grade("x", 1.0 + 4e-3, 1e-3, 1.0, fit=accepted).verdict == "contradicted"
     # one-sided: 3 errors above is reproduced on an accepted fit, not on a rejected one
     assert grade_exceeds("x", 3.0, 1.0, 0.0, fit=accepted).verdict == "reproduced"
     c = grade_exceeds("x", 3.0, 1.0, 0.0, fit=rejected)
-    assert c.verdict == "differs" and math.isclose(c.significance, 3.0 / s)
+    assert c.verdict == "unresolved" and math.isclose(c.significance, 3.0 / s)
 
 
 def test_the_exponent_fits_have_their_exact_chi2():

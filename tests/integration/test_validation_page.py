@@ -109,7 +109,7 @@ def test_a_changed_claim_fails(copy):
     src, docs = copy
     rec = json.loads((src / "fig4.json").read_text())
     rec["claims"][1]["verdict"] = "reproduced" if rec["claims"][1]["verdict"] != "reproduced" \
-        else "differs"
+        else "contradicted"
     (src / "fig4.json").write_text(json.dumps(rec, indent=2))
     assert any("fig4.json claims[1].verdict" in p for p in _stale(src, docs))
 
