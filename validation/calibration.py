@@ -93,17 +93,18 @@ SCENES = {
         CalScene("closed, tiny", 10, 10, 0.43, 1600, 12, 0, _CLOSED),
     ),
     # The table in docs/accuracy.md: R_s = 30-300, short (bands < 20 R_s) and long runs,
-    # alpha = 0 and 0.5 (0.43 for closed zones), open and closed zones. More replica
-    # groups than single runs: the ratio's own error, 1/sqrt(2K), must resolve the
-    # 0.75-1.33 band for the estimator that the package adopts.
+    # alpha = 0 and 0.5 (0.43 for closed zones), open and closed zones. The ratio's own
+    # error, 1/sqrt(2K), must resolve the 0.75-1.33 band: the long scenes, where most single
+    # runs flag themselves too short, have 160-192 single runs so that 40 or more are not
+    # flagged (``single_ok``).
     "full": (
-        CalScene("open, long", 30, 15, 0.5, 1600, 48, 48, _OPEN),
+        CalScene("open, long", 30, 15, 0.5, 1600, 192, 48, _OPEN),
         CalScene("open, short", 60, 30, 0.5, 800, 48, 48, _OPEN),
-        CalScene("open, long", 90, 45, 0.5, 3200, 32, 32, _OPEN),
+        CalScene("open, long", 90, 45, 0.5, 3200, 160, 32, _OPEN),
         CalScene("open, short", 150, 75, 0.5, 800, 32, 32, _OPEN),
         CalScene("open, short", 300, 150, 0.5, 1200, 24, 24, _OPEN),
         CalScene("open, alpha 0, short", 60, 30, 0.0, 800, 48, 48, _OPEN),
-        CalScene("closed, long", 30, 30, 0.43, 1600, 48, 48, _CLOSED),
+        CalScene("closed, long", 30, 30, 0.43, 1600, 192, 48, _CLOSED),
         CalScene("closed, short", 90, 90, 0.43, 800, 32, 32, _CLOSED),
         CalScene("transition, alpha 0", 30, 23, 0.0, 1600, 48, 48, _OPEN + _CLOSED + ("m",)),
     ),
@@ -115,13 +116,18 @@ def _seed(sc: Scene, stream: int, k: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(ROOT_SEED, spawn_key=(scene_word(sc), stream, k))
 
 
-def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print) -> pd.DataFrame:
-    """Every result of one scene: ``runs`` single runs and ``replica_runs`` replica groups."""
+def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print, have=frozenset()) -> pd.DataFrame:
+    """Every result of one scene: ``runs`` single runs and ``replica_runs`` replica groups.
+
+    ``have``: ``(estimator, k)`` already computed (``study(extend=True)``), not run again.
+    """
     sc = cs.scene()
     engine = fastest_engine(sc)
     rows = []
     t0 = time.perf_counter()
     for k in range(cs.runs if "single" in estimators else 0):
+        if ("single", k) in have:
+            continue
         res = simulate(sc, bands=cs.bands, engine=engine, rng=_seed(sc, 2, k), observe=("omega",),
                        progress=False)
         s = res.summary()
@@ -130,13 +136,15 @@ def run_scene(cs: CalScene, estimators=ESTIMATORS, log=print) -> pd.DataFrame:
                          burn_in=res.burn_in, block_len=res.block_len,
                          too_short=bool(res.error_too_short), tau_slow=res.error_tau))
     for k in range(cs.replica_runs if "replicas" in estimators else 0):
+        if ("replicas", k) in have:
+            continue
         comb, reps = run_replicas(sc, bands=cs.bands // REPLICAS, replicas=REPLICAS, engine=engine,
                                   rng=_seed(sc, 3, k), observe=("omega",))
         rows.append(dict(estimator="replicas", k=k, **{o: comb[o] for o in OBSERVABLES},
                          **{f"{o}_err": comb[f"{o}_err"] for o in OBSERVABLES},
                          burn_in=int(np.mean([r.burn_in for r in reps])),
                          block_len=int(np.mean([r.block_len for r in reps]))))
-    d = pd.DataFrame(rows)
+    d = pd.DataFrame(rows, columns=None if rows else ["estimator", "k"])
     for f, v in (("label", cs.label), ("split_radius", cs.split_radius),
                  ("fill_height", cs.fill_height), ("disorder", cs.disorder), ("bands", cs.bands),
                  ("engine", engine)):
@@ -211,19 +219,33 @@ def markdown(tab: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _have(old: pd.DataFrame | None, cs: CalScene) -> frozenset:
+    if old is None:
+        return frozenset()
+    o = old[(old["split_radius"] == cs.split_radius) & (old["fill_height"] == cs.fill_height)
+            & (old["disorder"] == cs.disorder) & (old["bands"] == cs.bands)]
+    return frozenset(zip(o["estimator"], o["k"].astype(int)))
+
+
 def study(form: str = "quick", out: Path | None = None, estimators=ESTIMATORS,
-          merge: Path | None = None, log=print):
+          merge: Path | None = None, log=print, extend: bool = False):
     """Run the study of ``form``; write its files into ``out`` (if given). Returns ``(runs, table)``.
 
     ``estimators`` limits the runs to some estimators; ``merge`` names an earlier
-    ``calibration_runs.csv`` whose results of the other estimators are kept.
+    ``calibration_runs.csv`` whose results of the other estimators are kept. With
+    ``extend`` every result of ``merge`` is kept and only the runs it lacks are made (the
+    seeds are per run, so a result is the same whether made now or then): raising a
+    scene's ``runs`` adds runs ``k`` = old count ... new count - 1.
     """
     scenes = SCENES[form]
     t0 = time.perf_counter()
-    runs = pd.concat([run_scene(cs, estimators, log=log) for cs in scenes], ignore_index=True)
-    if merge is not None:
-        old = pd.read_csv(merge)
-        runs = pd.concat([old[~old["estimator"].isin(estimators)], runs], ignore_index=True)
+    old = pd.read_csv(merge) if merge is not None else None
+    runs = pd.concat([run_scene(cs, estimators, log=log,
+                                have=_have(old, cs) if extend else frozenset())
+                      for cs in scenes], ignore_index=True)
+    if old is not None:
+        keep = old if extend else old[~old["estimator"].isin(estimators)]
+        runs = pd.concat([keep, runs], ignore_index=True)
     tab = table(runs, scenes)
     if out is not None:
         out = Path(out)
@@ -246,10 +268,14 @@ def main(argv=None) -> int:
     p.add_argument("--only", choices=ESTIMATORS, default=None,
                    help="run one estimator; with --merge, keep the other's results")
     p.add_argument("--merge", default=None, help="an earlier calibration_runs.csv")
+    p.add_argument("--extend", action="store_true",
+                   help="with --merge: keep all its results and make only the runs it lacks")
     a = p.parse_args(argv)
+    if a.extend and not a.merge:
+        p.error("--extend needs --merge")
     est = (a.only,) if a.only else ESTIMATORS
     runs, tab = study(a.form, Path(a.out), est, Path(a.merge) if a.merge else None,
-                      log=lambda s: print(s, flush=True))
+                      log=lambda s: print(s, flush=True), extend=a.extend)
     print(markdown(tab))
     return 0
 

@@ -42,10 +42,15 @@ N_BOOT = 1000
 CONFIDENCE = 0.5 * math.erfc(-K_SIGMA / math.sqrt(2.0))   # the normal CDF at K_SIGMA
 
 
+#: The full form's run length: ``FULL_BANDS[0]`` R_s bands within [FULL_BANDS[1], FULL_BANDS[2]].
+FULL_BANDS = (20, 3000, 12000)
+
+
 def full_bands(rs):
     """Bands for the full form: the transient (MSER burn-in) grew to ~1400 bands at R_s = 300
     in 3000-band runs, so the run length grows with the lattice: 20 R_s, within [3000, 12000]."""
-    return int(max(3000, min(12000, 20 * rs)))
+    per, lo, hi = FULL_BANDS
+    return int(max(lo, min(hi, per * rs)))
 
 
 def scene(rs, ratio, alpha, **kw):

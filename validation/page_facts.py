@@ -9,14 +9,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .common import K_SIGMA
 
 ACCURACY = Path(__file__).resolve().parents[1] / "docs" / "figures" / "accuracy"
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 
 #: m strictly inside this band is "in the transition" (neither open nor closed)
 TRANSITION_M = (0.05, 0.95)
+#: the largest m_err a transition point at the two largest sizes may have
+M_ERR_LIMIT = 0.05
 
 
 def _transition(t: pd.DataFrame, rs: int) -> pd.DataFrame:
@@ -66,7 +70,11 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "points_short": len(short),
         "short_text": "; ".join(short) if short else "none",
         "m_err_max_inside": float(inside["m_err"].max()) if len(inside) else float("nan"),
-        "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= 0.05).all() else "no",
+        "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= M_ERR_LIMIT).all()
+        else "no",
+        "m_err_limit": M_ERR_LIMIT, "m_lo": TRANSITION_M[0], "m_hi": TRANSITION_M[1],
+        "sizes_text": ", ".join(str(int(r)) for r in sizes[:-1]) + f" and {int(sizes[-1])}",
+        "dense_step": float(min(np.diff(sorted(t[t["split_radius"] == big]["x"])))),
         "neff_min": float(neff.min()), "neff_max": float(neff.max()),
         "neff_x_lo": float(tb["x"].min()), "neff_x_hi": float(tb["x"].max()),
         "tau_shared_x": shared[0]["x_big"] if shared else None,
@@ -109,9 +117,45 @@ def calibration_facts(folder: Path | None = None) -> dict:
             "transition_bands": int(tr["bands"].iloc[0])}
 
 
+RERUN = ("fig1", "variants", "fig2", "claim_path_refresh")
+
+
+def _g(v) -> str:
+    return f"{v:g}"
+
+
+def runs_facts(records: dict) -> dict:
+    """How the numbers were made: the reruns' totals, Fig. 4's grid, the forms' run lengths."""
+    from .common import REGISTRY
+    from .entries import FULL_BANDS
+
+    rr = [records[n] for n in RERUN if n in records]
+    out = {"rerun_runs": sum(int(r["runs"]) for r in rr),
+           "rerun_bands": sum(int(r["bands_total"]) for r in rr),
+           "rerun_compute_s": sum(float(r["compute_s"]) for r in rr),
+           "bands_per_rs": FULL_BANDS[0], "bands_lo": FULL_BANDS[1], "bands_hi": FULL_BANDS[2]}
+    if "fig4" in records:
+        g = records["fig4"]["parameters"]
+        parts = [f"H/R_s = {', '.join(map(_g, g['ratios']))} at R_s = "
+                 f"{', '.join(map(str, g['rss']))}"]
+        by_x = {}
+        for rs, xs in g.get("extra", []):
+            by_x.setdefault(tuple(xs), []).append(rs)
+        parts += [f"{' and '.join(map(_g, xs))} at {', '.join(map(str, rss))}"
+                  for xs, rss in by_x.items()]
+        out["fig4_grid"] = "; ".join(parts)
+    quick = [p for e in REGISTRY.values() for p in e.build("quick")]
+    out["quick_rs_max"] = max(p.scene.split_radius for p in quick)
+    out["quick_bands_min"] = min(p.bands for p in quick)
+    out["quick_bands_max"] = max(p.bands for p in quick)
+    if "fig3" in records:
+        out["fig3_rs_max"] = int(pd.read_csv(Path(DOCS) / "fig3.csv")["split_radius"].max())
+    return out
+
+
 def facts(records: dict, src: Path, accuracy: Path | None = None) -> dict:
     """Every derived number of the page, by section."""
-    out = {"calibration": calibration_facts(accuracy)}
+    out = {"calibration": calibration_facts(accuracy), "runs": runs_facts(records)}
     if "fig5" in records:
         out["fig5"] = fig5_facts(src, records["fig5"])
     if "fig3" in records:
