@@ -153,9 +153,47 @@ def runs_facts(records: dict) -> dict:
     return out
 
 
+def family(rec: dict, text: str) -> str:
+    """A family of claims (one per H/R_s, the claim names ``H/R_s=x``) summarised by verdict:
+    "reproduced at H/R_s = 0.1-0.6 (2.1 to 11.4 total errors); unresolved at 0.7 (+0.011 ±
+    0.025)": the values as the claims hold them."""
+    import re
+
+    cs = [c for c in rec["claims"] if text in c["claim"]]
+    by = {}
+    for c in cs:
+        x = float(re.search(r"H/R_s=([0-9.]+)", c["claim"]).group(1))
+        by.setdefault(c["verdict"], []).append((x, c))
+    parts = []
+    for v in ("reproduced", "contradicted", "unresolved", "not tested"):
+        if v not in by:
+            continue
+        xs = sorted(by[v], key=lambda t: t[0])
+        where = ", ".join(f"{x:g}" for x, _ in xs)
+        if v == "reproduced":
+            sig = [c["significance"] for _, c in xs if c.get("significance") is not None]
+            parts.append(f"{v} at H/R_s = {where}" + (
+                f" ({min(sig):.1f} to {max(sig):.1f} total errors)" if sig else ""))
+        else:
+            parts.append(f"{v} at H/R_s = {where} (" + ", ".join(
+                f"{c['ours']:+.3g} ± {c['total_err']:.2g}" for _, c in xs
+                if c.get("total_err") is not None) + ")")
+    return "; ".join(parts)
+
+
+def table_facts(records: dict) -> dict:
+    """The verdict table's current column, where it summarises a family of claims."""
+    out = {}
+    if "fig2" in records:
+        out["fig2_disorder"] = family(records["fig2"], "more disorder lowers R_c")
+        out["fig2_size"] = family(records["fig2"], "R_s does not matter")
+    return out
+
+
 def facts(records: dict, src: Path, accuracy: Path | None = None) -> dict:
     """Every derived number of the page, by section."""
-    out = {"calibration": calibration_facts(accuracy), "runs": runs_facts(records)}
+    out = {"calibration": calibration_facts(accuracy), "runs": runs_facts(records),
+           "table": table_facts(records)}
     if "fig5" in records:
         out["fig5"] = fig5_facts(src, records["fig5"])
     if "fig3" in records:
