@@ -92,12 +92,25 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     }
 
 
-def fig3_facts(src: Path) -> dict:
-    """Fig. 3 at its largest size: the replicas' pooled within-run error against their spread."""
+def fig3_facts(src: Path, rec: dict | None = None) -> dict:
+    """Fig. 3 at its largest size: the replicas' pooled within-run error against their spread,
+    and the extension's runs (``extended_with`` of the record)."""
     t = pd.read_csv(Path(src) / "fig3.csv")
     s = t[(t["split_radius"] == t["split_radius"].max()) & t["W_within_err"].notna()]
     r = s["W_within_err"] / s["W_err"]
-    return {"within_ratio_min": float(r.min()), "within_ratio_max": float(r.max())}
+    ext = (rec or {}).get("extended_with", [])
+    out = {"within_ratio_min": float(r.min()), "within_ratio_max": float(r.max())}
+    if ext:
+        reps = {int(e["replicas"]) for e in ext}
+        out.update(ext_rs=int(max(e["split_radius"] for e in ext)), ext_points=len(ext),
+                   ext_replicas=min(reps), ext_bands=int(max(e["bands"] for e in ext)),
+                   ext_runs=sum(int(e["replicas"]) for e in ext),
+                   ext_bands_total=sum(int(e["bands"]) * int(e["replicas"]) for e in ext),
+                   ext_compute_s=sum(float(e["compute_s"]) for e in ext),
+                   ext_h_min=int(min(e["fill_height"] for e in ext)),
+                   ext_h_max=int(max(e["fill_height"] for e in ext)),
+                   ext_dof=min(reps) - 1)
+    return out
 
 
 def calibration_facts(folder: Path | None = None) -> dict:
@@ -197,5 +210,5 @@ def facts(records: dict, src: Path, accuracy: Path | None = None) -> dict:
     if "fig5" in records:
         out["fig5"] = fig5_facts(src, records["fig5"])
     if "fig3" in records:
-        out["fig3"] = fig3_facts(src)
+        out["fig3"] = fig3_facts(src, records["fig3"])
     return out

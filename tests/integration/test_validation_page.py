@@ -64,7 +64,7 @@ def prose_digits(text: str) -> list[str]:
 #: Literal numbers still in the preamble's prose (the run descriptions of the reruns and
 #: extensions, and the "old" column of the verdict table, which quotes earlier pages). The
 #: count may only fall: a new literal number fails this test; turn it into a field.
-LITERALS_LEFT = 124
+LITERALS_LEFT = 105
 
 
 def test_no_new_number_in_the_preamble_outside_a_field():
