@@ -17,6 +17,9 @@ The runs go cheapest first within each size (the sizes in ascending order, and w
 size the scenes nearest the middle of the transition first, replica 0 before 1), so that
 a stopped campaign has whole points to show. ``--plan`` lists the runs still to do, with
 the bands each, and runs nothing. ``--sizes`` restricts the campaign to those R_s.
+``--m-err E``: once the grid is complete, more replicas (up to ``--max-replicas``) at the
+transition points of R_s >= 600 whose m_err exceeds E, as many as their measured spread
+says E needs.
 
 Replica ``r`` of a point is seeded with ``SeedSequence(ROOT_SEED, spawn_key=(w, r))``
 (``validation.common``), so replica 0 is the point's single run of a one-replica grid: a
@@ -91,6 +94,38 @@ def missing_runs(name: str, form: str, runs: pd.DataFrame, sizes=None) -> list:
             + (s.replica, s.bands) not in have
             and (not sizes or p.scene.split_radius in sizes)]
     return sorted(todo, key=_order)
+
+
+def extra_runs(name: str, form: str, runs: pd.DataFrame, m_err: float, max_replicas: int,
+               min_rs: int = 600, sizes=None) -> list:
+    """Replicas beyond the grid's where a transition point's m_err exceeds ``m_err``.
+
+    For each point at ``R_s >= min_rs`` whose grid replicas are all in ``runs``, with m
+    inside the transition (0.05 < m < 0.95) and ``m_err > m_err``: the replicas that would
+    bring its error to ``m_err`` if the spread stays as measured (n (m_err_now / m_err)^2,
+    at most ``max_replicas``), as runs of the point's own seeds (replica n, n + 1, ...).
+    The target is an error bar, not a value of m, and the replicas are independent, but a
+    point whose spread came out small stops early: read such an error with that in mind.
+    """
+    table = grid_table(name, form, runs)
+    out = []
+    for p in REGISTRY[name].build(form):
+        sc = p.scene
+        if sc.split_radius < min_rs or (sizes and sc.split_radius not in sizes):
+            continue
+        row = table[(table["split_radius"] == sc.split_radius)
+                    & (table["fill_height"] == sc.fill_height)]
+        if row.empty:
+            continue
+        r = row.iloc[0]
+        n = int(r["replicas"])
+        if n < p.replicas or not (0.05 < r["m"] < 0.95) or not (r["m_err"] > m_err):
+            continue
+        want = min(max_replicas, int(np.ceil(n * (r["m_err"] / m_err) ** 2)))
+        if want > n:
+            more = type(p)(p.scene, p.bands, p.observe, want)
+            out += [(more, s) for s in _specs(more)[n:]]
+    return sorted(out, key=_order)
 
 
 def run_row(got: dict, replica: int) -> dict:
@@ -181,11 +216,18 @@ def rebuild(name: str, form: str, src: Path, runs: pd.DataFrame) -> dict:
 
 
 def campaign(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA, jobs: int = 1,
-             sizes=None, max_runs: int | None = None, log=print) -> pd.DataFrame:
-    """Run the grid's missing runs; each finished run goes into ``src/NAME_runs.csv``."""
+             sizes=None, max_runs: int | None = None, log=print, m_err: float | None = None,
+             max_replicas: int = 16) -> pd.DataFrame:
+    """Run the grid's missing runs; each finished run goes into ``src/NAME_runs.csv``.
+
+    With ``m_err``, once the grid is complete, also the replicas :func:`extra_runs` asks
+    for (one round, planned from the spreads measured when the call starts).
+    """
     src = Path(src)
     runs = read_runs(src, name)
     todo = missing_runs(name, form, runs, sizes)
+    if m_err is not None and not todo:
+        todo = extra_runs(name, form, runs, m_err, max_replicas, sizes=sizes)
     if max_runs is not None:
         todo = todo[:max_runs]
     log(f"{name}: {len(todo)} runs to do ({sum(s.bands for _, s in todo)} bands), "
@@ -228,11 +270,18 @@ def main(argv=None) -> int:
     p.add_argument("--sizes", type=int, nargs="*", default=None, metavar="R_S")
     p.add_argument("--max-runs", type=int, default=None)
     p.add_argument("--plan", action="store_true", help="list the runs to do; run nothing")
+    p.add_argument("--m-err", type=float, default=None, metavar="E",
+                   help="once the grid is done: more replicas at transition points of "
+                        "R_s >= 600 until m_err <= E (planned from the measured spread)")
+    p.add_argument("--max-replicas", type=int, default=16, metavar="N")
     a = p.parse_args(argv)
     if a.name not in REGISTRY:
         p.error(f"unknown entry {a.name!r}; see 'python -m validation list'")
     if a.plan:
-        todo = missing_runs(a.name, a.form, read_runs(Path(a.src), a.name), a.sizes)
+        runs = read_runs(Path(a.src), a.name)
+        todo = missing_runs(a.name, a.form, runs, a.sizes)
+        if a.m_err is not None and not todo:
+            todo = extra_runs(a.name, a.form, runs, a.m_err, a.max_replicas, sizes=a.sizes)
         for pt, s in todo:
             print(f"R_s={pt.scene.split_radius:5d} H={pt.scene.fill_height:5d} "
                   f"replica {s.replica} bands {s.bands}")
@@ -241,7 +290,8 @@ def main(argv=None) -> int:
     Path(a.store).parent.mkdir(parents=True, exist_ok=True)
     with ResultStore(Path(a.store)) as st:
         campaign(a.name, a.form, st, Path(a.src), a.jobs, a.sizes, a.max_runs,
-                 log=lambda s: print(s, flush=True))
+                 log=lambda s: print(s, flush=True), m_err=a.m_err,
+                 max_replicas=a.max_replicas)
     return 0
 
 

@@ -173,3 +173,34 @@ def test_each_size_fit_reports_its_test_and_scales_when_rejected(rs):
     assert fss["scaled"] == (fss["p"] < 0.05)
     c = next(c for c in rec["claims"] if "finite-size scaling" in c["claim"])
     assert math.isclose(c["ours_err"], fss["x_inf_err"]) and c["fit"]["p"] == fss["p"]
+
+
+def test_extra_replicas_where_m_err_is_above_the_target():
+    """A transition point whose 4 replicas give m_err = 0.1 gets 12 more for 0.05; points on
+    a plateau, below the size limit or with their grid replicas missing get none."""
+    from validation.common import Point
+    from validation.entries import rounded_scene
+
+    pts = [p for p in fig5_build("full") if p.scene.split_radius == 1200]
+    rows = []
+    for p in pts:
+        for r in range(p.replicas):
+            x = p.scene.fill_height / 1200
+            m = (0.5 + 0.2 * (r - 1.5) * 2 / 3.0) if abs(x - 0.74) < 1e-9 else 1.0
+            rows.append(dict(split_radius=1200, fill_height=p.scene.fill_height, disorder=0.0,
+                             replica=r, bands=p.bands, m=m, m_err=0.05, tau_open=300.0,
+                             burn_in=6000, wall_fraction=0.0, wall_s=1.0, error_too_short=True))
+    runs = pd.DataFrame(rows)
+    t = cp.combine_runs(runs)
+    e = float(t[t["fill_height"] == 888]["m_err"].iloc[0])
+    extra = cp.extra_runs("fig5", "full", runs, e / 2, max_replicas=16)
+    assert {p.scene.fill_height for p, _ in extra} == {888}
+    assert [s.replica for _, s in extra] == list(range(4, 16))
+    # the seeds continue the point's own: replica r of the larger point is replica r
+    big = Point(rounded_scene(1200, 0.74, 0.0), pts[0].bands, ("omega",), 16)
+    assert [s.key for _, s in extra] == [s.key for s in cp._specs(big)[4:]]
+    assert len(cp.extra_runs("fig5", "full", runs, e / 2, max_replicas=6)) == 2
+    assert cp.extra_runs("fig5", "full", runs, e * 1.01, max_replicas=16) == []
+    assert cp.extra_runs("fig5", "full", runs.iloc[1:], e / 2, max_replicas=16) == [] or all(
+        p.scene.fill_height != pts[0].scene.fill_height for p, _ in
+        cp.extra_runs("fig5", "full", runs.iloc[1:], e / 2, max_replicas=16))
