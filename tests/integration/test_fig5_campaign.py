@@ -201,6 +201,6 @@ def test_extra_replicas_where_m_err_is_above_the_target():
     assert [s.key for _, s in extra] == [s.key for s in cp._specs(big)[4:]]
     assert len(cp.extra_runs("fig5", "full", runs, e / 2, max_replicas=6)) == 2
     assert cp.extra_runs("fig5", "full", runs, e * 1.01, max_replicas=16) == []
-    assert cp.extra_runs("fig5", "full", runs.iloc[1:], e / 2, max_replicas=16) == [] or all(
-        p.scene.fill_height != pts[0].scene.fill_height for p, _ in
-        cp.extra_runs("fig5", "full", runs.iloc[1:], e / 2, max_replicas=16))
+    # the point's grid replicas not all in: no extra replicas yet
+    part = runs[~((runs["fill_height"] == 888) & (runs["replica"] == 3))]
+    assert cp.extra_runs("fig5", "full", part, e / 2, max_replicas=16) == []
