@@ -195,7 +195,8 @@ def table(runs: pd.DataFrame, scenes) -> pd.DataFrame:
                 out.append(dict(label=cs.label, split_radius=cs.split_radius,
                                 fill_height=cs.fill_height, disorder=cs.disorder, bands=cs.bands,
                                 estimator=est, observable=o, runs=n, ratio=r, ratio_err=re,
-                                scatter=float(np.nanstd(g[o], ddof=1)),
+                                scatter=(float(np.nanstd(g[o], ddof=1))
+                                         if g[o].notna().sum() > 1 else float("nan")),
                                 rms_error=(float(np.sqrt(np.nanmean(g[f"{o}_err"] ** 2)))
                                            if len(g) else float("nan")),
                                 flagged=flagged, within=bool(ACCEPT[0] <= r <= ACCEPT[1])))
@@ -225,6 +226,43 @@ def _have(old: pd.DataFrame | None, cs: CalScene) -> frozenset:
     o = old[(old["split_radius"] == cs.split_radius) & (old["fill_height"] == cs.fill_height)
             & (old["disorder"] == cs.disorder) & (old["bands"] == cs.bands)]
     return frozenset(zip(o["estimator"], o["k"].astype(int)))
+
+
+def summary(tab: pd.DataFrame) -> str:
+    """The numbers docs/accuracy.md states about the table, as one generated paragraph.
+
+    Replicas: the range of their ratios and whether every row lies in ``ACCEPT``. Single
+    runs: the range over all runs, the rows outside ``ACCEPT`` with their flagged counts,
+    and the range over the runs not flagged (rows with at least ``MIN_GRADED`` of them), each
+    with its error and run count.
+    """
+    rep = tab[tab["estimator"] == "replicas"].dropna(subset=["ratio"])
+    one = tab[tab["estimator"] == "single"].dropna(subset=["ratio"])
+    ok = tab[(tab["estimator"] == "single_ok") & (tab["runs"] >= MIN_GRADED)].dropna(
+        subset=["ratio"])
+    lo, hi = ACCEPT
+
+    def where(r):
+        return (f"{r['observable']} in \"{r['label']}\", R_s = {int(r['split_radius'])}, "
+                f"{int(r['bands'])} bands")
+
+    out = [f"Replicas: the ratio lies in {rep['ratio'].min():.2f}-{rep['ratio'].max():.2f} over "
+           f"{len(rep)} rows, " + ("every one within" if rep["within"].all() else
+                                   f"{int((~rep['within']).sum())} outside") +
+           f" {lo:g}-{hi:g}."]
+    bad = one[~one["within"]]
+    out.append(f"Single runs, all: {one['ratio'].min():.2f}-{one['ratio'].max():.2f}" + (
+        "; outside " + f"{lo:g}-{hi:g}: " + "; ".join(
+            f"{where(r)}, {r['ratio']:.2f} ± {r['ratio_err']:.2f} ({int(r['flagged'])} of "
+            f"{int(r['runs'])} runs flagged)" for _, r in bad.iterrows()) if len(bad) else "") + ".")
+    bad = ok[~ok["within"]]
+    out.append(f"Single runs not flagged ({int(ok['runs'].min())}-{int(ok['runs'].max())} runs "
+               f"a row, rows with at least {MIN_GRADED}): {ok['ratio'].min():.2f}-"
+               f"{ok['ratio'].max():.2f}, " + ("every one within " + f"{lo:g}-{hi:g}" if not len(bad)
+                                               else "outside " + f"{lo:g}-{hi:g}: " + "; ".join(
+                   f"{where(r)}, {r['ratio']:.2f} ± {r['ratio_err']:.2f} on {int(r['runs'])} runs"
+                   for _, r in bad.iterrows())) + ".")
+    return "**From the table** (`validation.calibration.summary`): " + " ".join(out) + "\n"
 
 
 def study(form: str = "quick", out: Path | None = None, estimators=ESTIMATORS,

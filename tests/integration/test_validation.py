@@ -377,7 +377,16 @@ def test_accuracy_page_shows_the_committed_calibration():
     scenes = calibration.SCENES[json.loads((d / "calibration.json").read_text())["form"]]
     again = calibration.table(runs, scenes)
     assert np.allclose(again["ratio"], tab["ratio"], rtol=1e-9, equal_nan=True)
-    assert calibration.markdown(tab) in (ROOT / "docs" / "accuracy.md").read_text()
+    page = (ROOT / "docs" / "accuracy.md").read_text()
+    assert calibration.markdown(tab) in page
+    # the numbers the page states about the table are the table's (a changed ratio moves them)
+    assert calibration.summary(tab) in page
+    moved = tab.copy()
+    moved.loc[moved["estimator"] == "replicas", "ratio"] *= 1.01
+    assert calibration.summary(moved) not in page
+    # every single-run row of runs not flagged (enough of them to grade) lies in the band
+    ok = tab[(tab["estimator"] == "single_ok") & (tab["runs"] >= calibration.MIN_GRADED)]
+    assert ok["within"].all(), ok[~ok["within"]]
 
 
 def test_committed_continuum_table_is_the_continuum():
