@@ -1210,22 +1210,28 @@ def fig5_analyse(form, table, arrays, outdir):
                                if len(ok_x) else None,
                                lattice_switch_rs=lat_rs, total_err=tot, candidates=cands,
                                decision=decision))
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    xs = np.linspace(0.4, 1.2, 200)
+    fig, (a1, a3, a2) = plt.subplots(1, 3, figsize=(15, 4.4))
+    xs = np.linspace(0.4, 1.2, 400)
     # one colour per size for its points and its curve, from a sequential palette by R_s
     cmap = plt.get_cmap("viridis")
     order = sorted(data)
-    colour = {rs: cmap(0.92 * i / max(len(order) - 1, 1)) for i, rs in enumerate(order)}
-    for rs, (x, m, e) in sorted(data.items()):
-        a1.errorbar(x, m, e, fmt="o", ms=4, capsize=2, color=colour[rs], label=f"R_s={rs}")
-        if rs in fits:
-            a1.plot(xs, _mstep(xs, *fits[rs]), "-", lw=1, color=colour[rs])
+    colour = {rs: cmap(0.85 * i / max(len(order) - 1, 1)) for i, rs in enumerate(order)}
     t_tr = continuum_table.transition()
-    for v, ls in ((t_tr.switch, "-"), (t_tr.closed_appears, ":"), (t_tr.open_vanishes, ":")):
-        a1.axvline(v, color="k", ls=ls, lw=0.8)
-    a1.set_xlabel("H/R_s")
-    a1.set_ylabel("m = omega(0, H)/Omega")
-    a1.legend(fontsize=8)
+    zoom = (0.68, 0.82)
+    for ax, sizes_here in ((a1, order), (a3, [rs for rs in order if rs >= 150])):
+        for rs in sizes_here:
+            x, m, e = data[rs]
+            ax.errorbar(x, m, e, fmt="o", ms=4, capsize=2, color=colour[rs], label=f"R_s={rs}")
+            if rs in fits:
+                ax.plot(xs, _mstep(xs, *fits[rs]), "-", lw=1, color=colour[rs])
+        for v, ls in ((t_tr.switch, "-"), (t_tr.closed_appears, ":"), (t_tr.open_vanishes, ":")):
+            ax.axvline(v, color="k", ls=ls, lw=0.8)
+        ax.set_xlabel("H/R_s")
+        ax.set_ylabel("m = omega(0, H)/Omega")
+        ax.legend(fontsize=8)
+    a3.set_xlim(*zoom)
+    a3.set_title("the transition, R_s >= 150 (lines: continuum switch, hysteresis window)",
+                 fontsize=8)
     if len(F):
         rsv = F["split_radius"].to_numpy(float)
         a2.errorbar(rsv, F["width"], F["width_err"], fmt="o", label="transition width")
