@@ -1002,17 +1002,26 @@ def _fss_decision(cands, stat, syst, tot, F) -> dict:
     systematics (exponent, size subsets) do not.
     """
     left = [c for c in cands if not c["excluded"]]
+    # the same decision without the size-subset systematic: a spread of subsets grows with a
+    # disagreement between sizes and could absorb it, so the page shows both
+    narrow = total_error(stat, {k: v for k, v in syst.items() if k != "size subsets"})
+    left_narrow = [c["name"] for c in cands
+                   if abs(c["difference"]) <= K_SIGMA * narrow]
     out = dict(left=[c["name"] for c in left], decided=None, needed_total=None,
-               systematic_total=total_error(0.0, syst), bands_factor=None)
+               systematic_total=total_error(0.0, syst), bands_factor=None,
+               total_without_subsets=narrow, left_without_subsets=left_narrow)
+    also = (f"; without the size-subset systematic (total {narrow:.4f}) "
+            + (f"{len(left_narrow)} left: {', '.join(left_narrow)}" if left_narrow
+               else "none left"))
     largest = int(F["split_radius"].max())
     if len(left) == 1:
         out["decided"] = left[0]["name"]
         out["text"] = (f"decided at {K_SIGMA:g} total errors: x_c(inf) = {left[0]['x']:.4f} "
-                       f"({left[0]['name']}); every other candidate excluded")
+                       f"({left[0]['name']}); every other candidate excluded" + also)
         return out
     if not left:
         out["text"] = (f"every candidate excluded at {K_SIGMA:g} total errors: x_c(inf) lies at "
-                       "none of them")
+                       "none of them" + also)
         return out
     pairs = [(abs(a["x"] - b["x"]), a, b) for i, a in enumerate(left) for b in left[i + 1:]]
     sep, a, b = min(pairs, key=lambda t: t[0])
@@ -1032,7 +1041,7 @@ def _fss_decision(cands, stat, syst, tot, F) -> dict:
         out["bands_factor"] = float(f)
         txt += (f": at the present sizes, about {f:.1f} times the bands at every point "
                 "(the statistical error falling as 1/sqrt(bands), the systematics fixed)")
-    out["text"] = txt
+    out["text"] = txt + also
     return out
 
 
