@@ -238,8 +238,11 @@ def campaign(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA, jo
     def stored(spec) -> None:
         row = run_row(store.get(spec.key), spec.replica)
         state["runs"] = pd.concat([state["runs"], pd.DataFrame([row])], ignore_index=True)
-        write_runs(src, name, state["runs"])
-        rebuild(name, form, src, state["runs"])
+        write_runs(src, name, state["runs"])     # the run is kept before anything else
+        try:
+            rebuild(name, form, src, state["runs"])
+        except Exception as exc:  # noqa: BLE001 - the analysis of a partial grid may fail
+            log(f"  (the entry was not rebuilt after this run: {type(exc).__name__}: {exc})")
         state["done"] += 1
         log(f"  [{state['done']}/{len(todo)}] R_s={row['split_radius']} H={row['fill_height']} "
             f"replica {row['replica']}: m = {row['m']:.4f} +- {row['m_err']:.4f}, "
