@@ -125,7 +125,8 @@ def extra_runs(name: str, form: str, runs: pd.DataFrame, m_err: float, max_repli
         if want > n:
             more = type(p)(p.scene, p.bands, p.observe, want)
             out += [(more, s) for s in _specs(more)[n:]]
-    return sorted(out, key=_order)
+    # round by round: every point's next replica before any point's one after it
+    return sorted(out, key=lambda ps: (ps[1].replica, _order(ps)))
 
 
 def run_row(got: dict, replica: int) -> dict:

@@ -196,6 +196,13 @@ def test_extra_replicas_where_m_err_is_above_the_target():
     extra = cp.extra_runs("fig5", "full", runs, e / 2, max_replicas=16)
     assert {p.scene.fill_height for p, _ in extra} == {888}
     assert [s.replica for _, s in extra] == list(range(4, 16))
+    # two points short: their replicas alternate, round by round
+    two = runs.copy()
+    sel = two["fill_height"] == 900
+    two.loc[sel, "m"] = two.loc[two["fill_height"] == 888, "m"].to_numpy()
+    both = cp.extra_runs("fig5", "full", two, e / 2, max_replicas=16)
+    assert [s.replica for _, s in both] == [r for r in range(4, 16) for _ in (0, 1)]
+    assert {p.scene.fill_height for p, _ in both[:2]} == {888, 900}
     # the seeds continue the point's own: replica r of the larger point is replica r
     big = Point(rounded_scene(1200, 0.74, 0.0), pts[0].bands, ("omega",), 16)
     assert [s.key for _, s in extra] == [s.key for s in cp._specs(big)[4:]]
