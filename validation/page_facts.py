@@ -61,6 +61,18 @@ def fig5_facts(src: Path, rec: dict) -> dict:
             short.append(f"R_s = {int(r.split_radius)}, H/R_s = {r.x:.3g}: {int(r.replicas)}")
     inside = t[(t["split_radius"].isin([small, big])) & (t["m"] > TRANSITION_M[0])
                & (t["m"] < TRANSITION_M[1])]
+    # at the largest size: how many replicas of the transition points stayed in one state
+    # (m below 0.1 or above 0.9), and the replicas each point would need for the m_err limit
+    ib = inside[inside["split_radius"] == big]
+    keys = set(zip(ib["split_radius"], ib["fill_height"]))
+    rb = runs[[k in keys for k in zip(runs["split_radius"], runs["fill_height"])]]
+    stuck = int(((rb["m"] < 0.1) | (rb["m"] > 0.9)).sum())
+    need = [int(np.ceil(r.replicas * (r.m_err / M_ERR_LIMIT) ** 2)) for r in ib.itertuples()
+            if r.replicas > 1]
+    h_run = float(run_h.median()) if len(run_h) else float("nan")
+    # the replicas' spread against their own errors, per point (the calibration ratio there)
+    ratio = [float(g["m"].std(ddof=1) / np.sqrt(np.mean(g["m_err"] ** 2)))
+             for _, g in rb.groupby("fill_height") if len(g) > 1 and (g["m_err"] > 0).all()]
     return {
         "big": big, "small": small,
         "run_h_min": float(run_h.min()) if len(run_h) else float("nan"),
@@ -72,6 +84,12 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "m_err_max_inside": float(inside["m_err"].max()) if len(inside) else float("nan"),
         "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= M_ERR_LIMIT).all()
         else "no",
+        "big_runs_inside": int(len(rb)), "big_stuck": stuck,
+        "big_m_spread_max": float(ib["m_spread"].max()) if len(ib) else float("nan"),
+        "big_spread_ratio_min": min(ratio, default=float("nan")),
+        "big_spread_ratio_max": max(ratio, default=float("nan")),
+        "big_needed_max": max(need, default=0), "big_needed_total": sum(need),
+        "big_needed_h": sum(need) * h_run if need else float("nan"),
         "m_err_limit": M_ERR_LIMIT, "m_lo": TRANSITION_M[0], "m_hi": TRANSITION_M[1],
         "sizes_text": ", ".join(str(int(r)) for r in sizes[:-1]) + f" and {int(sizes[-1])}",
         "dense_step": float(min(np.diff(sorted(t[t["split_radius"] == big]["x"])))),
