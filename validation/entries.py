@@ -1227,7 +1227,8 @@ def fig5_analyse(form, table, arrays, outdir):
     colour = {rs: cmap(0.85 * i / max(len(order) - 1, 1)) for i, rs in enumerate(order)}
     t_tr = continuum_table.transition()
     zoom = (0.68, 0.82)
-    for ax, sizes_here in ((a1, order), (a3, [rs for rs in order if rs >= 150])):
+    big4 = order[-4:]
+    for ax, sizes_here in ((a1, order), (a3, big4)):
         for rs in sizes_here:
             x, m, e = data[rs]
             ax.errorbar(x, m, e, fmt="o", ms=4, capsize=2, color=colour[rs], label=f"R_s={rs}")
@@ -1239,8 +1240,8 @@ def fig5_analyse(form, table, arrays, outdir):
         ax.set_ylabel("m = omega(0, H)/Omega")
         ax.legend(fontsize=8)
     a3.set_xlim(*zoom)
-    a3.set_title("the transition, R_s >= 150 (lines: continuum switch, hysteresis window)",
-                 fontsize=8)
+    a3.set_title(f"the transition, R_s >= {big4[0] if big4 else 0} (lines: continuum switch, "
+                 "hysteresis window)", fontsize=8)
     if len(F):
         rsv = F["split_radius"].to_numpy(float)
         a2.errorbar(rsv, F["width"], F["width_err"], fmt="o", label="transition width")

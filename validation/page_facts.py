@@ -21,6 +21,8 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 TRANSITION_M = (0.05, 0.95)
 #: the largest m_err a transition point at the two largest sizes may have
 M_ERR_LIMIT = 0.05
+#: a replica whose m lies outside this band stayed open or closed through its kept bands
+STUCK = (0.1, 0.9)
 
 
 def _transition(t: pd.DataFrame, rs: int) -> pd.DataFrame:
@@ -66,7 +68,7 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     ib = inside[inside["split_radius"] == big]
     keys = set(zip(ib["split_radius"], ib["fill_height"]))
     rb = runs[[k in keys for k in zip(runs["split_radius"], runs["fill_height"])]]
-    stuck = int(((rb["m"] < 0.1) | (rb["m"] > 0.9)).sum())
+    stuck = int(((rb["m"] < STUCK[0]) | (rb["m"] > STUCK[1])).sum())
     need = [int(np.ceil(r.replicas * (r.m_err / M_ERR_LIMIT) ** 2)) for r in ib.itertuples()
             if r.replicas > 1]
     h_run = float(run_h.median()) if len(run_h) else float("nan")
@@ -85,6 +87,7 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= M_ERR_LIMIT).all()
         else "no",
         "big_runs_inside": int(len(rb)), "big_stuck": stuck,
+        "stuck_lo": STUCK[0], "stuck_hi": STUCK[1],
         "big_m_spread_max": float(ib["m_spread"].max()) if len(ib) else float("nan"),
         "big_spread_ratio_min": min(ratio, default=float("nan")),
         "big_spread_ratio_max": max(ratio, default=float("nan")),
