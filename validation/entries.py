@@ -977,10 +977,23 @@ def _monotone_claim(rises) -> Claim:
                  difference=z, significance=z)
 
 
+def _x_inf_free(rsv, xc, grid=np.arange(100, 3001) / 1000.0):
+    """The finite-size fit with its shift exponent free: the exponent on ``grid`` whose fit
+    (:func:`_x_inf`, the same least squares) leaves the smallest residual. Returns
+    ``(x_inf, exponent)``."""
+    best = None
+    for k in grid:
+        x, pred = _x_inf(rsv, xc, float(k))
+        r = float(np.sum((xc - pred) ** 2))
+        if best is None or r < best[0]:
+            best = (r, x, float(k))
+    return best[1], best[2]
+
+
 def _fss_subsets(rsv, xc, err, nu_inv) -> list[dict]:
-    """The finite-size fit over every subset of at least half the sizes (and 3)."""
+    """The finite-size fit over every subset of at least 3 sizes (one degree of freedom)."""
     n = len(rsv)
-    k0 = max(3, (n + 1) // 2)
+    k0 = 3
     out = []
     for k in range(k0, n + 1):
         for idx in itertools.combinations(range(n), k):
@@ -1147,10 +1160,20 @@ def fig5_analyse(form, table, arrays, outdir):
         xinf_err = float(xb.std())
         lo = _x_inf(rsv, xc, max(nu_inv - K_SIGMA * slope_err_scaled, 0.1))[0]
         hi = _x_inf(rsv, xc, nu_inv + K_SIGMA * slope_err_scaled)[0]
-        s_exp = max(abs(lo - xinf), abs(hi - xinf)) / K_SIGMA
+        s_width = max(abs(lo - xinf), abs(hi - xinf)) / K_SIGMA
+        # the shift exponent need not be the width's (corrections to scaling): the fit with
+        # it free, and the larger of the two differences is the exponent's systematic
+        x_free, k_free = _x_inf_free(rsv, xc)
+        s_exp = max(s_width, abs(x_free - xinf))
         x_one = _x_inf(rsv, xc, 1.0)[0]
-        # every subset of at least half the sizes (and 3), fitted with the same exponent:
-        # the spread of the subsets whose own fit is accepted is the size-range systematic
+        # the largest three sizes alone, without a scaling form: their weighted mean
+        top = np.argsort(rsv)[-3:]
+        wt = 1 / np.maximum(F["x_c_err"].to_numpy()[top], 1e-4) ** 2
+        x_top = float(np.sum(wt * xc[top]) / wt.sum())
+        x_top_err = float(1 / np.sqrt(wt.sum()))
+        top_q = fit_quality(xc[top] - x_top, np.maximum(F["x_c_err"].to_numpy()[top], 1e-4), 1)
+        # every subset of at least 3 sizes, fitted with the same exponent: the spread of the
+        # subsets whose own fit is accepted is the size-range systematic
         subs = _fss_subsets(rsv, xc, np.maximum(F["x_c_err"].to_numpy(), 1e-4), nu_inv)
         ok_x = np.array([d["x_inf"] for d in subs if not d["rejected"]])
         s_sub = float(ok_x.std()) if len(ok_x) >= 2 else float("nan")
@@ -1172,8 +1195,11 @@ def fig5_analyse(form, table, arrays, outdir):
                      f"(with the unscaled per-size errors {fq_raw.chi2_dof:.2f}, p = "
                      f"{fq_raw.p:.2g}); "
                      f"exponent 1/nu +- {K_SIGMA:g} sigma gives {min(lo, hi):.4f} to "
-                     f"{max(lo, hi):.4f} (systematic: that half-range / {K_SIGMA:g}); exponent 1 "
-                     f"gives {x_one:.4f}; {sub_txt}; per size: " +
+                     f"{max(lo, hi):.4f} (half-range / {K_SIGMA:g} = {s_width:.4f}); the "
+                     f"exponent free gives {x_free:.4f} (1/nu = {k_free:.3f}); systematic: the "
+                     f"larger, {s_exp:.4f}; exponent 1 gives {x_one:.4f}; {sub_txt}; the "
+                     f"largest three sizes' weighted mean {x_top:.4f} +- {x_top_err:.4f} "
+                     f"({top_q.text()}); per size: " +
                      ", ".join(f"R_s={int(r)}: {a:.3f}+-{b:.3f}" + (" (scaled)" if sc else "")
                                for r, a, b, sc in zip(F["split_radius"], F["x_c"], F["x_c_err"],
                                                       F["scaled"])) + "; " + boot_note)
@@ -1204,6 +1230,27 @@ def fig5_analyse(form, table, arrays, outdir):
         cands = [dict(name=n, x=v, difference=xinf - v, significance=abs(xinf - v) / tot,
                       excluded=bool(abs(xinf - v) > K_SIGMA * tot)) for n, v in cand]
         decision = _fss_decision(cands, xinf_err * fq.scale, syst, tot, F)
+        # what the next size would show: the form's x_c at twice the largest R_s (fixed and
+        # free exponent) against the largest sizes' plateau, and the x_c error that tells them
+        # apart at K_SIGMA (each way)
+        r_next = 2.0 * float(rsv.max())
+        a_fix = float(np.linalg.lstsq(np.column_stack([np.ones_like(rsv), rsv ** -nu_inv]),
+                                      xc, rcond=None)[0][1])
+        a_free = float(np.linalg.lstsq(np.column_stack([np.ones_like(rsv), rsv ** -k_free]),
+                                       xc, rcond=None)[0][1])
+        nxt = dict(split_radius=int(r_next), form=xinf + a_fix * r_next ** -nu_inv,
+                   form_free=x_free + a_free * r_next ** -k_free, plateau=x_top)
+        nxt["x_c_err_needed"] = abs(nxt["form_free"] - x_top) / (2 * K_SIGMA)
+        decision["next_size"] = nxt
+        decision["text"] += (
+            f"; the largest three sizes agree on x_c = {x_top:.4f} +- {x_top_err:.4f} "
+            f"({top_q.text()}), " + ", ".join(
+                f"{c['name']} {abs(x_top - c['x']) / x_top_err:.1f}" for c in
+                [dict(name=n, x=v) for n, v in cand[:3]]) + " errors away: were x_c(R_s) "
+            f"settled there, the limit would be the continuum's open end. At R_s = "
+            f"{int(r_next)} the form predicts {nxt['form']:.4f} (exponent free: "
+            f"{nxt['form_free']:.4f}) against the plateau's {x_top:.4f}: one size more, with "
+            f"its x_c to +-{nxt['x_c_err_needed']:.4f}, would tell them apart")
         claims.append(_decision_claim(xinf, tot, cands, decision))
         params.update(width_law=dict(slope=slope, slope_err=slope_err_scaled,
                                      slope_err_unscaled=slope_err, **_quality_cols(wq)))
@@ -1212,6 +1259,14 @@ def fig5_analyse(form, table, arrays, outdir):
                                p=fq.p, scaled=fq.rejected, chi2_dof_unscaled_inputs=fq_raw.chi2_dof,
                                p_unscaled_inputs=fq_raw.p,
                                exponent_range=[lo, hi], exponent_one=x_one,
+                               exponent_width_systematic=s_width, x_inf_free=x_free,
+                               exponent_free=k_free, exponent_systematic=s_exp,
+                               largest_three=dict(sizes=[int(r) for r in rsv[top]],
+                                                  x_c_mean=x_top, x_c_mean_err=x_top_err,
+                                                  **_quality_cols(top_q),
+                                                  candidates=[dict(name=n, x=v, significance=abs(
+                                                      x_top - v) / x_top_err)
+                                                      for n, v in cand]),
                                subsets=subs, subsets_accepted=int(len(ok_x)),
                                subsets_systematic=s_sub, subsets_min_sizes=(
                                    subs[0]["n_sizes"] if subs else None),

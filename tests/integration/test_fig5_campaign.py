@@ -76,8 +76,8 @@ def test_subset_fits_recover_an_exact_law():
     rsv = np.array([15, 35, 75, 150, 300, 600, 1200], float)
     xc = 0.74 + 0.5 * rsv ** -0.5
     subs = _fss_subsets(rsv, xc, np.full(len(rsv), 1e-3), 0.5)
-    # every subset of at least half the sizes (4 of 7): C(7,4)+C(7,5)+C(7,6)+C(7,7)
-    assert len(subs) == 35 + 21 + 7 + 1
+    # every subset of at least 3 sizes: C(7,3)+C(7,4)+C(7,5)+C(7,6)+C(7,7)
+    assert len(subs) == 35 + 35 + 21 + 7 + 1
     assert all(abs(s["x_inf"] - 0.74) < 1e-12 and s["chi2_dof"] < 1e-12 for s in subs)
     # one size moved by 10 of its errors: the subsets without it stay exact and accepted
     xc2 = xc.copy()
@@ -87,6 +87,10 @@ def test_subset_fits_recover_an_exact_law():
     assert clean and all(not s["rejected"] and abs(s["x_inf"] - 0.74) < 1e-12 for s in clean)
     assert all(s["rejected"] for s in subs if 1200 in s["sizes"] and s["n_sizes"] >= 5)
     assert math.isclose(_x_inf(rsv, xc, 0.5)[0], 0.74)
+    # the exponent free: it finds 0.5 and the same limit
+    from validation.entries import _x_inf_free
+    x, k = _x_inf_free(rsv, xc)
+    assert k == 0.5 and abs(x - 0.74) < 1e-9
 
 
 def _cands(x, tot, values):
