@@ -104,7 +104,9 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "tau_other_ratio_max": max(p["ratio"] for p in other) if other else None,
         "width_small": ws["width"], "width_big": wb["width"], "width_big_err": wb["width_err"],
         # the width between the two largest sizes, in errors of the difference
-        "width_change": "shrinks" if d < 0 else "does not shrink",
+        "width_change": ("does not change beyond its errors" if abs(d) <= K_SIGMA * (
+            wb["width_err"] ** 2 + ws["width_err"] ** 2) ** 0.5 else
+            ("shrinks" if d < 0 else "grows")),
         "width_change_sig": abs(d) / (wb["width_err"] ** 2 + ws["width_err"] ** 2) ** 0.5,
         "tau_small_min": float(ts["tau_open"].min()), "tau_small_max": float(ts["tau_open"].max()),
         "tau_big_min": float(tb["tau_open"].min()), "tau_big_max": float(tb["tau_open"].max()),
