@@ -1242,15 +1242,33 @@ def fig5_analyse(form, table, arrays, outdir):
                    form_free=x_free + a_free * r_next ** -k_free, plateau=x_top)
         nxt["x_c_err_needed"] = abs(nxt["form_free"] - x_top) / (2 * K_SIGMA)
         decision["next_size"] = nxt
+        # the plateau of the largest sizes is a reading without a scaling form: where its own
+        # fit is accepted and it leaves other candidates than the form, the data do not decide
+        plateau_left = [n for n, v in cand if abs(x_top - v) <= K_SIGMA * x_top_err]
+        decision["plateau_left"] = plateau_left
+        conflict = (not top_q.rejected) and set(plateau_left) != set(decision["left"])
+        if conflict and decision["decided"] is not None:
+            decision["text"] = ("not decided by the data; the scaling form alone: "
+                                + decision["text"])
+            decision["decided"] = None
         decision["text"] += (
             f"; the largest three sizes agree on x_c = {x_top:.4f} +- {x_top_err:.4f} "
             f"({top_q.text()}), " + ", ".join(
                 f"{c['name']} {abs(x_top - c['x']) / x_top_err:.1f}" for c in
                 [dict(name=n, x=v) for n, v in cand[:3]]) + " errors away: were x_c(R_s) "
-            f"settled there, the limit would be the continuum's open end. At R_s = "
+            "settled there, the candidates left would be "
+            + (", ".join(plateau_left) if plateau_left else "none") + f". At R_s = "
             f"{int(r_next)} the form predicts {nxt['form']:.4f} (exponent free: "
             f"{nxt['form_free']:.4f}) against the plateau's {x_top:.4f}: one size more, with "
             f"its x_c to +-{nxt['x_c_err_needed']:.4f}, would tell them apart")
+        if conflict and c.verdict == "reproduced":
+            c.verdict = "unresolved"
+            c.detail = (f"unresolved: the largest three sizes' plateau ({x_top:.4f} +- "
+                        f"{x_top_err:.4f}, its own fit accepted) leaves "
+                        f"{', '.join(plateau_left) or 'no candidate'}, the scaling form "
+                        f"{', '.join(decision['left']) or 'no candidate'}: the form decides "
+                        "the claim, not the data; one size more decides it (the open "
+                        "question's row); " + c.detail)
         claims.append(_decision_claim(xinf, tot, cands, decision))
         params.update(width_law=dict(slope=slope, slope_err=slope_err_scaled,
                                      slope_err_unscaled=slope_err, **_quality_cols(wq)))

@@ -215,3 +215,22 @@ def test_extra_replicas_where_m_err_is_above_the_target():
     # the point's grid replicas not all in: no extra replicas yet
     part = runs[~((runs["fill_height"] == 888) & (runs["replica"] == 3))]
     assert cp.extra_runs("fig5", "full", part, e / 2, max_replicas=16) == []
+
+
+def test_the_decision_holds_only_where_the_plateau_agrees():
+    """The committed decision: a candidate is decided only if the largest sizes' plateau (its own
+    fit accepted) leaves the same candidates as the scaling form; the claims say unresolved
+    otherwise."""
+    rec = json.loads((DOCS_DATA / "fig5.json").read_text())
+    d = rec["parameters"]["fss"]["decision"]
+    top = rec["parameters"]["fss"]["largest_three"]
+    left_top = [c["name"] for c in top["candidates"] if c["significance"] <= K_SIGMA]
+    assert d["plateau_left"] == left_top
+    conflict = top["p"] >= 0.05 and set(left_top) != set(d["left"])
+    claim = next(c for c in rec["claims"] if "x_c(inf) at 0.735" in c["claim"])
+    if conflict:
+        assert d["decided"] is None and claim["verdict"] == "unresolved"
+        fss = next(c for c in rec["claims"] if "finite-size scaling" in c["claim"])
+        assert fss["verdict"] != "reproduced"
+    elif d["decided"] is not None:
+        assert claim["verdict"] in ("reproduced", "contradicted")
