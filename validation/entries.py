@@ -1205,11 +1205,11 @@ def fig5_analyse(form, table, arrays, outdir):
                                                       F["scaled"])) + "; " + boot_note)
         claims.append(c)
         # the paper: x_c lies close to the upper limit of the continuum's hysteresis window
-        claims.append(grade("Fig. 5: x_c lies close to the upper hysteresis limit (the "
-                            "continuum's open family ends)", xinf, xinf_err, tr.open_vanishes,
-                            syst, fit=fq, paper_label=f"{tr.open_vanishes:.4f}",
-                            alternatives={"paper's x_c": 0.735,
-                                          "continuum switch": tr.switch}))
+        upper = grade("Fig. 5: x_c lies close to the upper hysteresis limit (the "
+                      "continuum's open family ends)", xinf, xinf_err, tr.open_vanishes,
+                      syst, fit=fq, paper_label=f"{tr.open_vanishes:.4f}",
+                      alternatives={"paper's x_c": 0.735, "continuum switch": tr.switch})
+        claims.append(upper)
         # alpha = 1 as the lattice version of the Unger model: its own switch per stencil
         lb = pd.read_csv(continuum_table.LATTICE_BIAS)
         for st in (8, 16):
@@ -1261,6 +1261,12 @@ def fig5_analyse(form, table, arrays, outdir):
             f"{int(r_next)} the form predicts {nxt['form']:.4f} (exponent free: "
             f"{nxt['form_free']:.4f}) against the plateau's {x_top:.4f}: one size more, with "
             f"its x_c to +-{nxt['x_c_err_needed']:.4f}, would tell them apart")
+        if conflict and upper.verdict != "unresolved":
+            upper.verdict = "unresolved"
+            upper.detail = (f"unresolved: the largest three sizes' plateau ({x_top:.4f} +- "
+                            f"{x_top_err:.4f}, its own fit accepted) and the scaling form "
+                            "leave different candidates: the form decides the claim, not the "
+                            "data; " + upper.detail)
         if conflict and c.verdict == "reproduced":
             c.verdict = "unresolved"
             c.detail = (f"unresolved: the largest three sizes' plateau ({x_top:.4f} +- "

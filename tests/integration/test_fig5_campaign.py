@@ -232,5 +232,7 @@ def test_the_decision_holds_only_where_the_plateau_agrees():
         assert d["decided"] is None and claim["verdict"] == "unresolved"
         fss = next(c for c in rec["claims"] if "finite-size scaling" in c["claim"])
         assert fss["verdict"] != "reproduced"
+        upper = next(c for c in rec["claims"] if "upper hysteresis limit" in c["claim"])
+        assert upper["verdict"] == "unresolved"
     elif d["decided"] is not None:
         assert claim["verdict"] in ("reproduced", "contradicted")
