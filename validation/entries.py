@@ -977,7 +977,11 @@ def _monotone_claim(rises) -> Claim:
                  difference=z, significance=z)
 
 
-def _x_inf_free(rsv, xc, grid=np.arange(100, 3001) / 1000.0):
+#: The shift exponents the free finite-size fit tries.
+FREE_EXPONENTS = np.arange(100, 3001) / 1000.0
+
+
+def _x_inf_free(rsv, xc, grid=FREE_EXPONENTS):
     """The finite-size fit with its shift exponent free: the exponent on ``grid`` whose fit
     (:func:`_x_inf`, the same least squares) leaves the smallest residual. Returns
     ``(x_inf, exponent)``."""
