@@ -28,7 +28,6 @@ single run already in the committed table counts as replica 0 and is not rerun.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -264,39 +263,57 @@ def campaign(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA, jo
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.campaign",
-                                description=__doc__.split("\n\n")[0])
+    """Run ``python -m validation.campaign ARGV``; returns the exit status (bad values, an
+    unknown entry or an unwritable store: one line and 2; an interrupt: one line and 130)."""
+    from shearzone_graph.cli.kit import InputError, Parser, guarded, int_at_least
+
+    prog = "python -m validation.campaign"
+    p = Parser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("name")
     p.add_argument("--form", choices=["quick", "full"], default="full")
     p.add_argument("--store", default="out/validation/campaign.sqlite")
-    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--jobs", type=int_at_least(1), default=1)
     p.add_argument("--src", default=str(DOCS_DATA))
-    p.add_argument("--sizes", type=int, nargs="*", default=None, metavar="R_S")
-    p.add_argument("--max-runs", type=int, default=None)
+    p.add_argument("--sizes", type=int_at_least(1), nargs="*", default=None, metavar="R_S")
+    p.add_argument("--max-runs", type=int_at_least(1), default=None)
     p.add_argument("--plan", action="store_true", help="list the runs to do; run nothing")
     p.add_argument("--m-err", type=float, default=None, metavar="E",
                    help="once the grid is done: more replicas at transition points of "
                         "R_s >= 600 until m_err <= E (planned from the measured spread)")
-    p.add_argument("--max-replicas", type=int, default=16, metavar="N")
-    a = p.parse_args(argv)
-    if a.name not in REGISTRY:
-        p.error(f"unknown entry {a.name!r}; see 'python -m validation list'")
-    if a.plan:
-        runs = read_runs(Path(a.src), a.name)
-        todo = missing_runs(a.name, a.form, runs, a.sizes)
-        if a.m_err is not None and not todo:
-            todo = extra_runs(a.name, a.form, runs, a.m_err, a.max_replicas, sizes=a.sizes)
-        for pt, s in todo:
-            print(f"R_s={pt.scene.split_radius:5d} H={pt.scene.fill_height:5d} "
-                  f"replica {s.replica} bands {s.bands}")
-        print(f"{len(todo)} runs, {sum(s.bands for _, s in todo)} bands")
+    p.add_argument("--max-replicas", type=int_at_least(1), default=16, metavar="N")
+
+    def work() -> int:
+        try:
+            a = p.parse_args(argv)
+        except SystemExit as exc:  # --help, or a usage error (one line, status 2)
+            return int(exc.code or 0)
+        if a.name not in REGISTRY:
+            raise InputError(f"unknown entry {a.name!r}; see 'python -m validation list'")
+        if a.m_err is not None and not (a.m_err > 0):
+            raise InputError(f"--m-err must be a positive number, got {a.m_err!r}")
+        if a.plan:
+            runs = read_runs(Path(a.src), a.name)
+            todo = missing_runs(a.name, a.form, runs, a.sizes)
+            if a.m_err is not None and not todo:
+                todo = extra_runs(a.name, a.form, runs, a.m_err, a.max_replicas, sizes=a.sizes)
+            for pt, s in todo:
+                print(f"R_s={pt.scene.split_radius:5d} H={pt.scene.fill_height:5d} "
+                      f"replica {s.replica} bands {s.bands}")
+            print(f"{len(todo)} runs, {sum(s.bands for _, s in todo)} bands")
+            return 0
+        store = Path(a.store)
+        try:
+            store.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"--store {a.store!r}: cannot create its folder: "
+                             f"{exc.strerror}") from None
+        with ResultStore(store) as st:
+            campaign(a.name, a.form, st, Path(a.src), a.jobs, a.sizes, a.max_runs,
+                     log=lambda s: print(s, flush=True), m_err=a.m_err,
+                     max_replicas=a.max_replicas)
         return 0
-    Path(a.store).parent.mkdir(parents=True, exist_ok=True)
-    with ResultStore(Path(a.store)) as st:
-        campaign(a.name, a.form, st, Path(a.src), a.jobs, a.sizes, a.max_runs,
-                 log=lambda s: print(s, flush=True), m_err=a.m_err,
-                 max_replicas=a.max_replicas)
-    return 0
+
+    return guarded(prog, work)
 
 
 if __name__ == "__main__":

@@ -236,3 +236,15 @@ def test_the_decision_holds_only_where_the_plateau_agrees():
         assert upper["verdict"] == "unresolved"
     elif d["decided"] is not None:
         assert claim["verdict"] in ("reproduced", "contradicted")
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["fig9"], "unknown entry 'fig9'"),
+    (["fig5", "--jobs", "0"], "--jobs"),
+    (["fig5", "--m-err", "-1"], "--m-err must be a positive number"),
+    (["fig5", "--store", "/proc/nope/x.sqlite"], "--store"),
+])
+def test_bad_values_give_one_line_and_status_2(argv, text, capsys):
+    assert cp.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and text in err[0] and "Traceback" not in err[0], err
