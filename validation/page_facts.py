@@ -123,6 +123,10 @@ def fig3_facts(src: Path, rec: dict | None = None) -> dict:
     r = s["W_within_err"] / s["W_err"]
     ext = (rec or {}).get("extended_with", [])
     out = {"within_ratio_min": float(r.min()), "within_ratio_max": float(r.max())}
+    sizes = sorted(t["split_radius"].unique())
+    if len(sizes) >= 2:
+        out["size_factor"] = float(sizes[-1] / sizes[-2])   # what the two largest sizes span
+    out["rejected_lines"] = rejected_lines((rec or {}).get("parameters", {}))
     if ext:
         reps = {int(e["replicas"]) for e in ext}
         out.update(ext_rs=int(max(e["split_radius"] for e in ext)), ext_points=len(ext),
@@ -134,6 +138,23 @@ def fig3_facts(src: Path, rec: dict | None = None) -> dict:
                    ext_h_max=int(max(e["fill_height"] for e in ext)),
                    ext_dof=min(reps) - 1)
     return out
+
+
+def rejected_lines(params: dict, x_max: float = 0.5) -> str:
+    """Which of Fig. 3's line fits W ~ R_s^k at fixed H/R_s <= ``x_max`` (those the collapse's
+    mean takes) their own chi2 rejects, with p: a clause of the page."""
+    from shearzone_graph.fits import P_REJECT
+
+    bad = [e for e in params.get("size_exponents", [])
+           if e["x"] <= x_max + 1e-9 and e.get("p") is not None and e["p"] < P_REJECT]
+    if not bad:
+        return "every line fit at fixed H/R_s is accepted by its own chi2"
+    xs = " and ".join(f"{e['x']:g}" for e in bad)
+    ps = " and ".join(f"{e['p']:.2g}" for e in bad)
+    return (f"the line {'fits' if len(bad) > 1 else 'fit'} at H/R_s = {xs} "
+            f"{'are' if len(bad) > 1 else 'is'} rejected by {'their' if len(bad) > 1 else 'its'} "
+            f"own chi2 as well, p = {ps}, and enter{'' if len(bad) > 1 else 's'} the mean with "
+            "scaled errors")
 
 
 def calibration_facts(folder: Path | None = None) -> dict:

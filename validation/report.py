@@ -213,8 +213,9 @@ def _lookup(rec, path: str):
 
 def sources(src: Path, recs: dict | None = None) -> dict:
     """What the fields read: each entry's regraded record (``csv``: its CSV as rows),
-    ``facts`` (validation/page_facts.py), ``rule`` (the grading rule's constants) and
-    ``calibration`` (docs/figures/accuracy/calibration.csv as ``rows``, and its JSON)."""
+    ``facts`` (validation/page_facts.py), ``rule`` (the grading rule's constants),
+    ``calibration`` (docs/figures/accuracy/calibration.csv as ``rows``, and its JSON) and
+    ``history`` (earlier states the page quotes, validation/history.py)."""
     import pandas as pd
 
     from shearzone_graph.fits import P_REJECT
@@ -233,13 +234,16 @@ def sources(src: Path, recs: dict | None = None) -> dict:
     acc = page_facts.ACCURACY
     out["calibration"] = dict(json.loads((acc / "calibration.json").read_text()),
                               rows=pd.read_csv(acc / "calibration.csv").to_dict("records"))
+    from . import history
+
+    out["history"] = history.load(Path(src))   # earlier states the page quotes
     return out
 
 
 def fill(text: str, src: Path, recs: dict | None = None) -> str:
     """Replace each ``{{SOURCE PATH FORMAT}}`` in ``text`` by that value of ``SOURCE``:
     an entry's record regraded from its CSV (``csv...``: the CSV's rows), ``facts``,
-    ``rule`` or ``calibration`` (see ``sources``).
+    ``rule``, ``calibration`` or ``history`` (see ``sources``).
 
     The preamble's numbers are written this way, so the page shows what the
     committed data give (``format`` as in ``format()``, e.g. ``.4f``; empty: as is).

@@ -49,32 +49,53 @@ def test_fields_name_one_claim_or_fail():
 
 # --- no number in the preamble's prose that is not a field --------------------------------
 #: Digits the prose may hold outside fields: names, not measurements. Figure numbers
-#: ("Fig. 3"), the paper's exponents and fractions (2/3, 1/2, R_s^(-1/nu)), and names
-#: with digits (file names, the chi2 statistic, sqrt(chi2/dof)).
-ALLOWED = re.compile(r"Fig\. [1-5]|Figs\. 3 and 5|\b[12]/[23]\b|-1/nu|1/nu|\(-1/2\)|chi2|"
-                     r"fig[1-5](\.\w+)?|\bfig[1-5]\b|aeabc36")
+#: ("Fig. 3"), the paper's exponents and fractions (2/3, 1/2, R_s^(-1/nu)), names with
+#: digits (file names, the chi2 statistic, variants such as free/midpoint/8, stencil 8, the
+#: alpha = 1 limit), commands in backticks and quotations in double quotes.
+ALLOWED = re.compile(r"`[^`]*`|\"[^\"\n]{1,80}\"|Fig\. [1-5]|Figs\. 3 and 5|\b[12]/[23]\b|"
+                     r"-1/nu|1/nu|\(-1/2\)|chi2|fig[1-5](\.\w+)?|\bfig[1-5]\b|\b\w+/\w+/(8|16)\b|"
+                     r"stencil[- ](8|16)\b|alpha = 1\b")
 
 
-def prose_digits(text: str) -> list[str]:
-    """Tokens with a digit left in ``text`` once fields and the allowed names are removed."""
+def coordinates(src: Path = DATA) -> set[float]:
+    """The grid's coordinates in the committed tables (R_s, H, H/R_s, alpha, replica):
+    a number that names a point of the data is a name, and it must be one of those."""
+    out = set()
+    for f in src.glob("*.csv"):
+        t = pd.read_csv(f)
+        for col in ("split_radius", "fill_height", "disorder", "x", "replica"):
+            if col in t:
+                out |= {round(float(v), 4) for v in t[col].dropna()}
+        if {"split_radius", "fill_height"} <= set(t):
+            out |= {round(float(v), 4) for v in t["fill_height"] / t["split_radius"]}
+    return out
+
+
+def prose_digits(text: str, names: set[float] = frozenset()) -> list[str]:
+    """Tokens with a digit left in ``text`` once fields, the allowed names and the
+    coordinates ``names`` of the data are removed."""
     bare = ALLOWED.sub(" ", _FIELD.sub(" ", text))
-    return re.findall(r"\S*\d\S*", bare)
+
+    def named(tok: str) -> bool:
+        core = tok.strip("()[],;:.!?*")
+        try:
+            return round(float(core), 4) in names
+        except ValueError:
+            return False
+    return [t for t in re.findall(r"\S*\d\S*", bare) if not named(t)]
 
 
-#: Literal numbers still in the preamble's prose (the run descriptions of the reruns and
-#: extensions, and the "old" column of the verdict table, which quotes earlier pages). The
-#: count may only fall: a new literal number fails this test; turn it into a field.
-LITERALS_LEFT = 105
-
-
-def test_no_new_number_in_the_preamble_outside_a_field():
-    found = prose_digits(PREAMBLE.read_text())
-    assert len(found) <= LITERALS_LEFT, found
+def test_no_number_in_the_preamble_outside_a_field():
+    found = prose_digits(PREAMBLE.read_text(), coordinates())
+    assert found == [], f"literal numbers in validation/preamble.md: {found}; make them fields"
 
 
 def test_the_digit_check_can_fail():
     assert prose_digits("x_c = {{fig5 parameters.fss.x_inf .4f}} (Fig. 5, R_s^(2/3))") == []
     assert prose_digits("about 6-13 independent samples") == ["6-13"]
+    assert prose_digits("at R_s = 300 and 301", {300.0}) == ["301"]
+    assert prose_digits("`--jobs 2` and \"2 err\" at stencil 8, free/arrival/16") == []
+    assert 1200.0 in coordinates() and 0.725 in coordinates()
 
 
 # --- mutations: a changed number makes the page test fail ---------------------------------
@@ -144,3 +165,47 @@ def test_a_changed_calibration_fails(tmp_path, monkeypatch):
     monkeypatch.setattr(page_facts, "ACCURACY", acc)
     monkeypatch.chdir(ROOT)
     assert _preamble(page(DATA, ROOT / "docs", PREAMBLE)) != _preamble(PAGE.read_text())
+
+
+# --- the quoted earlier states: history.json, checked against git where the clone has it ---
+def test_a_changed_history_value_fails(copy):
+    """The 'old' column reads docs/figures/validation/history.json: a changed value there
+    changes the page."""
+    src, docs = copy
+    doc = json.loads((src / "history.json").read_text())
+    doc["states"]["before_regrade"]["values"]["fig5_x"]["value"] = 0.7438
+    (src / "history.json").write_text(json.dumps(doc))
+    assert _stale(src, docs) == ["docs/validation.md is not what `python -m validation.report` builds"]
+
+
+def _history_in_clone() -> bool:
+    from validation import history
+
+    return not history.check(DATA, ROOT)[1]
+
+
+@pytest.mark.skipif(not _history_in_clone(), reason="the quoted commits are not in this clone")
+def test_history_is_what_git_holds():
+    from validation import history
+
+    problems, missing = history.check(DATA, ROOT)
+    assert problems == [] and missing == []
+
+
+@pytest.mark.skipif(not _history_in_clone(), reason="the quoted commits are not in this clone")
+def test_the_history_check_can_fail(tmp_path):
+    """A value that is not in its source's context, one that its source's path does not
+    hold, and a context that is not in the file: each is a problem."""
+    from validation import history
+
+    doc = json.loads((DATA / "history.json").read_text())
+    vals = doc["states"]["before_regrade"]["values"]
+    vals["fig5_x"]["value"] = 0.7339
+    vals["fig2_rc_a0_x06"]["value"] += 1e-6
+    vals["fig4_wc_k"]["context"] = "no such passage"
+    (tmp_path / "history.json").write_text(json.dumps(doc))
+    problems, _ = history.check(tmp_path, ROOT)
+    assert len(problems) == 3
+    assert any("fig5_x" in p and "not a number of" in p for p in problems)
+    assert any("fig2_rc_a0_x06" in p and "is 0.72" in p for p in problems)
+    assert any("fig4_wc_k" in p and "not in the file" in p for p in problems)

@@ -1,0 +1,125 @@
+"""Numbers of earlier states of the project that the validation page quotes.
+
+``docs/figures/validation/history.json`` holds them, each with where it was committed
+(``COMMIT:FILE``; in a JSON or CSV file at a ``path`` read as the page's fields read
+records, in a text file as a number inside a quoted ``context``). The page reads them as
+``{{history STATE.NAME FORMAT}}`` fields, and ``python -m validation.history --check``
+(and a test, where the history is in the clone) compares each with git.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS_DATA = ROOT / "docs" / "figures" / "validation"
+FILE = "history.json"
+
+
+def _path(src: Path) -> Path:
+    return Path(src) / FILE
+
+
+def load(src: Path = DOCS_DATA) -> dict:
+    """``{state: {name: value}}`` of ``src/history.json`` (empty if there is none)."""
+    p = _path(src)
+    if not p.exists():
+        return {}
+    doc = json.loads(p.read_text())
+    return {s: {k: v["value"] for k, v in st["values"].items()}
+            for s, st in doc["states"].items()}
+
+
+def _git_show(spec: str, root: Path) -> str | None:
+    """The file ``COMMIT:FILE`` at that commit, or None where git or the commit is missing."""
+    try:
+        got = subprocess.run(["git", "-C", str(root), "show", spec], capture_output=True,
+                             text=True, check=False)
+    except OSError:
+        return None
+    return got.stdout if got.returncode == 0 else None
+
+
+def _numbers(text: str) -> list[float]:
+    return [float(t) for t in re.findall(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?![\w.])", text)]
+
+
+def _same(a, b) -> bool:
+    return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=0.0)
+
+
+def sources(src: Path = DOCS_DATA) -> list[str]:
+    """Every ``COMMIT:FILE`` the history quotes."""
+    doc = json.loads(_path(src).read_text())
+    return sorted({v.get("source", st["source"]) for st in doc["states"].values()
+                   for v in st["values"].values()})
+
+
+def check(src: Path = DOCS_DATA, root: Path = ROOT) -> tuple[list[str], list[str]]:
+    """(problems, sources not in this clone): a value that is not what its source holds,
+    or a context that is not in it."""
+    import pandas as pd
+
+    from .report import _lookup
+
+    doc = json.loads(_path(src).read_text())
+    problems, missing, cache = [], [], {}
+    for sname, st in doc["states"].items():
+        for name, v in st["values"].items():
+            spec = v.get("source", st["source"])
+            if spec not in cache:
+                cache[spec] = _git_show(spec, root)
+            text = cache[spec]
+            where = f"{sname}.{name} ({spec})"
+            if text is None:
+                missing.append(spec)
+                continue
+            if "path" in v:
+                if spec.endswith(".csv"):
+                    rec = {"csv": pd.read_csv(io.StringIO(text)).to_dict("records")}
+                else:
+                    rec = json.loads(text)
+                try:
+                    got = _lookup(rec, v["path"])
+                except (KeyError, IndexError, TypeError) as exc:
+                    problems.append(f"{where}: {v['path']} not found: {exc}")
+                    continue
+                if not _same(got, v["value"]):
+                    problems.append(f"{where}: {v['path']} is {got!r} there, {v['value']!r} here")
+            else:
+                ctx = v["context"]
+                if ctx not in text:
+                    problems.append(f"{where}: context {ctx!r} is not in the file")
+                elif not any(_same(n, v["value"]) for n in _numbers(ctx)):
+                    problems.append(f"{where}: {v['value']!r} is not a number of {ctx!r}")
+    return problems, sorted(set(missing))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m validation.history", description=__doc__.split("\n\n")[0])
+    p.add_argument("--src", default=str(DOCS_DATA))
+    p.add_argument("--check", action="store_true", help="compare every value with git")
+    a = p.parse_args(argv)
+    if not a.check:
+        for state, vals in load(Path(a.src)).items():
+            for name, val in vals.items():
+                print(f"{state}.{name} = {val!r}")
+        return 0
+    problems, missing = check(Path(a.src))
+    for m in missing:
+        print(f"not in this clone: {m}")
+    for q in problems:
+        print(q)
+    print("history: " + ("ok" if not problems else f"{len(problems)} values differ")
+          + (f" ({len(missing)} sources not checked)" if missing else ""))
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
