@@ -20,7 +20,7 @@ import numpy as np
 from shearzone_graph import Scene
 from shearzone_graph.fits import FitQuality, fit_quality
 
-from . import continuum_table, lattice_limit
+from . import continuum_table, lattice_limit, profile_fit
 from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_apart,
                      grade_exceeds,
                      not_tested, pd, total_error)
@@ -531,11 +531,7 @@ def fig3_analyse(form, table, arrays, outdir):
             detail="ours: W/R_c; 'comparable' read as W/R_c > 1/2; W/R_c per R_s: " + ", ".join(
                 f"{int(r)}: {v:.3f}" for r, v in zip(near["split_radius"], ratio))
             + " (falling with R_s: the zone narrows against R_c as the lattice grows)"))
-    claims.append(not_tested("Fig. 3: the erf describes the surface profile well away from the "
-                             "boundaries", "erf fits",
-                             "the committed table keeps each fit's status, not its chi2; every "
-                             "run's fit reports chi2/dof and p (result.surface), and at high "
-                             "statistics they reject the erf (the notes of the runs)"))
+    claims += _erf_claims("surface")
     # alpha = 0 wider than alpha = 0.43 at the same R_s
     for rs in sorted(set(t[t["disorder"] == 0.0]["split_radius"])
                      & set(t[t["disorder"] == 0.43]["split_radius"])):
@@ -696,10 +692,69 @@ def _fig4_shape_claims(t) -> list:
                                  f"{r['h_top'] / r['W_c']:.2f} (read as: the bottom lies within "
                                  "one erf width of the zone's centre, where the strain rate is "
                                  "above 1/e of its peak)"))
-    out.append(not_tested("Fig. 4: the half-Gaussian fit of the axis profile works only for R_s "
-                          "below about 30", "R_s < 30",
-                          "the axis profile is fitted with an erf only (shearzone_graph.fits); "
-                          "no half-Gaussian fit is implemented"))
+    return out + _erf_claims("axis") + _half_gaussian_claims()
+
+
+def _dev_text(rows) -> str:
+    return ", ".join(f"H={int(r.fill_height)} (R_s={int(r.split_radius)}): {r.max_dev:.4f}"
+                     for r in rows.itertuples())
+
+
+def _erf_claims(kind: str) -> list:
+    """The erf as "a very good fit" of the ``kind`` profile away from the boundaries, from
+    validation/profile_fit.csv: its largest deviation below profile_fit.GOOD of Omega."""
+    t = profile_fit.read()
+    t = t[t["profile"] == kind]
+    far, near = profile_fit.away(t), t.drop(profile_fit.away(t).index)
+    where = ("Fig. 3: the erf describes the surface profile well away from the boundaries"
+             if kind == "surface" else "Fig. 4: the erf describes the axis profile as well as "
+             "the surface's where the zone is not too close to the boundaries")
+    if far.empty:
+        return [not_tested(where, "erf fits", "no scene of validation/profile_fit.csv lies "
+                           f"{profile_fit.AWAY:g} widths from both ends")]
+    top = far.loc[far["max_dev"].idxmax()]
+    detail = (f"ours: the largest |omega - erf| over the profile of the scene where it is "
+              f"largest, a fraction of Omega (replicas pooled; error: jackknife over "
+              f"replicas); 'very good' read as below {profile_fit.GOOD:g}, 'away' as the centre "
+              f"more than {profile_fit.AWAY:g} widths from both ends (validation/profile_fit.csv); "
+              f"away: {_dev_text(far)}"
+              + (f"; closer: {_dev_text(near)}" if len(near) else "")
+              + f"; the erf is not exact: its chi2 rejects it at p = {far['p'].min():.2g} to "
+              f"{far['p'].max():.2g} with {int(far['bands'].min())}-{int(far['bands'].max())} "
+              "bands")
+    return [grade_exceeds(where, float(top["max_dev"]), float(top["max_dev_err"]),
+                          profile_fit.GOOD, below=True, detail=detail)]
+
+
+def _half_gaussian_claims() -> list:
+    """The half-Gaussian exp(-(h/w)^2) of the axis profile at H = R_s: it fails beyond
+    R_s of about 30, and works well below (the same reading as the erf's)."""
+    t = profile_fit.read()
+    t = t[(t["profile"] == "axis") & (t["fill_height"] == t["split_radius"])].sort_values(
+        "split_radius")
+    if t.empty or "half_gauss_dev" not in t:
+        return []
+    per = ", ".join(f"R_s={int(r.split_radius)}: {r.half_gauss_dev:.3f} (erf {r.max_dev:.3f})"
+                    for r in t.itertuples())
+    detail = (f"ours: the largest |omega - exp(-(h/w)^2)| of the closest half-Gaussian at H = R_s, "
+              f"a fraction of Omega; 'works well' read as below {profile_fit.GOOD:g}, as for the "
+              f"erf (validation/profile_fit.csv); per R_s: {per}")
+    out = []
+    big = t[t["split_radius"] > profile_fit.HALF_RS]
+    if len(big):
+        r = big.iloc[0]
+        out.append(grade_exceeds(f"Fig. 4: the half-Gaussian fit of the axis profile fails beyond "
+                                 f"R_s of about {profile_fit.HALF_RS} (R_s={int(r['split_radius'])},"
+                                 " H = R_s)", float(r["half_gauss_dev"]),
+                                 float(r["half_gauss_dev_err"]), profile_fit.GOOD, detail=detail))
+    small = t[t["split_radius"] <= profile_fit.HALF_RS]
+    if len(small):
+        r = small.loc[small["half_gauss_dev"].idxmax()]
+        out.append(grade_exceeds(f"Fig. 4: the half-Gaussian fit of the axis profile works well "
+                                 f"for R_s up to about {profile_fit.HALF_RS} with H <= R_s "
+                                 f"(R_s={int(r['split_radius'])}, H = R_s)",
+                                 float(r["half_gauss_dev"]), float(r["half_gauss_dev_err"]),
+                                 profile_fit.GOOD, below=True, detail=detail))
     return out
 
 

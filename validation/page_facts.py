@@ -247,10 +247,26 @@ def table_facts(records: dict) -> dict:
     return out
 
 
+def profile_facts() -> dict:
+    """The erf and half-Gaussian study (validation/profile_fit.csv): its readings, the
+    axis scenes too close to the bottom, the half-Gaussian's deviation per R_s."""
+    from . import profile_fit
+
+    t = profile_fit.read()
+    ax = t[t["profile"] == "axis"]
+    near = ax.drop(profile_fit.away(ax).index)
+    half = ax[ax["fill_height"] == ax["split_radius"]].sort_values("split_radius")
+    return {"good": profile_fit.GOOD, "away": profile_fit.AWAY, "half_rs": profile_fit.HALF_RS,
+            "axis_near_max": float(near["max_dev"].max()) if len(near) else float("nan"),
+            "half_text": ", ".join(f"{r.half_gauss_dev:.3f} at R_s = {int(r.split_radius)}"
+                                   for r in half.itertuples())
+            + " (the erf: " + ", ".join(f"{r.max_dev:.3f}" for r in half.itertuples()) + ")"}
+
+
 def facts(records: dict, src: Path, accuracy: Path | None = None) -> dict:
     """Every derived number of the page, by section."""
     out = {"calibration": calibration_facts(accuracy), "runs": runs_facts(records),
-           "table": table_facts(records)}
+           "table": table_facts(records), "profiles": profile_facts()}
     if "fig5" in records:
         out["fig5"] = fig5_facts(src, records["fig5"])
     if "fig3" in records:
