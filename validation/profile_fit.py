@@ -9,7 +9,8 @@ Fig. 3's surface scenes (alpha = 0.43, R_s = 90, H/R_s = 0.1 ... 0.5) and Fig. 4
 scenes at the same R_s (H/R_s = 1, 1.5, 2), and H = R_s at R_s = 15 ... 90 for the
 half-Gaussian of the axis profile, as independent replicas, pools each scene's
 profile over its replicas, fits the erf to the pooled profile and writes
-``validation/profile_fit.csv``: per scene and profile, the fit's chi2/dof and p, the
+``validation/profile_fit.csv``: per scene and profile (``bands``: those kept after the
+burn-ins, over all replicas), the fit's chi2/dof and p, the
 largest deviation of the erf from the measured profile (a fraction of Omega) with its
 leave-one-replica-out jackknife error, and how far the zone lies from the boundaries in
 units of its width; on the axis also the largest deviation of the closest half-Gaussian
@@ -82,7 +83,7 @@ def _jackknife(values_loo) -> float:
     return float(np.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
 
 
-def row(kind: str, rs: int, h: int, x, ys, used) -> dict:
+def row(kind: str, rs: int, h: int, x, ys, used, bands: int | None = None) -> dict:
     """One scene's line of the table: the pooled fit and the jackknife over replicas."""
     from shearzone_graph.fits import profile_quality
 
@@ -104,7 +105,7 @@ def row(kind: str, rs: int, h: int, x, ys, used) -> dict:
     q = profile_quality(x, pooled, y_err, f, float(w.sum()))
     end = x[-1] if kind == "surface" else float(h)
     return dict(profile=kind, split_radius=rs, fill_height=h, x=h / rs, disorder=DISORDER,
-                replicas=n, bands=int(w.sum()), status=f.status, position=f.position,
+                replicas=n, bands_per_replica=bands, bands=int(w.sum()), status=f.status, position=f.position,
                 width=f.width, from_start=f.position / f.width,
                 from_end=(end - f.position) / f.width, chi2=q.chi2, dof=q.dof,
                 chi2_dof=q.chi2_dof, p=q.p, max_dev=dev, max_dev_err=dev_err, **extra)
@@ -118,7 +119,7 @@ def rows(replicas: int = 4, bands: int = 6000, seed: int = SEED, log=print) -> l
                  {(AXIS[0], hh) for hh in AXIS[1]}])
     for kind, rs, h in scenes:
         x, ys, used = _profiles(kind, rs, h, replicas, bands, seed)
-        out.append(row(kind, rs, h, x, ys, used))
+        out.append(row(kind, rs, h, x, ys, used, bands))
         r = out[-1]
         log(f"  {kind} R_s={rs} H={h}: max |y - erf| = {r['max_dev']:.4f} +- "
             f"{r['max_dev_err']:.4f}, chi2/dof {r['chi2_dof']:.2f} (p = {r['p']:.2g}), "

@@ -71,3 +71,17 @@ def test_a_short_study_runs(tmp_path, monkeypatch):
     t = pd.read_csv(out)
     assert list(t["profile"]) == ["surface", "axis"]
     assert t["half_gauss_dev"].notna().iloc[1]
+
+
+def test_a_committed_row_is_what_its_runs_give():
+    """One scene of validation/profile_fit.csv rerun from its seeds (Fig. 3's R_s = 90,
+    H = 18: 4 replicas of 6000 bands) gives the committed row (the dynamics and the fits are
+    the same on every CPU and engine; docs/reproducibility.md)."""
+    t = profile_fit.read()
+    want = t[(t["profile"] == "surface") & (t["fill_height"] == 18)].iloc[0]
+    x, ys, used = profile_fit._profiles("surface", 90, 18, int(want["replicas"]),
+                                        int(want["bands_per_replica"]), profile_fit.SEED)
+    got = profile_fit.row("surface", 90, 18, x, ys, used)
+    assert got["bands"] == want["bands"]
+    for k in ("position", "width", "max_dev", "max_dev_err", "chi2"):
+        assert got[k] == pytest.approx(want[k], rel=1e-9), k
