@@ -87,6 +87,9 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "m_err_limit_met": "yes" if len(inside) and (inside["m_err"] <= M_ERR_LIMIT).all()
         else "no",
         "big_runs_inside": int(len(rb)), "big_stuck": stuck,
+        # the runs that record the too-short flag (the kept earlier single runs predate it)
+        "big_flag_known": int(rb["error_too_short"].notna().sum()),
+        "big_flagged": int((rb["error_too_short"] == 1).sum()),
         "stuck_lo": STUCK[0], "stuck_hi": STUCK[1],
         "big_m_spread_max": float(ib["m_spread"].max()) if len(ib) else float("nan"),
         "big_spread_ratio_min": min(ratio, default=float("nan")),

@@ -63,6 +63,29 @@ def test_m_falls_within_errors_at_every_size():
     assert bad.empty, bad.to_string()
 
 
+def _uncovered(runs: pd.DataFrame, limit: float = 1.33) -> list:
+    """Points whose replicas scatter more than ``limit`` times the errors the runs report,
+    with a run among them that records the too-short flag and does not raise it."""
+    bad = []
+    for (rs, h), g in runs.groupby(["split_radius", "fill_height"]):
+        if len(g) < 4 or not (g["m_err"] > 0).all():
+            continue
+        ratio = g["m"].std(ddof=1) / np.sqrt(np.mean(g["m_err"] ** 2))
+        if ratio > limit and (g["error_too_short"] == 0).any():
+            bad.append((int(rs), int(h), round(float(ratio), 2)))
+    return bad
+
+
+def test_a_single_run_error_covers_or_says_the_run_is_too_short():
+    """Where a point's replicas scatter beyond the calibration window (spread / rms error
+    > 1.33), every run there that records the flag says its error may be too small."""
+    assert _uncovered(cp.read_runs(DOCS_DATA, "fig5")) == []
+    runs = cp.read_runs(DOCS_DATA, "fig5").copy()
+    g = runs[runs["split_radius"] == runs["split_radius"].max()]
+    runs.loc[g.index, "error_too_short"] = 0.0          # the same runs, unflagged: caught
+    assert _uncovered(runs)
+
+
 def test_a_rise_of_m_fails_the_check():
     t = pd.read_csv(DOCS_DATA / "fig5.csv")
     rs = int(t["split_radius"].max())
