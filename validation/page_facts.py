@@ -72,6 +72,8 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     need = [int(np.ceil(r.replicas * (r.m_err / M_ERR_LIMIT) ** 2)) for r in ib.itertuples()
             if r.replicas > 1]
     h_run = float(run_h.median()) if len(run_h) else float("nan")
+    have = [int(r.replicas) for r in ib.itertuples() if r.replicas > 1]
+    more = sum(max(n - h, 0) for n, h in zip(need, have))
     # the replicas' spread against their own errors, per point (the calibration ratio there)
     ratio = [float(g["m"].std(ddof=1) / np.sqrt(np.mean(g["m_err"] ** 2)))
              for _, g in rb.groupby("fill_height") if len(g) > 1 and (g["m_err"] > 0).all()]
@@ -95,7 +97,12 @@ def fig5_facts(src: Path, rec: dict) -> dict:
         "big_spread_ratio_min": min(ratio, default=float("nan")),
         "big_spread_ratio_max": max(ratio, default=float("nan")),
         "big_needed_max": max(need, default=0), "big_needed_total": sum(need),
-        "big_needed_h": sum(need) * h_run if need else float("nan"),
+        "big_needed_more": more, "big_needed_h": more * h_run if need else float("nan"),
+        "big_needed_text": (
+            f"Reaching the limit needs about {more} more replicas over these points "
+            f"({sum(need)} in all, up to {max(need)} at one; about {more * h_run:.1f} h of one "
+            "core at this run length)" if more else
+            "The replicas the table holds meet the limit at every point of this size"),
         "m_err_limit": M_ERR_LIMIT, "m_lo": TRANSITION_M[0], "m_hi": TRANSITION_M[1],
         "sizes_text": ", ".join(str(int(r)) for r in sizes[:-1]) + f" and {int(sizes[-1])}",
         "dense_step": float(min(np.diff(sorted(t[t["split_radius"] == big]["x"])))),
