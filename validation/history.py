@@ -9,7 +9,6 @@ records, in a text file as a number inside a quoted ``context``). The page reads
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import math
@@ -102,23 +101,41 @@ def check(src: Path = DOCS_DATA, root: Path = ROOT) -> tuple[list[str], list[str
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.history", description=__doc__.split("\n\n")[0])
+    """``python -m validation.history ARGV``: 0, or 1 where a value differs from git (a
+    missing or unreadable history: one line and 2)."""
+    from shearzone_graph.cli.kit import InputError, Parser, guarded
+
+    prog = "python -m validation.history"
+    p = Parser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("--src", default=str(DOCS_DATA))
     p.add_argument("--check", action="store_true", help="compare every value with git")
-    a = p.parse_args(argv)
-    if not a.check:
-        for state, vals in load(Path(a.src)).items():
-            for name, val in vals.items():
-                print(f"{state}.{name} = {val!r}")
-        return 0
-    problems, missing = check(Path(a.src))
-    for m in missing:
-        print(f"not in this clone: {m}")
-    for q in problems:
-        print(q)
-    print("history: " + ("ok" if not problems else f"{len(problems)} values differ")
-          + (f" ({len(missing)} sources not checked)" if missing else ""))
-    return 1 if problems else 0
+
+    def work() -> int:
+        try:
+            a = p.parse_args(argv)
+        except SystemExit as exc:  # --help, or a usage error (one line, status 2)
+            return int(exc.code or 0)
+        path = _path(Path(a.src))
+        try:
+            json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise InputError(f"--src {a.src!r}: cannot read {path.name}: "
+                             f"{getattr(exc, 'strerror', None) or exc}") from None
+        if not a.check:
+            for state, vals in load(Path(a.src)).items():
+                for name, val in vals.items():
+                    print(f"{state}.{name} = {val!r}")
+            return 0
+        problems, missing = check(Path(a.src))
+        for m in missing:
+            print(f"not in this clone: {m}")
+        for q in problems:
+            print(q)
+        print("history: " + ("ok" if not problems else f"{len(problems)} values differ")
+              + (f" ({len(missing)} sources not checked)" if missing else ""))
+        return 1 if problems else 0
+
+    return guarded(prog, work)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ units of its width; on the axis also the largest deviation of the closest half-G
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -141,18 +140,35 @@ def away(t):
 
 
 def main(argv=None) -> int:
+    """``python -m validation.profile_fit ARGV``: its exit status (bad values or an
+    unwritable output: one line and 2; an interrupt: one line and 130)."""
     import pandas as pd
 
-    p = argparse.ArgumentParser(prog="python -m validation.profile_fit",
-                                description=__doc__.split("\n\n")[0])
-    p.add_argument("--replicas", type=int, default=4)
-    p.add_argument("--bands", type=int, default=6000)
-    p.add_argument("--out", default=str(TABLE))
-    a = p.parse_args(argv)
-    t = pd.DataFrame(rows(a.replicas, a.bands, log=lambda s: print(s, flush=True)))
-    t.to_csv(a.out, index=False)
-    print(f"wrote {a.out} ({len(t)} rows)")
-    return 0
+    from shearzone_graph.cli.kit import InputError, Parser, guarded, int_at_least
+
+    prog = "python -m validation.profile_fit"
+    p = Parser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--replicas", type=int_at_least(2), default=4)
+    p.add_argument("--bands", type=int_at_least(1), default=6000)
+    p.add_argument("--out", default=str(TABLE), help="the table (default: the committed one)")
+
+    def work() -> int:
+        try:
+            a = p.parse_args(argv)
+        except SystemExit as exc:  # --help, or a usage error (one line, status 2)
+            return int(exc.code or 0)
+        out = Path(a.out)
+        if not out.parent.is_dir():
+            raise InputError(f"--out {a.out!r}: no such folder {str(out.parent)!r}")
+        t = pd.DataFrame(rows(a.replicas, a.bands, log=lambda s: print(s, flush=True)))
+        try:
+            t.to_csv(out, index=False)
+        except OSError as exc:
+            raise InputError(f"--out {a.out!r}: cannot write it: {exc.strerror}") from None
+        print(f"wrote {out} ({len(t)} rows)")
+        return 0
+
+    return guarded(prog, work)
 
 
 if __name__ == "__main__":

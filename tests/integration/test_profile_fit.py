@@ -85,3 +85,14 @@ def test_a_committed_row_is_what_its_runs_give():
     assert got["bands"] == want["bands"]
     for k in ("position", "width", "max_dev", "max_dev_err", "chi2"):
         assert got[k] == pytest.approx(want[k], rel=1e-9), k
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--replicas", "1"], "--replicas: must be >= 2"),
+    (["--bands", "x"], "--bands: expected an integer"),
+    (["--out", "/nonexistent-folder/p.csv"], "no such folder"),
+])
+def test_bad_values_give_one_line_and_status_2(argv, text, capsys):
+    assert profile_fit.main(argv) == 2
+    err = capsys.readouterr().err
+    assert text in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -209,3 +209,13 @@ def test_the_history_check_can_fail(tmp_path):
     assert any("fig5_x" in p and "not a number of" in p for p in problems)
     assert any("fig2_rc_a0_x06" in p and "is 0.72" in p for p in problems)
     assert any("fig4_wc_k" in p and "not in the file" in p for p in problems)
+
+
+def test_history_command_bad_source_is_one_line(tmp_path, capsys):
+    from validation import history
+
+    assert history.main(["--src", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read history.json" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "history.json").write_text("{not json")
+    assert history.main(["--src", str(tmp_path)]) == 2
