@@ -10,6 +10,13 @@ SIGINT and SIGTERM that arrive meanwhile and, once the stretch is over and the
 handlers are back, raises the first of them again: it then acts as it would
 have acted had it arrived there (a ``KeyboardInterrupt``, the command's
 SIGTERM handler, or the default action).
+
+An interrupt can also come back disguised: a compiled extension that calls back
+into Python while a signal handler raises (numba's dispatcher does, while it
+types its arguments) returns a result with the ``KeyboardInterrupt`` still set,
+and Python reports a ``SystemError`` caused by it. :func:`interrupt_behind`
+finds the interrupt behind such an error, so that a caller that reports errors
+per run does not report an interrupt as a failed run.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import threading
 from contextlib import contextmanager
 from collections.abc import Iterator
 
-__all__ = ["held"]
+__all__ = ["held", "interrupt_behind"]
 
 #: The signals :func:`held` holds.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -61,3 +68,22 @@ def held(wanted: bool = True, *, block_sigint: bool = False) -> Iterator[list[in
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         if seen:
             signal.raise_signal(seen[0])
+
+
+def interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The ``KeyboardInterrupt`` that ``exc`` is, or that caused it, else None.
+
+    Follows ``__cause__`` and ``__context__`` (each exception once): a ``SystemError``
+    "returned a result with an exception set" carries the interrupt as its cause.
+    """
+    seen: set[int] = set()
+    todo: list[BaseException | None] = [exc]
+    while todo:
+        e = todo.pop()
+        if e is None or id(e) in seen:
+            continue
+        seen.add(id(e))
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        todo.extend((e.__context__, e.__cause__))
+    return None

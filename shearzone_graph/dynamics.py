@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Iterable, NamedTuple
 
 import numpy as np
 
-from ._signals import held
+from ._signals import held, interrupt_behind
 from .analysis import SimulationResult, analyse, combine_replicas
 from .band import Band
 from .executor import LocalExecutor
@@ -193,6 +193,11 @@ class Simulation:
                         last = time.monotonic()
                 if checkpoint:
                     self.save(checkpoint)
+        except Exception as exc:
+            interrupt = interrupt_behind(exc)
+            if interrupt is not None:   # Ctrl-C inside a compiled kernel's call: still Ctrl-C
+                raise interrupt from None
+            raise
         finally:
             if bar is not None:
                 bar.close()

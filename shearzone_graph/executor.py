@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from functools import partial
 
-from ._signals import held
+from ._signals import held, interrupt_behind
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "make_executor",
            "unguarded_main_call",
@@ -169,6 +169,9 @@ class LocalExecutor(Executor):
                 try:
                     v = fn(it)
                 except Exception as exc:  # noqa: BLE001 - reported per run by the caller
+                    interrupt = interrupt_behind(exc)
+                    if interrupt is not None:   # an interrupt, disguised: not a failed run
+                        raise interrupt from None
                     yield it, None, exc
                 else:
                     yield it, v, None

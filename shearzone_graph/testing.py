@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
+from ._signals import interrupt_behind
 from .band import Band, path_cost
 from .engines import engines_for, get_engine, minimal_band
 from .scene import COST_RULES, PATHS, SCENE_FIELDS, STENCILS, Scene
@@ -276,6 +277,9 @@ def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases:
         try:
             band = run(scene, u)
         except Exception as exc:  # noqa: BLE001 - an engine that crashes fails this case
+            interrupt = interrupt_behind(exc)
+            if interrupt is not None:   # an interrupt, disguised: not a crash
+                raise interrupt from None
             rep.failures.append((i, f"engine raised {type(exc).__name__}: {exc}"))
             continue
         try:

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from shearzone_graph._signals import interrupt_behind
 from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
 from shearzone_graph.sweep import LocalExecutor, run_sweep
@@ -242,6 +243,9 @@ def campaign(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA, jo
         try:
             rebuild(name, form, src, state["runs"])
         except Exception as exc:  # noqa: BLE001 - the analysis of a partial grid may fail
+            interrupt = interrupt_behind(exc)
+            if interrupt is not None:   # Ctrl-C inside a compiled call: still Ctrl-C
+                raise interrupt from None
             log(f"  (the entry was not rebuilt after this run: {type(exc).__name__}: {exc})")
         state["done"] += 1
         log(f"  [{state['done']}/{len(todo)}] R_s={row['split_radius']} H={row['fill_height']} "

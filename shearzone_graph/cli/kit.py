@@ -22,6 +22,7 @@ from typing import Callable, Sequence
 
 from . import _exit
 from ._exit import READY_ENV
+from .._signals import interrupt_behind
 
 __all__ = ["InputError", "Parser", "tool_prog", "guarded", "int_at_least", "float_between",
            "writable_folder", "writable_file", "file_kind", "FILE_KINDS", "PROG_ENV",
@@ -259,6 +260,17 @@ def _started_as_a_tool() -> bool:
         spec.name.split(".")[0] in ("validation", "benchmarks")
 
 
+def _interrupted(prog: str, exc: KeyboardInterrupt) -> int:
+    """The one line of an interrupt, and its status (128 + the signal number)."""
+    signum = getattr(exc, "signum", signal.SIGINT)
+    _exit.record_interrupt(128 + int(signum))   # first: the process is on its way out
+    what = "interrupted" if signum == signal.SIGINT else \
+        f"stopped by {signal.Signals(signum).name}"
+    note = getattr(exc, "shearzone_note", "")
+    print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
+    return 128 + int(signum)
+
+
 def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     """Run ``fn()`` as a command named ``prog``: its exit status, or one line on stderr.
 
@@ -289,13 +301,7 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
             sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line
         return status
     except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", signal.SIGINT)
-        _exit.record_interrupt(128 + int(signum))   # first: the process is on its way out
-        what = "interrupted" if signum == signal.SIGINT else \
-            f"stopped by {signal.Signals(signum).name}"
-        note = getattr(exc, "shearzone_note", "")
-        print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
-        return 128 + int(signum)
+        return _interrupted(prog, exc)
     except BrokenPipeError:  # `shearzone export s.sqlite | head`
         # Python flushes stdout at exit: point it at /dev/null so that flush is quiet too.
         _exit.stdout_to_devnull()
@@ -311,6 +317,9 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
             _exit.stdout_to_devnull()
         return 1
     except Exception as exc:
+        interrupt = interrupt_behind(exc)
+        if interrupt is not None:   # an interrupt that a compiled extension disguised
+            return _interrupted(prog, interrupt)
         try:
             user = user_errors() + tuple(errors)
         except KeyboardInterrupt:

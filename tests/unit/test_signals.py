@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from shearzone_graph._signals import held
+from shearzone_graph._signals import held, interrupt_behind
 
 
 def test_a_held_interrupt_acts_after_the_block():
@@ -49,3 +49,153 @@ def test_not_wanted_holds_nothing():
             for _ in range(1000):   # the handler runs at the next bytecode boundary
                 pass
             raise AssertionError("the interrupt was held")
+
+
+# --- an interrupt disguised as a SystemError ---------------------------------------------------
+def _disguised(interrupt: BaseException) -> SystemError:
+    """What CPython raises when a C function returns a result with an exception set: a
+    SystemError caused by it (numba's dispatcher nests two)."""
+    try:
+        try:
+            raise SystemError("_numba_unpickle returned a result with an exception set") \
+                from interrupt
+        except SystemError as inner:
+            raise SystemError("CPUDispatcher(omega2) returned a result with an exception "
+                              "set") from inner
+    except SystemError as outer:
+        return outer
+
+
+def test_the_interrupt_behind_a_disguise_is_found():
+    ki = KeyboardInterrupt()
+    assert interrupt_behind(_disguised(ki)) is ki
+    assert interrupt_behind(ki) is ki
+    try:            # found as a context too (raised while handling it)
+        try:
+            raise ki
+        except KeyboardInterrupt:
+            raise ValueError("while cleaning up")  # noqa: B904 - the context is the point
+    except ValueError as exc:
+        assert interrupt_behind(exc) is ki
+    assert interrupt_behind(_disguised(ValueError("a real failure"))) is None
+    assert interrupt_behind(ValueError("no cause")) is None
+    a, b = ValueError("a"), ValueError("b")        # a cycle ends
+    a.__context__, b.__context__ = b, a
+    assert interrupt_behind(a) is None
+
+
+def _kernel():
+    from shearzone_graph._jit import numba_missing
+    if numba_missing():
+        pytest.skip("numba is not installed: no compiled kernel to interrupt")
+    import numpy as np
+
+    from shearzone_graph.observables.geometry import _omega2_kernel
+
+    k = _omega2_kernel()
+    sites = np.array([[5, 0], [5, 1], [4, 2], [4, 3]], dtype=np.int64)
+    kb = np.zeros((0, 2), dtype=np.int64)
+    k(sites, kb, 10, 4)
+    return lambda: k(sites, kb, 10, 4)
+
+
+def _under_fire(call, seconds: float, stop):
+    """Call ``call()`` again and again for ``seconds`` while another thread sends SIGINT
+    every 0.3 ms; the handler raises only inside ``call``. Yields each exception."""
+    inside = [False]
+
+    def handler(signum, frame):
+        if inside[0]:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    done = threading.Event()
+
+    def fire():
+        while not done.wait(0.0003):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    t = threading.Thread(target=fire, daemon=True)
+    t.start()
+    import time
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end and not stop():
+            try:
+                inside[0] = True
+                call()
+                inside[0] = False
+            except BaseException as exc:   # noqa: BLE001 - what the kernel raised is the point
+                inside[0] = False
+                yield exc
+    finally:
+        done.set()
+        t.join()
+        inside[0] = False
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_numba_disguises_a_ctrl_c_and_the_disguise_is_seen_through():
+    """The fault behind a flaky CI failure, reproduced: Ctrl-C while numba's dispatcher
+    unpickles its arguments' types comes out as a SystemError, whose cause chain holds
+    the KeyboardInterrupt."""
+    kernel = _kernel()
+    disguised = []
+    for exc in _under_fire(kernel, 3.0, lambda: len(disguised) >= 5):
+        assert isinstance(exc, (KeyboardInterrupt, SystemError)), repr(exc)
+        if isinstance(exc, SystemError):
+            assert isinstance(interrupt_behind(exc), KeyboardInterrupt), repr(exc)
+            disguised.append(exc)
+    if not disguised:
+        pytest.skip("this numba let every Ctrl-C through as a KeyboardInterrupt in 3 s")
+
+
+def test_a_disguised_interrupt_is_an_interrupt_wherever_errors_are_reported(monkeypatch):
+    """Each place that turns an exception into a report (a failed run, a failed case, a
+    command's error line) lets a disguised interrupt through as the interrupt."""
+    from shearzone_graph import Scene, Simulation
+    from shearzone_graph.cli import _exit, kit
+    from shearzone_graph.executor import LocalExecutor
+    from shearzone_graph.testing import conformance, random_cases
+
+    def disguised(*args, **kw):
+        raise _disguised(KeyboardInterrupt())
+
+    # a run in the sweep's serial executor: not "run failed", the sweep stops
+    with pytest.raises(KeyboardInterrupt):
+        list(LocalExecutor(jobs=1).imap_unordered(disguised, [1, 2]))
+    failed = list(LocalExecutor(jobs=1).imap_unordered(
+        lambda x: 1 / 0, [1]))                     # a real failure is still reported
+    assert isinstance(failed[0][2], ZeroDivisionError)
+    # an engine in the conformance check: not a crashed case
+    with pytest.raises(KeyboardInterrupt):
+        conformance(disguised, random_cases(2, rng=1))
+    # a simulation: the KeyboardInterrupt that a caller's `except KeyboardInterrupt` expects
+    sim = Simulation(Scene(split_radius=6, fill_height=4, disorder=0.5), rng=1)
+    monkeypatch.setattr(sim, "step", disguised)
+    with pytest.raises(KeyboardInterrupt) as got:
+        sim.run(3)
+    assert type(got.value) is KeyboardInterrupt
+    # a command: its one line and 130, not a traceback
+    monkeypatch.setattr(_exit, "stopping", False)
+    monkeypatch.setattr(_exit, "interrupt_status", None)
+    assert kit.guarded("shearzone validate", disguised) == 130
+    assert _exit.interrupt_status == 130
+    with pytest.raises(SystemError):          # a SystemError of its own stays an error
+        kit.guarded("shearzone validate", lambda: (_ for _ in ()).throw(SystemError("bug")))
+
+
+def test_a_ctrl_c_during_a_real_run_is_always_an_interrupt():
+    """Simulation.run on the compiled kernels under a stream of SIGINT: every exception
+    that comes out is a KeyboardInterrupt (before the fix, some were SystemErrors)."""
+    _kernel()
+    from shearzone_graph import Scene, Simulation
+
+    sim = Simulation(Scene(split_radius=30, fill_height=18, disorder=0.0), rng=3)
+    sim.run(2)                                  # compiled before the fire starts
+    got = []
+    for exc in _under_fire(lambda: sim.run(1), 2.0, lambda: len(got) >= 200):
+        got.append(exc)
+    assert got, "no interrupt landed in 2 s"
+    assert all(type(e) is KeyboardInterrupt for e in got), \
+        sorted({type(e).__name__ for e in got})
