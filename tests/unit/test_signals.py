@@ -129,9 +129,14 @@ def _under_fire(call, seconds: float, stop):
                 inside[0] = False
                 yield exc
     finally:
+        inside[0] = False
         done.set()
         t.join()
-        inside[0] = False
+        # the thread's last SIGINT has tripped the flag by now (it is handled in the thread
+        # that sent it, as kill() returns); its handler runs at the next bytecode boundary,
+        # which must come before the previous handler is back
+        for _ in range(1000):
+            pass
         signal.signal(signal.SIGINT, previous)
 
 
