@@ -25,7 +25,8 @@ def numba_missing() -> str | None:
 
 @functools.lru_cache(maxsize=None)
 def jit():
-    """The decorator every kernel of the package is compiled with (cached on disk, no GIL).
+    """The decorator every kernel of the package is compiled with (cached on disk, no GIL;
+    compiled whole: :func:`_compiled_whole`).
 
     numba is imported with Ctrl-C and SIGTERM held: numba turns any exception raised inside
     its import (the interrupt's, too) into an ``ImportError`` naming one of its modules, which
@@ -34,4 +35,31 @@ def jit():
     with held():
         from numba import njit
 
-    return njit(cache=True, nogil=True, boundscheck=False)
+    compile_ = njit(cache=True, nogil=True, boundscheck=False)
+
+    def decorate(fn):
+        return _compiled_whole(compile_(fn))
+
+    return decorate
+
+
+def _compiled_whole(dispatcher):
+    """``dispatcher``, whose compilation (or load from the disk cache) at a first call runs
+    with Ctrl-C and SIGTERM held.
+
+    An interrupt inside numba's compiler leaves the kernel half made: every later call, and
+    every kernel that calls it, fails with "RuntimeError: no compiled object yet for
+    <Library ...>", and a sweep reported its runs as failed before the interrupt's line. Held,
+    the compilation finishes (or the cached kernel loads) and the interrupt then acts, as a
+    plain ``KeyboardInterrupt`` out of the call. numba's dispatcher looks
+    ``_compile_for_args`` up on the object at every call that finds no compiled version, so
+    the wrapper sits on the instance and costs nothing once the kernel is compiled.
+    """
+    compile_for_args = dispatcher._compile_for_args
+
+    def _compile_for_args(*args, **kws):
+        with held():
+            return compile_for_args(*args, **kws)
+
+    dispatcher._compile_for_args = _compile_for_args
+    return dispatcher

@@ -204,3 +204,66 @@ def test_a_ctrl_c_during_a_real_run_is_always_an_interrupt():
     assert got, "no interrupt landed in 2 s"
     assert all(type(e) is KeyboardInterrupt for e in got), \
         sorted({type(e).__name__ for e in got})
+
+
+# --- an interrupt inside numba's compiler ------------------------------------------------------
+def test_a_kernel_compiles_whole_and_the_interrupt_acts_after():
+    """Ctrl-C inside numba's compiler left the kernel half made ("no compiled object yet for
+    <Library ...>", or a TypingError at the next call); the compilation now runs held."""
+    from shearzone_graph._jit import _compiled_whole
+
+    done = []
+
+    def compile_for_args(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10000):     # bytecode boundaries: a handler would run here
+            pass
+        done.append(args)
+        return "compiled"
+
+    import types
+    fake = _compiled_whole(types.SimpleNamespace(_compile_for_args=compile_for_args))
+    with pytest.raises(KeyboardInterrupt):
+        fake._compile_for_args(1, 2)
+    assert done == [(1, 2)]                       # the compilation ran to its end
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert _compiled_whole(types.SimpleNamespace(
+        _compile_for_args=lambda x: x + 1))._compile_for_args(1) == 2
+
+
+COLD_COMPILE = r"""
+import os, signal, sys, tempfile, threading, time
+os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp()     # cold: every kernel compiles here
+from shearzone_graph import Scene, minimal_band
+from shearzone_graph.strength import strength_field
+sc = Scene(split_radius=8, fill_height=4, disorder=0.5)
+u = strength_field(sc, rng=1)
+threading.Timer(float(sys.argv[1]), lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+try:
+    minimal_band(sc, u)
+    print("finished before the signal")
+except KeyboardInterrupt:
+    print("interrupted", repr(minimal_band(sc, u).cost))
+"""
+
+
+@pytest.mark.parametrize("after", [0.3, 0.6])
+def test_an_interrupt_during_the_first_compilation_leaves_working_kernels(after, tmp_path):
+    """A fresh process with an empty numba cache, Ctrl-C while its first band compiles: a
+    KeyboardInterrupt, and the next band is the right one (here and in a warm process)."""
+    _kernel()
+    import subprocess
+    import sys
+
+    from shearzone_graph import Scene, minimal_band
+    from shearzone_graph.strength import strength_field
+
+    sc = Scene(split_radius=8, fill_height=4, disorder=0.5)
+    want = minimal_band(sc, strength_field(sc, rng=1)).cost
+    got = subprocess.run([sys.executable, "-c", COLD_COMPILE, str(after)], capture_output=True,
+                         text=True, timeout=300, cwd=tmp_path)
+    assert got.returncode == 0, got.stderr
+    out = got.stdout.strip()
+    if out == "finished before the signal":
+        pytest.skip(f"the cold compilation took less than {after} s")
+    assert out == f"interrupted {want!r}", (out, got.stderr)
