@@ -2,6 +2,7 @@
 
 import os
 import signal
+import sys
 import threading
 
 import pytest
@@ -109,6 +110,9 @@ def _under_fire(call, seconds: float, stop):
             raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, handler)
+    # an interrupt that lands in a finaliser is "ignored": it must not be sent again later
+    # (the commands' hook does that, and an earlier test in this process may have set it)
+    hook, sys.unraisablehook = sys.unraisablehook, sys.__unraisablehook__
     done = threading.Event()
 
     def fire():
@@ -138,6 +142,7 @@ def _under_fire(call, seconds: float, stop):
         for _ in range(1000):
             pass
         signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = hook
 
 
 def test_numba_disguises_a_ctrl_c_and_the_disguise_is_seen_through():
@@ -181,13 +186,21 @@ def test_a_disguised_interrupt_is_an_interrupt_wherever_errors_are_reported(monk
     with pytest.raises(KeyboardInterrupt) as got:
         sim.run(3)
     assert type(got.value) is KeyboardInterrupt
-    # a command: its one line and 130, not a traceback
+    # a command: its one line and 130, not a traceback (what guarded installs in this
+    # process, its signal handlers and its unraisable hook, goes again after the test)
     monkeypatch.setattr(_exit, "stopping", False)
     monkeypatch.setattr(_exit, "interrupt_status", None)
-    assert kit.guarded("shearzone validate", disguised) == 130
-    assert _exit.interrupt_status == 130
-    with pytest.raises(SystemError):          # a SystemError of its own stays an error
-        kit.guarded("shearzone validate", lambda: (_ for _ in ()).throw(SystemError("bug")))
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert kit.guarded("shearzone validate", disguised) == 130
+        assert _exit.interrupt_status == 130
+        with pytest.raises(SystemError):          # a SystemError of its own stays an error
+            kit.guarded("shearzone validate",
+                        lambda: (_ for _ in ()).throw(SystemError("bug")))
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
 
 
 def test_a_ctrl_c_during_a_real_run_is_always_an_interrupt():
@@ -253,7 +266,6 @@ def test_an_interrupt_during_the_first_compilation_leaves_working_kernels(after,
     KeyboardInterrupt, and the next band is the right one (here and in a warm process)."""
     _kernel()
     import subprocess
-    import sys
 
     from shearzone_graph import Scene, minimal_band
     from shearzone_graph.strength import strength_field
