@@ -107,6 +107,7 @@ def _under_fire(call, seconds: float, stop):
 
     def handler(signum, frame):
         if inside[0]:
+            inside[0] = False      # once per call: never again while its exception is handled
             raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, handler)
