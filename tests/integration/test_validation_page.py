@@ -184,7 +184,11 @@ def _history_in_clone() -> bool:
     return not history.check(DATA, ROOT)[1]
 
 
-@pytest.mark.skipif(not _history_in_clone(), reason="the quoted commits are not in this clone")
+HISTORY_SKIP = ("the commits that docs/figures/validation/history.json quotes are not in this "
+                "clone (a shallow clone?); clone the full history to check them against git")
+
+
+@pytest.mark.skipif(not _history_in_clone(), reason=HISTORY_SKIP)
 def test_history_is_what_git_holds():
     from validation import history
 
@@ -192,7 +196,7 @@ def test_history_is_what_git_holds():
     assert problems == [] and missing == []
 
 
-@pytest.mark.skipif(not _history_in_clone(), reason="the quoted commits are not in this clone")
+@pytest.mark.skipif(not _history_in_clone(), reason=HISTORY_SKIP)
 def test_the_history_check_can_fail(tmp_path):
     """A value that is not in its source's context, one that its source's path does not
     hold, and a context that is not in the file: each is a problem."""

@@ -158,7 +158,8 @@ def test_numba_disguises_a_ctrl_c_and_the_disguise_is_seen_through():
             assert isinstance(interrupt_behind(exc), KeyboardInterrupt), repr(exc)
             disguised.append(exc)
     if not disguised:
-        pytest.skip("this numba let every Ctrl-C through as a KeyboardInterrupt in 3 s")
+        pytest.skip("this numba version turned no Ctrl-C into a SystemError in 3 s: there is no "
+                    "disguise to see through here (the tests below still check the handling)")
 
 
 def test_a_disguised_interrupt_is_an_interrupt_wherever_errors_are_reported(monkeypatch):
@@ -278,5 +279,6 @@ def test_an_interrupt_during_the_first_compilation_leaves_working_kernels(after,
     assert got.returncode == 0, got.stderr
     out = got.stdout.strip()
     if out == "finished before the signal":
-        pytest.skip(f"the cold compilation took less than {after} s")
+        pytest.skip(f"the cold compilation ended within {after} s on this machine: the signal came "
+                    "after it, so there was no compilation to interrupt")
     assert out == f"interrupted {want!r}", (out, got.stderr)
