@@ -23,7 +23,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -58,11 +57,24 @@ def build_parser(prog: str | None = None):
                     help="then N bands counting the nodes the repair settles against the "
                     "nodes whose cost-to-go changes (two full scipy solves each)")
     ap.add_argument("--seed", type=int_at_least(0), default=1, metavar="N")
-    ap.add_argument("--baseline", default=None, metavar="COMMIT",
+    ap.add_argument("--baseline", default=None, metavar="COMMIT", type=_commit,
                     help="also run that commit's incremental engine, alternately")
     ap.add_argument("--out", default=None, metavar="DIR",
                     help="folder for bench_transition.json (checked before any work)")
     return ap
+
+
+def _commit(text: str) -> str:
+    """An argparse ``type=``: a commit (``validation.schema.check_commit``): 7-40 hex digits
+    or a branch or tag name, never an option of git nor a path out of the temporary folder."""
+    import argparse
+
+    from validation.schema import SchemaError, check_commit
+
+    try:
+        return check_commit(text, "COMMIT")
+    except SchemaError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def baseline_engine(commit: str, folder: Path):
@@ -73,17 +85,20 @@ def baseline_engine(commit: str, folder: Path):
     relative imports pointing at the current package for everything else), so
     their compiled kernels are cached there and nothing in the package changes.
     """
+    from shearzone_graph.cli.kit import InputError
     from shearzone_graph.engines.base import Engine
+    from validation.schema import git_show
 
     mods = {}
     for name in ("canonical", "incremental_kernels", "incremental"):
-        got = subprocess.run(["git", "-C", str(ROOT), "show",
-                              f"{commit}:shearzone_graph/engines/{name}.py"],
-                             capture_output=True, text=True)
-        if got.returncode and name == "incremental_kernels":
+        # checked, and after --end-of-options: neither part reaches git as an option
+        got = git_show(ROOT, commit, f"shearzone_graph/engines/{name}.py")
+        if got is None and name == "incremental_kernels":
             continue                  # older commits: the kernels inside incremental.py
-        got.check_returncode()
-        src = got.stdout
+        if got is None:
+            raise InputError(f"--baseline {commit!r}: no shearzone_graph/engines/{name}.py "
+                             "at that commit in this clone")
+        src = got.decode("utf-8")
         for own in ("canonical", "incremental_kernels"):
             src = src.replace(f"from .{own} import", f"from _base_{own} import")
         src = re.sub(r"from \.\.(\w+) import", r"from shearzone_graph.\1 import", src)
@@ -276,7 +291,8 @@ def run(args, prog: str, argv) -> int:
     print(f"machine: {describe(info)}", flush=True)
     base = None
     if args.baseline:    # a folder per commit: its kernels compile once
-        folder = Path(tempfile.gettempdir()) / f"shearzone-baseline-{args.baseline}"
+        folder = Path(tempfile.gettempdir()) / \
+            f"shearzone-baseline-{args.baseline.replace('/', '_')}"
         folder.mkdir(exist_ok=True)
         base = baseline_engine(args.baseline, folder)
     rows = []

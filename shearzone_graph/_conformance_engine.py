@@ -142,10 +142,13 @@ def run_engine(argv: list, case_dir, timeout: float, max_output: int) -> EngineR
     EngineRun
     """
     proc = None
+    case_arg = str(case_dir)
+    if case_arg.startswith("-"):   # a folder named "-x" is a folder, never an engine's option
+        case_arg = os.path.join(".", case_arg)
     try:
         with held():   # an interrupt while it starts acts once the engine is known, below
             try:
-                proc = subprocess.Popen([*argv, str(case_dir)], stdin=subprocess.DEVNULL,
+                proc = subprocess.Popen([*argv, case_arg], stdin=subprocess.DEVNULL,
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         start_new_session=True)
             except (OSError, ValueError) as exc:

@@ -51,6 +51,7 @@ from shearzone_graph.dynamics import run_replicas
 from shearzone_graph.sweep import scene_word
 
 from .common import ROOT_SEED
+from .schema import read_table
 
 OBSERVABLES = ("R_c", "W", "h_top", "W_c", "m")
 REPLICAS = 4
@@ -277,7 +278,7 @@ def study(form: str = "quick", out: Path | None = None, estimators=ESTIMATORS,
     """
     scenes = SCENES[form]
     t0 = time.perf_counter()
-    old = pd.read_csv(merge) if merge is not None else None
+    old = read_table(merge, "calibration_runs.csv") if merge is not None else None
     runs = pd.concat([run_scene(cs, estimators, log=log,
                                 have=_have(old, cs) if extend else frozenset())
                       for cs in scenes], ignore_index=True)

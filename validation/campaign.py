@@ -44,6 +44,7 @@ from shearzone_graph.sweep import LocalExecutor, run_sweep
 from . import entries  # noqa: F401  (registers the entries)
 from .common import REGISTRY, ROOT_SEED, _record, _specs
 from .regrade import DOCS_DATA, write_entry
+from .schema import TABLES, read_table
 
 #: A run's identity in the per-run table.
 RUN_KEYS = ("split_radius", "fill_height", "disorder", "replica", "bands")
@@ -51,6 +52,8 @@ RUN_KEYS = ("split_radius", "fill_height", "disorder", "replica", "bands")
 RUN_COLS = ("split_radius", "fill_height", "disorder", "x", "replica", "bands", "m", "m_err",
             "tau_open", "burn_in", "bands_used", "n_blocks", "block_len", "error_too_short",
             "stationary", "wall_fraction", "wall_s", "engine", "version", "notes")
+#: The schema of a per-run table (``validation.schema``; Fig. 5's is its own entry there).
+RUNS_SCHEMA = TABLES["fig5_runs.csv"]
 #: Where a point sits relative to the transition, for the order of the runs.
 TRANSITION_MIDDLE = 0.745
 
@@ -69,10 +72,12 @@ def _run_key(row) -> tuple:
 
 
 def read_runs(src: Path, name: str) -> pd.DataFrame:
+    """The per-run table (none yet: no rows), checked by ``validation.schema``."""
     p = runs_path(src, name)
     if not p.exists():
         return pd.DataFrame(columns=list(RUN_COLS))
-    return pd.read_csv(p, keep_default_na=True)
+    return read_table(p, "fig5_runs.csv" if name == "fig5" else RUNS_SCHEMA,
+                      keep_default_na=True)
 
 
 def grid_runs(name: str, form: str) -> list:

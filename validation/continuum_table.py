@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .common import pd
+from .schema import read_table
 
 TABLE = Path(__file__).with_name("unger_curves.csv")
 TRANSITION = Path(__file__).with_name("unger_transition.json")
@@ -43,7 +44,9 @@ def write(path: Path = TABLE) -> pd.DataFrame:
 
 def transition() -> SimpleNamespace:
     """The committed continuum transition (``unger_transition()``'s fields; ~20 s to solve)."""
-    return SimpleNamespace(**json.loads(TRANSITION.read_text()))
+    from .schema import read_json, transition_doc
+
+    return SimpleNamespace(**transition_doc(read_json(TRANSITION), str(TRANSITION)))
 
 
 LATTICE_BIAS = Path(__file__).resolve().parents[1] / "docs" / "figures" / "continuum" / \
@@ -57,7 +60,7 @@ def lattice_switch(stencil: int = 8) -> tuple[float, int]:
     (``python -m validation.lattice_bias``): the midpoint between the last open and the
     first closed integer H, over R_s.
     """
-    t = pd.read_csv(LATTICE_BIAS)
+    t = read_table(LATTICE_BIAS)
     t = t[(t["quantity"] == "switch") & (t["stencil"] == stencil)]
     if t.empty:
         raise KeyError(f"no stencil-{stencil} switch in {LATTICE_BIAS.name}")
@@ -67,7 +70,7 @@ def lattice_switch(stencil: int = 8) -> tuple[float, int]:
 
 def curves() -> pd.DataFrame:
     """The committed table (columns as ``shearzone_graph.unger_curves`` returns them)."""
-    return pd.read_csv(TABLE)
+    return read_table(TABLE)
 
 
 def at(x: float, column: str) -> float:

@@ -21,6 +21,7 @@ from shearzone_graph import Scene
 from shearzone_graph.fits import FitQuality, fit_quality
 
 from . import continuum_table, lattice_limit, profile_fit
+from .schema import read_table
 from .common import (K_SIGMA, Claim, LazyModule, Point, entry, grade, grade_apart,
                      grade_exceeds,
                      not_tested, pd, total_error)
@@ -1270,7 +1271,7 @@ def fig5_analyse(form, table, arrays, outdir):
                       alternatives={"paper's x_c": 0.735, "continuum switch": tr.switch})
         claims.append(upper)
         # alpha = 1 as the lattice version of the Unger model: its own switch per stencil
-        lb = pd.read_csv(continuum_table.LATTICE_BIAS)
+        lb = read_table(continuum_table.LATTICE_BIAS)
         for st in (8, 16):
             sw = lb[(lb["quantity"] == "switch") & (lb["stencil"] == st)].sort_values("R_s")
             if len(sw) >= 2:

@@ -13,7 +13,6 @@ import io
 import json
 import math
 import re
-import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,24 +24,30 @@ def _path(src: Path) -> Path:
     return Path(src) / FILE
 
 
+def read(src: Path = DOCS_DATA) -> dict:
+    """The checked document ``src/history.json`` (``validation.schema.history_doc``):
+    SchemaError, naming the file and the field, where it is not a history."""
+    from .schema import history_doc, read_json
+
+    p = _path(src)
+    return history_doc(read_json(p), str(p))
+
+
 def load(src: Path = DOCS_DATA) -> dict:
     """``{state: {name: value}}`` of ``src/history.json`` (empty if there is none)."""
-    p = _path(src)
-    if not p.exists():
+    if not _path(src).exists():
         return {}
-    doc = json.loads(p.read_text())
+    doc = read(src)
     return {s: {k: v["value"] for k, v in st["values"].items()}
             for s, st in doc["states"].items()}
 
 
-def _git_show(spec: str, root: Path) -> str | None:
-    """The file ``COMMIT:FILE`` at that commit, or None where git or the commit is missing."""
-    try:
-        got = subprocess.run(["git", "-C", str(root), "show", spec], capture_output=True,
-                             text=True, check=False)
-    except OSError:
-        return None
-    return got.stdout if got.returncode == 0 else None
+def _git_show(spec: str, root: Path) -> bytes | None:
+    """The file ``COMMIT:FILE`` at that commit, or None where git or the commit is missing
+    (``spec`` is checked first: neither part reaches git as an option)."""
+    from .schema import git_show, parse_source
+
+    return git_show(root, *parse_source(spec))
 
 
 def _numbers(text: str) -> list[float]:
@@ -55,7 +60,7 @@ def _same(a, b) -> bool:
 
 def sources(src: Path = DOCS_DATA) -> list[str]:
     """Every ``COMMIT:FILE`` the history quotes."""
-    doc = json.loads(_path(src).read_text())
+    doc = read(src)
     return sorted({v.get("source", st["source"]) for st in doc["states"].values()
                    for v in st["values"].values()})
 
@@ -67,23 +72,33 @@ def check(src: Path = DOCS_DATA, root: Path = ROOT) -> tuple[list[str], list[str
 
     from .report import _lookup
 
-    doc = json.loads(_path(src).read_text())
+    doc = read(src)
     problems, missing, cache = [], [], {}
     for sname, st in doc["states"].items():
         for name, v in st["values"].items():
             spec = v.get("source", st["source"])
             if spec not in cache:
                 cache[spec] = _git_show(spec, root)
-            text = cache[spec]
+            data = cache[spec]
             where = f"{sname}.{name} ({spec})"
-            if text is None:
+            if data is None:
                 missing.append(spec)
                 continue
+            try:
+                text = data.decode("utf-8")
+            except UnicodeDecodeError:
+                problems.append(f"{where}: the file is not UTF-8 text there")
+                continue
             if "path" in v:
-                if spec.endswith(".csv"):
-                    rec = {"csv": pd.read_csv(io.StringIO(text)).to_dict("records")}
-                else:
-                    rec = json.loads(text)
+                try:
+                    if spec.endswith(".csv"):
+                        rec = {"csv": pd.read_csv(io.StringIO(text)).to_dict("records")}
+                    else:
+                        rec = json.loads(text)
+                except (ValueError, pd.errors.ParserError) as exc:
+                    problems.append(f"{where}: not {'CSV' if spec.endswith('.csv') else 'JSON'}"
+                                    f" there: {str(exc).splitlines()[0] if str(exc) else exc}")
+                    continue
                 try:
                     got = _lookup(rec, v["path"])
                 except (KeyError, IndexError, TypeError) as exc:
@@ -116,11 +131,10 @@ def main(argv=None) -> int:
         except SystemExit as exc:  # --help, or a usage error (one line, status 2)
             return int(exc.code or 0)
         path = _path(Path(a.src))
-        try:
-            json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
+        if not path.is_file():
             raise InputError(f"--src {a.src!r}: cannot read {path.name}: "
-                             f"{getattr(exc, 'strerror', None) or exc}") from None
+                             + ("it is not a file" if path.exists() else "no such file"))
+        read(Path(a.src))   # one line naming the file and the field, before any git
         if not a.check:
             for state, vals in load(Path(a.src)).items():
                 for name, val in vals.items():

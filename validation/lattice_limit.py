@@ -53,10 +53,10 @@ def grid_points() -> list[tuple[int, int]]:
 
 
 def read():
-    """The committed table (a DataFrame)."""
-    import pandas as pd
+    """The committed table (a DataFrame), checked by ``validation.schema``."""
+    from .schema import read_table
 
-    return pd.read_csv(TABLE)
+    return read_table(TABLE)
 
 
 def main(argv=None) -> int:

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .common import K_SIGMA
+from .schema import read_table
 
 ACCURACY = Path(__file__).resolve().parents[1] / "docs" / "figures" / "accuracy"
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
@@ -34,7 +35,7 @@ def _transition(t: pd.DataFrame, rs: int) -> pd.DataFrame:
 
 def fig5_facts(src: Path, rec: dict) -> dict:
     """Fig. 5 at its two largest sizes: independent samples, tau's growth, the width."""
-    t = pd.read_csv(Path(src) / "fig5.csv")
+    t = read_table(Path(src) / "fig5.csv")
     sizes = sorted(t["split_radius"].unique())
     small, big = int(sizes[-2]), int(sizes[-1])
     tb, ts = _transition(t, big), _transition(t, small)
@@ -54,7 +55,7 @@ def fig5_facts(src: Path, rec: dict) -> dict:
     d = wb["width"] - ws["width"]
     # the campaign's runs (fig5_runs.csv): those it ran carry an engine; the rest are the
     # single runs of the earlier grid, kept as replica 0
-    runs = pd.read_csv(Path(src) / "fig5_runs.csv")
+    runs = read_table(Path(src) / "fig5_runs.csv")
     ran = runs[runs["engine"].notna()]
     run_h = ran[ran["split_radius"] == big]["wall_s"] / 3600
     short = []
@@ -128,7 +129,7 @@ def fig5_facts(src: Path, rec: dict) -> dict:
 def fig3_facts(src: Path, rec: dict | None = None) -> dict:
     """Fig. 3 at its largest size: the replicas' pooled within-run error against their spread,
     and the extension's runs (``extended_with`` of the record)."""
-    t = pd.read_csv(Path(src) / "fig3.csv")
+    t = read_table(Path(src) / "fig3.csv")
     s = t[(t["split_radius"] == t["split_radius"].max()) & t["W_within_err"].notna()]
     r = s["W_within_err"] / s["W_err"]
     ext = (rec or {}).get("extended_with", [])
@@ -169,7 +170,7 @@ def rejected_lines(params: dict, x_max: float = 0.5) -> str:
 
 def calibration_facts(folder: Path | None = None) -> dict:
     """The single-run calibration ratios of docs/accuracy.md (estimator ``single``: every run)."""
-    t = pd.read_csv(Path(folder or ACCURACY) / "calibration.csv")
+    t = read_table(Path(folder or ACCURACY) / "calibration.csv")
     s = t[t["estimator"] == "single"]
     top = s.loc[s["ratio"].idxmax()]
     tr = s[s["label"].str.startswith("transition")]
@@ -216,7 +217,7 @@ def runs_facts(records: dict) -> dict:
     out["quick_bands_min"] = min(p.bands for p in quick)
     out["quick_bands_max"] = max(p.bands for p in quick)
     if "fig3" in records:
-        out["fig3_rs_max"] = int(pd.read_csv(Path(DOCS) / "fig3.csv")["split_radius"].max())
+        out["fig3_rs_max"] = int(read_table(Path(DOCS) / "fig3.csv")["split_radius"].max())
     return out
 
 

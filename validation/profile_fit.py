@@ -128,10 +128,10 @@ def rows(replicas: int = 4, bands: int = 6000, seed: int = SEED, log=print) -> l
 
 
 def read():
-    """The committed table (a DataFrame)."""
-    import pandas as pd
+    """The committed table (a DataFrame), checked by ``validation.schema``."""
+    from .schema import read_table
 
-    return pd.read_csv(TABLE)
+    return read_table(TABLE)
 
 
 def away(t):

@@ -21,13 +21,14 @@ import pandas as pd
 
 from .common import REGISTRY, ROOT_SEED
 from . import entries  # noqa: F401  (registers the entries)
+from .schema import read_table as read_checked
 
 DOCS_DATA = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 
 
 def read_table(src: Path, name: str) -> pd.DataFrame:
     """The committed table of entry ``name`` (status columns stay strings)."""
-    return pd.read_csv(Path(src) / f"{name}.csv", keep_default_na=True)
+    return read_checked(Path(src) / f"{name}.csv", keep_default_na=True)
 
 
 def regrade(name: str, form: str, src: Path = DOCS_DATA, out: Path | None = None) -> dict:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from .common import K_SIGMA, REGISTRY
 from . import entries  # noqa: F401
+from .schema import read_table
 
 DOCS_DATA = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 
@@ -94,7 +95,7 @@ def wall_cell(csv: Path) -> str:
 
     if not csv.exists():
         return "-"
-    t = pd.read_csv(csv)
+    t = read_table(csv)
     if "wall_fraction" not in t:
         return "not recorded"
     w = t["wall_fraction"].dropna()
@@ -226,14 +227,14 @@ def sources(src: Path, recs: dict | None = None) -> dict:
     for name, rec in recs.items():
         out[name] = dict(rec)
         if (Path(src) / f"{name}.csv").exists():   # the table as rows: csv[key=value,...].column
-            out[name]["csv"] = pd.read_csv(Path(src) / f"{name}.csv").to_dict("records")
+            out[name]["csv"] = read_table(Path(src) / f"{name}.csv").to_dict("records")
     out["facts"] = page_facts.facts(recs, Path(src))
     from .entries import CONFIDENCE
 
     out["rule"] = {"k_sigma": K_SIGMA, "p_reject": P_REJECT, "confidence": CONFIDENCE}
     acc = page_facts.ACCURACY
     out["calibration"] = dict(json.loads((acc / "calibration.json").read_text()),
-                              rows=pd.read_csv(acc / "calibration.csv").to_dict("records"))
+                              rows=read_table(acc / "calibration.csv").to_dict("records"))
     from . import history
 
     out["history"] = history.load(Path(src))   # earlier states the page quotes
