@@ -8,6 +8,11 @@ are the slowest (the field relaxes), so the estimate errs long. Memory is :func:
 
 The CLI prints the estimate before a run of more than :data:`SAY_SECONDS`, and refuses one
 of more than :data:`LIMIT_HOURS` unless asked (``shearzone run --long``).
+
+A sweep grid is weighed the same way (:func:`sweep`, ``shearzone sweep --long``) before
+any of its runs is planned: its runs are counted from its axes, its site-bands summed over
+its scenes (all of them, or a seeded sample of :data:`~shearzone_graph.config.GRID_SAMPLE`),
+and the rate is the slower of a probe of its largest and of its smallest scene.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-__all__ = ["RunBudget", "probe", "CERTAINLY_SHORT", "SAY_SECONDS", "LIMIT_HOURS"]
+__all__ = ["RunBudget", "probe", "sweep", "CERTAINLY_SHORT", "SAY_SECONDS", "LIMIT_HOURS",
+           "RUN_OVERHEAD"]
 
 #: Bands x sites below which a run is not probed: a band costs at least about one
 #: nanosecond a site on every engine (the incremental engine about 15 at R_s = 300), so this
@@ -27,6 +33,10 @@ SAY_SECONDS = 60.0
 
 #: Runs estimated longer than this (hours) are refused unless asked for.
 LIMIT_HOURS = 24.0
+
+#: Seconds a run of a sweep costs beside its bands (its set-up, its analysis and its store
+#: transaction): measured about 0.05 s for a one-band run at R_s = 10, taken low.
+RUN_OVERHEAD = 0.02
 
 
 @dataclass(frozen=True)
@@ -117,3 +127,69 @@ def probe(sim, bands_left: int, runs: int = 1, workers: int = 1, timed: int = 40
     n = len(times)
     rounds = -(-runs // max(workers, 1))
     return RunBudget(per * bands_left * rounds, per, n, mem * held)
+
+
+def sweep(grid, workers: int = 1, max_seconds: float = 1.0) -> RunBudget:
+    """The cost of a sweep grid's runs on ``workers`` cores, without planning them.
+
+    Parameters
+    ----------
+    grid : SweepGrid
+    workers : int
+        Runs at once.
+    max_seconds : float
+        Timing bound of each probe (:func:`probe`; at most two scenes a engine).
+
+    Returns
+    -------
+    RunBudget
+        ``seconds``: the site-bands of all runs at the slower measured rate, plus
+        :data:`RUN_OVERHEAD` a run, shared among the workers (never less than its longest
+        run); ``per_band`` of its largest scene; ``measured`` 0 if the grid is certainly
+        short.
+    """
+    from .config import _check_engine
+    from .dynamics import Simulation
+
+    scenes, count = grid.scene_sample()
+    bands = grid.axes.get("bands", [1000])
+    engines = grid.axes.get("engine", ["scipy"])
+    # a deterministic scene (alpha = 1) runs one band, whatever its length says
+    per_scene = [s.n_sites * (len(bands) if s.disorder == 1.0 else sum(bands)) for s in scenes]
+    site_bands = sum(per_scene) * count / max(len(scenes), 1) * len(engines) * grid.replicas
+    runs = grid.size
+    held = min(runs, max(workers, 1))
+    live = [s for s in scenes if s.disorder < 1.0]
+    if not live or (site_bands < CERTAINLY_SHORT and runs * RUN_OVERHEAD < SAY_SECONDS):
+        largest = max(scenes, key=lambda s: s.n_sites)
+        return RunBudget(runs * RUN_OVERHEAD / held, 0.0, 0,
+                         _memory(largest, engines, max(bands)) * held)
+    largest = max(live, key=lambda s: s.n_sites)
+    smallest = min(live, key=lambda s: s.n_sites)
+    rate, per_band, measured = 0.0, 0.0, 0
+    for name in engines:
+        for sc in ([largest, smallest] if smallest is not largest else [largest]):
+            engine = _check_engine(name, sc, grid.source or "sweep")
+            sim = Simulation(sc, engine=engine, rng=grid.seed)
+            # runs=: weigh the probe against the whole grid's work, not one run's
+            got = probe(sim, max(bands), runs=max(runs, 1), max_seconds=max_seconds)
+            del sim
+            rate = max(rate, got.per_band / sc.n_sites)
+            measured += got.measured
+            if sc is largest:
+                per_band = max(per_band, got.per_band)
+    longest = rate * largest.n_sites * max(bands) + RUN_OVERHEAD
+    seconds = max((rate * site_bands + runs * RUN_OVERHEAD) / held, longest)
+    return RunBudget(seconds, per_band, measured, _memory(largest, engines, max(bands)) * held)
+
+
+def _memory(scene, engines, bands: int) -> int:
+    from .sizing import estimate
+
+    out = 0
+    for name in engines:
+        try:
+            out = max(out, estimate(scene, name, bands=bands, runtime=True).total)
+        except ValueError:
+            out = max(out, estimate(scene, "scipy", bands=bands, runtime=True).total)
+    return out

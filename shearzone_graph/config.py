@@ -81,8 +81,13 @@ class ConfigError(ValueError):
 # --- reading ----------------------------------------------------------------------------
 # A scene or sweep file is a few lines; anything far larger is not one.
 MAX_TOML_BYTES = 1_000_000
-# A sweep of more runs than this is refused before any is planned in full.
-MAX_SWEEP_POINTS = 1_000_000
+# A sweep of more runs than this is refused before any is planned (counted from its axes):
+# planning and checking 10^5 runs alone takes seconds, and each run is a row of the store.
+MAX_SWEEP_POINTS = 100_000
+# The values one axis may take.
+MAX_AXIS_VALUES = 100_000
+# The scenes of a grid counted one by one for its estimate; beyond, a seeded sample of so many.
+GRID_SAMPLE = 2000
 
 
 def load_toml(path) -> dict:
@@ -103,6 +108,8 @@ def load_toml(path) -> dict:
                               f"scene or sweep file can be (limit {MAX_TOML_BYTES})")
     except OSError as exc:
         raise ConfigError(f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
+    if text.startswith(b"\xef\xbb\xbf"):   # a UTF-8 byte-order mark (some editors write one)
+        text = text[3:]
     try:
         return tomllib.loads(text.decode("utf-8"))
     except UnicodeDecodeError as exc:
@@ -134,21 +141,31 @@ def _scene(fields: dict, where: str) -> Scene:
         raise ConfigError(f"{where}: {exc}") from None
 
 
+def _count(name: str, value, where: str, minimum: int, maximum: int | None = None,
+           why: str = "") -> int:
+    """``value`` as an int by the package's one integer rule (:func:`options.check_count`:
+    an integral float such as ``20.0`` is taken, ``2.5``, ``"10"`` and ``true`` are not), or
+    a :class:`ConfigError` naming ``where``, the field and the value."""
+    from .options import check_count
+
+    try:
+        return check_count(name, value, minimum, maximum)
+    except ValueError as exc:
+        text = str(exc)
+        if why and "<=" in text:
+            text = text.replace(f"<= {maximum},", f"<= {maximum} ({why}),")
+        raise ConfigError(f"{where}: {text}") from None
+
+
 def _check_seed(seed, where: str) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise ConfigError(f"{where}: seed must be an integer >= 0, got {seed!r}")
-    return int(seed)
+    return _count("seed", seed, where, 0)
 
 
 def _check_bands(bands, where: str) -> int:
     from .state import MAX_BANDS
 
-    if isinstance(bands, bool) or not isinstance(bands, Integral) or bands < 1:
-        raise ConfigError(f"{where}: bands must be an integer >= 1, got {bands!r}")
-    if bands > MAX_BANDS:
-        raise ConfigError(f"{where}: bands must be <= {MAX_BANDS} (days of work even on the "
-                          f"smallest lattice), got {bands}")
-    return int(bands)
+    return _count("bands", bands, where, 1, MAX_BANDS,
+                  "days of work even on the smallest lattice")
 
 
 def _check_engine(name, scene: Scene | None, where: str) -> str:
@@ -257,9 +274,7 @@ def _expand(name: str, spec, where: str) -> list:
             if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v):
                 raise ConfigError(f"{where}: {name}.{k} must be a number, got {v!r}")
         if "num" in spec:
-            num = spec["num"]
-            if isinstance(num, bool) or not isinstance(num, Integral) or num < 1:
-                raise ConfigError(f"{where}: {name}.num must be an integer >= 1, got {num!r}")
+            num = _count(f"{name}.num", spec["num"], where, 1, MAX_AXIS_VALUES)
             vals = [start + (stop - start) * i / (num - 1) for i in range(num)] if num > 1 \
                 else [start]
         else:
@@ -268,8 +283,9 @@ def _expand(name: str, spec, where: str) -> list:
                 raise ConfigError(f"{where}: {name}.step={step!r} does not lead from "
                                   f"{start!r} to {stop!r}")
             n = int(math.floor((stop - start) / step + 1e-9)) + 1
-            if n > 100_000:
-                raise ConfigError(f"{where}: {name} range has {n} values (more than 100000)")
+            if n > MAX_AXIS_VALUES:
+                raise ConfigError(f"{where}: {name} range has {n} values (more than "
+                                  f"{MAX_AXIS_VALUES})")
             vals = [start + i * step for i in range(n)]
         if name in _FLOAT_AXES:
             # 0.1 + 2 * 0.1 is 0.30000000000000004: round so that values (and
@@ -285,6 +301,9 @@ def _expand(name: str, spec, where: str) -> list:
     if isinstance(spec, list):
         if not spec:
             raise ConfigError(f"{where}: {name} is an empty list")
+        if len(spec) > MAX_AXIS_VALUES:
+            raise ConfigError(f"{where}: {name} lists {len(spec)} values (more than "
+                              f"{MAX_AXIS_VALUES})")
         if any(isinstance(v, (list, dict)) for v in spec):
             raise ConfigError(f"{where}: {name} must be a flat list of values, got {spec!r}")
         return list(spec)
@@ -312,6 +331,43 @@ class SweepGrid:
     store: str | None
     source: str | None = None
 
+    @property
+    def size(self) -> int:
+        """The runs of the grid, counted from its axes without planning them (an upper
+        bound: :meth:`points` keeps once the points two ratios round to alike)."""
+        n = self.replicas
+        for v in self.axes.values():
+            n *= len(v)
+        return n
+
+    def _scene_at(self, vals: dict) -> Scene:
+        fields = {k: v for k, v in vals.items() if k in SCENE_FIELDS}
+        if "height_ratio" in vals:
+            fields["fill_height"] = max(1, round(vals["height_ratio"] * fields["split_radius"]))
+        return _scene(fields, f"{self.source or 'sweep'}: point {vals}")
+
+    def scene_sample(self, limit: int = GRID_SAMPLE, seed: int = 0) -> tuple[list, int]:
+        """``(scenes, count)``: the grid's scenes (its scene axes' product, without planning
+        its runs), every one if there are at most ``limit``, else a seeded sample of
+        ``limit`` of them; and how many there are."""
+        names = [n for n in self.axes if n in SCENE_FIELDS or n == "height_ratio"]
+        sizes = [len(self.axes[n]) for n in names]
+        count = math.prod(sizes)
+        if count <= limit:
+            combos = itertools.product(*(self.axes[n] for n in names))
+        else:
+            import random
+
+            rng = random.Random(seed)
+            combos = []
+            for _ in range(limit):   # a uniform index into the product, by its digits
+                i, combo = rng.randrange(count), []
+                for n, k in zip(reversed(names), reversed(sizes)):
+                    i, j = divmod(i, k)
+                    combo.append(self.axes[n][j])
+                combos.append(tuple(reversed(combo)))
+        return [self._scene_at(dict(zip(names, c))) for c in combos], count
+
     def points(self) -> list[GridPoint]:
         """Every run, in canonical order (axes in :data:`GRID_AXES` order, replicas innermost).
 
@@ -322,10 +378,7 @@ class SweepGrid:
         seen, out = set(), []
         for combo in itertools.product(*(self.axes[n] for n in names)):
             vals = dict(zip(names, combo))
-            fields = {k: v for k, v in vals.items() if k in SCENE_FIELDS}
-            if "height_ratio" in vals:
-                fields["fill_height"] = max(1, round(vals["height_ratio"] * fields["split_radius"]))
-            scene = _scene(fields, f"{self.source or 'sweep'}: point {vals}")
+            scene = self._scene_at(vals)
             bands = vals.get("bands", 1000)
             # 'auto' becomes a concrete name here, so that it enters the run's key.
             engine = _check_engine(vals.get("engine", DEFAULT_ENGINE), scene,
@@ -339,7 +392,21 @@ class SweepGrid:
         return out
 
 
-def sweep_grid(source: str | os.PathLike | dict, where: str | None = None) -> SweepGrid:
+def _check_axis(name: str, values: list, where: str) -> None:
+    """Every value of a scene axis is a value of its field (one line naming the axis and
+    the value), before any point is made of them."""
+    fields = {f.name: f for f in _SCENE_TABLE}
+    if name not in fields:
+        return
+    for v in values:
+        try:
+            fields[name].check(v)
+        except ValueError as exc:
+            raise ConfigError(f"{where}: the {name} axis: {exc}") from None
+
+
+def sweep_grid(source: str | os.PathLike | dict, where: str | None = None,
+               check_points: bool = True) -> SweepGrid:
     """Parse a sweep grid from a TOML path or an already-loaded dict, and validate every point.
 
     Parameters
@@ -348,6 +415,9 @@ def sweep_grid(source: str | os.PathLike | dict, where: str | None = None) -> Sw
         A TOML file with one ``[sweep]`` table, or that document as a dict.
     where : str, optional
         How the source is named in error messages (default: the path, or ``sweep``).
+    check_points : bool
+        Make every point's scene and engine here (False: when they are planned, after
+        the grid's size and cost are weighed, as ``shearzone sweep`` does).
 
     Returns
     -------
@@ -387,25 +457,26 @@ def sweep_grid(source: str | os.PathLike | dict, where: str | None = None) -> Sw
     if "fill_height" not in t and "height_ratio" not in t:
         raise ConfigError(f"{where}: missing fill_height or height_ratio")
     axes = {name: _expand(name, t[name], where) for name in GRID_AXES if name in t}
+    for name, values in axes.items():
+        _check_axis(name, values, where)
     for v in axes.get("height_ratio", []):
         if isinstance(v, bool) or not isinstance(v, Real) or not v > 0:
             raise ConfigError(f"{where}: height_ratio must be a number > 0, got {v!r}")
     axes["bands"] = [_check_bands(b, where) for b in axes.get("bands", [1000])]
-    reps = t.get("replicas", 1)
-    if isinstance(reps, bool) or not isinstance(reps, Integral) or reps < 1:
-        raise ConfigError(f"{where}: replicas must be an integer >= 1, got {reps!r}")
+    reps = _count("replicas", t.get("replicas", 1), where, 1, MAX_SWEEP_POINTS,
+                  "the most runs a sweep may have")
     seed = _check_seed(t.get("seed", DEFAULT_SEED), where)
     store = t.get("store")
     if store is not None and not isinstance(store, str):
         raise ConfigError(f"{where}: store must be a path string, got {store!r}")
     engines = axes.get("engine", [DEFAULT_ENGINE])
     axes["engine"] = [_check_engine(e, None, where) for e in engines]
-    total = int(reps)
-    for v in axes.values():
-        total *= len(v)
-    if total > MAX_SWEEP_POINTS:
-        raise ConfigError(f"{where}: the grid has {total} runs, more than {MAX_SWEEP_POINTS}; "
-                          "split it into several sweeps")
     grid = SweepGrid(axes=axes, replicas=int(reps), seed=seed, store=store, source=where)
-    grid.points()  # validates every scene and engine before anything runs
+    if grid.size > MAX_SWEEP_POINTS:   # counted from the axes: nothing is planned
+        raise ConfigError(f"{where}: the grid has {grid.size} runs "
+                          f"({' x '.join(f'{k} {len(v)}' for k, v in axes.items())} x {reps} "
+                          f"replicas), more than {MAX_SWEEP_POINTS}; split it into several "
+                          "sweeps")
+    if check_points:
+        grid.points()  # validates every scene and engine before anything runs
     return grid

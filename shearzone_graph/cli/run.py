@@ -131,15 +131,16 @@ class _LazySimulation:
         return self.__getattr__("step")()
 
 
-def _weigh(args, cost) -> None:
-    """Refuse a run estimated beyond ``budget.LIMIT_HOURS`` unless ``--long``; say the
-    estimate of one beyond ``budget.SAY_SECONDS``."""
+def _weigh(args, cost, what: str = "--bands: this run", fewer: str = "fewer bands",
+           keeps: str = "with --checkpoint an interrupted run loses nothing") -> None:
+    """Refuse a run (``what``: a sweep too) estimated beyond ``budget.LIMIT_HOURS`` unless
+    ``--long``; say the estimate of one beyond ``budget.SAY_SECONDS``."""
     if not cost.measured:
         return
     if cost.seconds > budget.LIMIT_HOURS * 3600 and not args.long:
-        raise InputError(f"--bands: this run would take {cost.describe()}, more than "
-                         f"{budget.LIMIT_HOURS:g} h; ask for fewer bands, or pass --long to run "
-                         "it anyway (with --checkpoint an interrupted run loses nothing)")
+        raise InputError(f"{what} would take {cost.describe()}, more than "
+                         f"{budget.LIMIT_HOURS:g} h; ask for {fewer}, or pass --long to run "
+                         f"it anyway ({keeps})")
     if cost.seconds > budget.SAY_SECONDS and args.verbosity >= 0:
         print(f"estimate {cost.describe()}", file=sys.stderr, flush=True)
 

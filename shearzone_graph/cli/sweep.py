@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .. import budget
 from .kit import int_at_least, show_progress, writable_folder
 
 __all__ = ["add_sweep", "cmd_sweep"]
@@ -25,10 +26,11 @@ def cmd_sweep(args) -> int:
     from ..sweep import make_executor, plan_sweep, run_sweep
 
     grid_file = Path(args.grid)
-    grid = sweep_grid(grid_file)
-    specs = plan_sweep(grid)
+    # counted from its axes, and (below) weighed like a run, before any point is planned
+    grid = sweep_grid(grid_file, check_points=False)
     store_path = _store_path(args, grid, grid_file)
     if args.dry_run:
+        specs = plan_sweep(grid)
         stored = set()
         if store_path.exists():
             with ResultStore(store_path, create=False, readonly=True) as st:
@@ -42,6 +44,8 @@ def cmd_sweep(args) -> int:
     writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
     # Connect first: an unreachable scheduler must not leave a new, empty store behind.
     with make_executor(jobs=args.jobs, scheduler=args.scheduler) as ex:
+        _weigh_sweep(args, grid, ex)
+        specs = plan_sweep(grid)
         with ResultStore(store_path) as store:
             if args.verbosity >= 0:
                 n = len(store.keys() & {s.key for s in specs})
@@ -54,6 +58,29 @@ def cmd_sweep(args) -> int:
         print(f"done {rep.done}, skipped {rep.skipped}, failed {len(rep.failed)} in "
               f"{rep.seconds:.1f} s; store {store_path} holds {total} runs")
     return 1 if rep.failed else 0
+
+
+def _workers(ex) -> int:
+    """Runs the executor computes at once (a cluster's threads; 1 if it cannot say)."""
+    jobs = getattr(ex, "jobs", None)
+    if jobs:
+        return int(jobs)
+    try:
+        return max(1, sum(ex.client.nthreads().values()))
+    except Exception:   # noqa: BLE001 - an estimate: one worker errs long
+        return 1
+
+
+def _weigh_sweep(args, grid, ex) -> None:
+    """Refuse a grid estimated beyond ``budget.LIMIT_HOURS`` unless ``--long``, as ``run``
+    refuses a run (``budget.sweep``: counted and probed, not planned)."""
+    from .run import _weigh
+
+    n = _workers(ex)
+    cost = budget.sweep(grid, workers=n)
+    _weigh(args, cost, what=f"{args.grid}: this sweep of {grid.size} runs on {n} worker"
+           f"{'' if n == 1 else 's'}", fewer="fewer runs or bands",
+           keeps="the store keeps every finished run")
 
 
 def add_sweep(sub, common) -> None:
@@ -69,4 +96,8 @@ def add_sweep(sub, common) -> None:
     x.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler, e.g. tcp://host:8786 (needs the dask extra)")
     w.add_argument("--dry-run", action="store_true", help="list the runs, run nothing")
+    w.add_argument("--long", action="store_true",
+                   help="run even if the grid is estimated to take more than "
+                        f"{budget.LIMIT_HOURS:g} h (the estimate is printed before a grid "
+                        f"of more than {budget.SAY_SECONDS:g} s)")
     w.set_defaults(func=cmd_sweep)
