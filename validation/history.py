@@ -50,6 +50,16 @@ def _git_show(spec: str, root: Path) -> bytes | None:
     return git_show(root, *parse_source(spec))
 
 
+def _known_ref(spec: str, root: Path, where: str) -> None:
+    """A source's commit that is not hex must be a ref git knows (in a git clone)."""
+    from .schema import SchemaError, is_hex, parse_source, resolve
+
+    commit = parse_source(spec)[0]
+    if not is_hex(commit) and resolve(root, commit) is None and resolve(root, "HEAD"):
+        raise SchemaError(f"{where}: source {spec!r}: {commit!r} is neither a hex commit nor "
+                          "a ref that git knows here")
+
+
 def _numbers(text: str) -> list[float]:
     return [float(t) for t in re.findall(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?![\w.])", text)]
 
@@ -79,6 +89,7 @@ def check(src: Path = DOCS_DATA, root: Path = ROOT) -> tuple[list[str], list[str
             spec = v.get("source", st["source"])
             if spec not in cache:
                 cache[spec] = _git_show(spec, root)
+                _known_ref(spec, root, f"{_path(src)}: states.{sname}")
             data = cache[spec]
             where = f"{sname}.{name} ({spec})"
             if data is None:

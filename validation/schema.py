@@ -29,7 +29,8 @@ from pathlib import Path, PurePosixPath
 from shearzone_graph.cli.kit import InputError
 
 __all__ = ["SchemaError", "Col", "Table", "TABLES", "read_table", "read_json",
-           "history_doc", "transition_doc", "check_commit", "parse_source", "git_show",
+           "history_doc", "transition_doc", "check_commit", "parse_source", "is_hex",
+           "resolve", "git_show",
            "SOURCE_SUFFIXES"]
 
 
@@ -347,27 +348,43 @@ def parse_source(spec, where: str = "source") -> tuple[str, str]:
     return commit, path
 
 
-def git_show(root, commit: str, path: str) -> bytes | None:
-    """The bytes of ``path`` at ``commit`` in the repository ``root``; None where git, the
-    commit or the file is missing. ``commit`` and ``path`` are checked by
-    :func:`parse_source` first, and given to git after ``--end-of-options``, so that no
-    value reaches git as an option."""
-    commit, path = parse_source(f"{commit}:{path}")
+def _git(root, *args) -> subprocess.CompletedProcess | None:
+    try:
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                              check=False, stdin=subprocess.DEVNULL)
+    except OSError:
+        return None
 
-    def git(*args) -> subprocess.CompletedProcess | None:
-        try:
-            return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
-                                  check=False, stdin=subprocess.DEVNULL)
-        except OSError:
-            return None
 
-    got = git("rev-parse", "--verify", "--quiet", "--end-of-options", f"{commit}^{{commit}}")
+def is_hex(commit: str) -> bool:
+    """Whether ``commit`` is a hex commit name (with ``^``/``~N`` after it), not a ref."""
+    return bool(_HEX.fullmatch(commit))
+
+
+def resolve(root, commit: str) -> str | None:
+    """The full hex name of ``commit`` (checked by :func:`check_commit`) in the repository
+    ``root``, as ``git rev-parse --verify --end-of-options`` gives it; None where git, the
+    repository or the commit is missing."""
+    check_commit(commit)
+    got = _git(root, "rev-parse", "--verify", "--quiet", "--end-of-options",
+               f"{commit}^{{commit}}")
     if got is None or got.returncode != 0:
         return None
     sha = got.stdout.decode("ascii", "replace").strip()
-    if not re.fullmatch(r"[0-9a-f]{40,64}", sha):
+    return sha if re.fullmatch(r"[0-9a-f]{40}|[0-9a-f]{64}", sha) else None
+
+
+def git_show(root, commit: str, path: str) -> bytes | None:
+    """The bytes of ``path`` at ``commit`` in the repository ``root``; None where git, the
+    commit or the file is missing. ``commit`` and ``path`` are checked by
+    :func:`parse_source` first, the commit is resolved to its hex name after
+    ``--end-of-options``, and the file is asked for as ``HEX:PATH``: no value reaches git
+    as an option."""
+    commit, path = parse_source(f"{commit}:{path}")
+    sha = resolve(root, commit)
+    if sha is None:
         return None
-    got = git("cat-file", "blob", f"{sha}:{path}")
+    got = _git(root, "cat-file", "blob", f"{sha}:{path}")
     return got.stdout if got is not None and got.returncode == 0 else None
 
 
