@@ -148,7 +148,6 @@ def sweep(grid, workers: int = 1, max_seconds: float = 1.0) -> RunBudget:
         run); ``per_band`` of its largest scene; ``measured`` 0 if the grid is certainly
         short.
     """
-    from .config import _check_engine
     from .dynamics import Simulation
 
     scenes, count = grid.scene_sample()
@@ -169,7 +168,7 @@ def sweep(grid, workers: int = 1, max_seconds: float = 1.0) -> RunBudget:
     rate, per_band, measured = 0.0, 0.0, 0
     for name in engines:
         for sc in ([largest, smallest] if smallest is not largest else [largest]):
-            engine = _check_engine(name, sc, grid.source or "sweep")
+            engine = grid.engine_for(name, sc)
             sim = Simulation(sc, engine=engine, rng=grid.seed)
             # runs=: weigh the probe against the whole grid's work, not one run's
             got = probe(sim, max(bands), runs=max(runs, 1), max_seconds=max_seconds)

@@ -368,6 +368,12 @@ class SweepGrid:
                 combos.append(tuple(reversed(combo)))
         return [self._scene_at(dict(zip(names, c))) for c in combos], count
 
+    def engine_for(self, name: str, scene: Scene, vals: dict | None = None) -> str:
+        """The concrete engine ``name`` runs ``scene`` with (``auto`` resolved), or a
+        :class:`ConfigError` naming the point."""
+        return _check_engine(name, scene, f"{self.source or 'sweep'}: point "
+                                          f"{vals if vals is not None else scene.to_dict()}")
+
     def points(self) -> list[GridPoint]:
         """Every run, in canonical order (axes in :data:`GRID_AXES` order, replicas innermost).
 
@@ -381,8 +387,7 @@ class SweepGrid:
             scene = self._scene_at(vals)
             bands = vals.get("bands", 1000)
             # 'auto' becomes a concrete name here, so that it enters the run's key.
-            engine = _check_engine(vals.get("engine", DEFAULT_ENGINE), scene,
-                                   f"{self.source or 'sweep'}: point {vals}")
+            engine = self.engine_for(vals.get("engine", DEFAULT_ENGINE), scene, vals)
             ident = (scene, bands, engine)
             if ident in seen:
                 continue

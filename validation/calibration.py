@@ -300,6 +300,13 @@ def study(form: str = "quick", out: Path | None = None, estimators=ESTIMATORS,
 
 
 def main(argv=None) -> int:
+    """Run ``python -m validation.calibration ARGV`` (a damaged table: one line naming it, and 2)."""
+    from shearzone_graph.cli.kit import guarded
+
+    return guarded("python -m validation.calibration", lambda: _main(argv))
+
+
+def _main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m validation.calibration",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--form", choices=sorted(SCENES), default="quick")

@@ -28,7 +28,6 @@ single run already in the committed table counts as replica 0 and is not rerun.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -44,7 +43,7 @@ from shearzone_graph.sweep import LocalExecutor, run_sweep
 from . import entries  # noqa: F401  (registers the entries)
 from .common import REGISTRY, ROOT_SEED, _record, _specs
 from .regrade import DOCS_DATA, write_entry
-from .schema import TABLES, read_table
+from .schema import TABLES, read_record, read_table
 
 #: A run's identity in the per-run table.
 RUN_KEYS = ("split_radius", "fill_height", "disorder", "replica", "bands")
@@ -205,7 +204,7 @@ def rebuild(name: str, form: str, src: Path, runs: pd.DataFrame) -> dict:
     table = grid_table(name, form, runs)
     claims, csv_df, params = e.analyse(form, table, None, Path(src))
     rec_path = Path(src) / f"{name}.json"
-    rec = json.loads(rec_path.read_text()) if rec_path.exists() else {
+    rec = read_record(rec_path) if rec_path.exists() else {
         "entry": name, "title": e.title, "caption": e.caption, "form": form,
         "root_seed": ROOT_SEED}
     n_grid = len(grid_runs(name, form))

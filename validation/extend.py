@@ -16,7 +16,6 @@ claim from the committed CSV alone, as for any entry.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import pandas as pd
@@ -26,6 +25,7 @@ from shearzone_graph.store import ResultStore
 from . import entries  # noqa: F401  (registers the entries)
 from .common import REGISTRY, ROOT_SEED, acquire
 from .regrade import DOCS_DATA, read_table, write_entry
+from .schema import read_record
 
 KEYS = ("split_radius", "fill_height", "disorder")
 
@@ -55,7 +55,7 @@ def extend(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA,
     both = pd.concat([old, table], ignore_index=True, sort=False)
     claims, csv_df, params = e.analyse(form, both, None, out)
     rec_path = src / f"{name}.json"
-    rec = json.loads(rec_path.read_text()) if rec_path.exists() else {
+    rec = read_record(rec_path) if rec_path.exists() else {
         "entry": name, "title": e.title, "caption": e.caption, "form": form, "points": 0,
         "runs": 0, "bands_total": 0, "compute_s": 0.0, "root_seed": ROOT_SEED}
     runs = int(sum(p.replicas for p in new))

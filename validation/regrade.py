@@ -21,6 +21,7 @@ import pandas as pd
 
 from .common import REGISTRY, ROOT_SEED
 from . import entries  # noqa: F401  (registers the entries)
+from .schema import read_record
 from .schema import read_table as read_checked
 
 DOCS_DATA = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
@@ -39,7 +40,7 @@ def regrade(name: str, form: str, src: Path = DOCS_DATA, out: Path | None = None
     target = None if out is None else Path(out)
     claims, csv_df, params = e.analyse(form, table, None, target)
     old = Path(src) / f"{name}.json"
-    rec = json.loads(old.read_text()) if old.exists() else {
+    rec = read_record(old) if old.exists() else {
         "entry": name, "title": e.title, "caption": e.caption, "form": form,
         "points": int(len(csv_df)), "runs": int(len(csv_df)),
         "bands_total": int(csv_df["bands"].sum()) if "bands" in csv_df else 0,
@@ -60,6 +61,13 @@ def write_entry(folder: Path, name: str, table: pd.DataFrame, record: dict) -> N
 
 
 def main(argv=None) -> int:
+    """Run ``python -m validation.regrade ARGV`` (a damaged table: one line naming it, and 2)."""
+    from shearzone_graph.cli.kit import guarded
+
+    return guarded("python -m validation.regrade", lambda: _main(argv))
+
+
+def _main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m validation.regrade",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("names", nargs="+")

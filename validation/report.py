@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .common import K_SIGMA, REGISTRY
 from . import entries  # noqa: F401
-from .schema import read_table
+from .schema import read_json, read_record, read_table
 
 DOCS_DATA = Path(__file__).resolve().parents[1] / "docs" / "figures" / "validation"
 
@@ -91,8 +91,6 @@ def parameter_tables(params: dict) -> str:
 
 def wall_cell(csv: Path) -> str:
     """The largest fraction of a point's bands that touched the outer wall (free paths)."""
-    import pandas as pd
-
     if not csv.exists():
         return "-"
     t = read_table(csv)
@@ -115,7 +113,7 @@ def records(src: Path) -> dict:
     for name in REGISTRY:
         js = Path(src) / f"{name}.json"
         if js.exists():
-            old = json.loads(js.read_text())
+            old = read_record(js)
             rec = regrade(name, old["form"], src=Path(src), out=None)
             rec.pop("regraded_from", None)   # how the committed numbers were made: the JSON's
             if old.get("regraded_from"):
@@ -217,8 +215,6 @@ def sources(src: Path, recs: dict | None = None) -> dict:
     ``facts`` (validation/page_facts.py), ``rule`` (the grading rule's constants),
     ``calibration`` (docs/figures/accuracy/calibration.csv as ``rows``, and its JSON) and
     ``history`` (earlier states the page quotes, validation/history.py)."""
-    import pandas as pd
-
     from shearzone_graph.fits import P_REJECT
     from . import page_facts
 
@@ -233,7 +229,7 @@ def sources(src: Path, recs: dict | None = None) -> dict:
 
     out["rule"] = {"k_sigma": K_SIGMA, "p_reject": P_REJECT, "confidence": CONFIDENCE}
     acc = page_facts.ACCURACY
-    out["calibration"] = dict(json.loads((acc / "calibration.json").read_text()),
+    out["calibration"] = dict(read_json(acc / "calibration.json"),
                               rows=read_table(acc / "calibration.csv").to_dict("records"))
     from . import history
 
@@ -295,7 +291,7 @@ def stale(src: Path, docs: Path, preamble: Path | None, committed: str) -> list[
     problems = []
     recs = records(Path(src))
     for name, rec in recs.items():
-        old = json.loads((Path(src) / f"{name}.json").read_text())
+        old = read_record(Path(src) / f"{name}.json")
         for key in ("parameters", "claims"):
             problems += [f"{name}.json {key}{d}" for d in _differences(rec[key], old.get(key))]
     if committed != page(Path(src), Path(docs), preamble):
@@ -303,7 +299,14 @@ def stale(src: Path, docs: Path, preamble: Path | None, committed: str) -> list[
     return problems
 
 
-def main(argv=None):
+def main(argv=None) -> int:
+    """Run ``python -m validation.report ARGV`` (a damaged table: one line naming it, and 2)."""
+    from shearzone_graph.cli.kit import guarded
+
+    return guarded("python -m validation.report", lambda: _main(argv))
+
+
+def _main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m validation.report")
     p.add_argument("--src", default=str(DOCS_DATA))
     p.add_argument("--docs", default="docs")
@@ -313,7 +316,8 @@ def main(argv=None):
     text = page(Path(a.src), Path(a.docs), Path(a.preamble) if a.preamble else None)
     (Path(a.docs) / "validation.md").write_text(text)
     print(f"wrote {Path(a.docs) / 'validation.md'}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

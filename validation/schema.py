@@ -29,7 +29,7 @@ from pathlib import Path, PurePosixPath
 from shearzone_graph.cli.kit import InputError
 
 __all__ = ["SchemaError", "Col", "Table", "TABLES", "read_table", "read_json",
-           "history_doc", "transition_doc", "check_commit", "parse_source", "is_hex",
+           "read_record", "history_doc", "transition_doc", "check_commit", "parse_source", "is_hex",
            "resolve", "git_show",
            "SOURCE_SUFFIXES"]
 
@@ -442,3 +442,19 @@ def transition_doc(doc, where: str) -> dict:
     for k in TRANSITION_FIELDS:
         _need(doc, k, "number", "a finite number", where)
     return {k: doc[k] for k in TRANSITION_FIELDS}
+
+
+def read_record(path) -> dict:
+    """An entry's record ``NAME.json`` (its run record, parameters and claims): an object
+    whose ``form`` is quick or full, whose ``claims`` (if any) are a list of objects."""
+    doc = read_json(path)
+    where = str(path)
+    if not isinstance(doc, dict):
+        raise SchemaError(f"{where}: expected an object, got {type(doc).__name__}")
+    if doc.get("form") not in ("quick", "full"):
+        raise SchemaError(f"{where}: form: expected 'quick' or 'full', got "
+                          f"{_short(doc.get('form'))}")
+    claims = doc.get("claims", [])
+    if not isinstance(claims, list) or not all(isinstance(c, dict) for c in claims):
+        raise SchemaError(f"{where}: claims: expected a list of objects, got {_short(claims)}")
+    return doc

@@ -17,7 +17,8 @@ from .kit import InputError, int_at_least, show_progress, writable_file, writabl
 from .outputs import (atomic_write, format_replicas, format_summary, json_text, numbers,
                       run_outputs, write_run_outputs)
 
-__all__ = ["DEFAULT_SCENE", "DEFAULT_HEIGHT_RATIO", "DEFAULT_REPLICAS", "add_run", "cmd_run"]
+__all__ = ["DEFAULT_SCENE", "DEFAULT_HEIGHT_RATIO", "DEFAULT_REPLICAS", "add_run", "cmd_run",
+           "weigh"]
 
 log = logging.getLogger("shearzone_graph.cli")
 
@@ -70,7 +71,7 @@ def cmd_run(args) -> int:
             sim = Simulation(cfg.scene, engine=cfg.engine, rng=cfg.seed)
         t0 = time.perf_counter()
         if not sim.deterministic:
-            _weigh(args, budget.probe(sim, max(cfg.bands - sim.n, 0)))
+            weigh(args, budget.probe(sim, max(cfg.bands - sim.n, 0)))
         log.info("running %s bands on %s", cfg.bands, cfg.engine)
         try:
             sim.run_to(cfg.bands, progress=show_progress(args),
@@ -131,7 +132,7 @@ class _LazySimulation:
         return self.__getattr__("step")()
 
 
-def _weigh(args, cost, what: str = "--bands: this run", fewer: str = "fewer bands",
+def weigh(args, cost, what: str = "--bands: this run", fewer: str = "fewer bands",
            keeps: str = "with --checkpoint an interrupted run loses nothing") -> None:
     """Refuse a run (``what``: a sweep too) estimated beyond ``budget.LIMIT_HOURS`` unless
     ``--long``; say the estimate of one beyond ``budget.SAY_SECONDS``."""
@@ -166,7 +167,7 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
             # a run like the replicas', timed and thrown away (it builds only when needed)
             probe = _LazySimulation(lambda: Simulation(cfg.scene, engine=cfg.engine,
                                                        rng=cfg.seed), cfg.scene, cfg.engine)
-            _weigh(args, budget.probe(probe, per, runs=replicas, workers=args.jobs))
+            weigh(args, budget.probe(probe, per, runs=replicas, workers=args.jobs))
             del probe
         comb, results = run_replicas(cfg.scene, bands=per, replicas=replicas, engine=cfg.engine,
                                      rng=cfg.seed, jobs=args.jobs)

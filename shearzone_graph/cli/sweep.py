@@ -74,11 +74,11 @@ def _workers(ex) -> int:
 def _weigh_sweep(args, grid, ex) -> None:
     """Refuse a grid estimated beyond ``budget.LIMIT_HOURS`` unless ``--long``, as ``run``
     refuses a run (``budget.sweep``: counted and probed, not planned)."""
-    from .run import _weigh
+    from .run import weigh
 
     n = _workers(ex)
     cost = budget.sweep(grid, workers=n)
-    _weigh(args, cost, what=f"{args.grid}: this sweep of {grid.size} runs on {n} worker"
+    weigh(args, cost, what=f"{args.grid}: this sweep of {grid.size} runs on {n} worker"
            f"{'' if n == 1 else 's'}", fewer="fewer runs or bands",
            keeps="the store keeps every finished run")
 

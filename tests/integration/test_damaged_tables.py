@@ -82,13 +82,12 @@ def damaged(path: Path, rng: random.Random):
     yield "empty", b""
     yield "random bytes", rng.randbytes(600)
     yield "NUL bytes", data[:40] + b"\x00" * 8 + data[48:]
-    for k in range(3):       # a high bit flipped: never UTF-8 text
+    for _ in range(3):       # a high bit flipped: never UTF-8 text
         i = rng.randrange(len(data))
         yield f"high bit at {i}", data[:i] + bytes([data[i] ^ 0x80]) + data[i + 1:]
     cuts = [i for i in range(1, len(data)) if data[i - 1:i] != b"\n"]
     for i in sorted(rng.sample(cuts, 4)) + [len(data) - 1]:
         yield f"cut at {i} of {len(data)}", data[:i]
-    header = text.split("\n", 1)[0].split(",")
     for col in rng.sample(list(spec.required), min(3, len(spec.required))):
         import pandas as pd
 
