@@ -345,3 +345,42 @@ def test_a_baseline_commit_is_never_an_option(tmp_path):
         assert got.value.code == 2
     assert build_parser().parse_args(["--baseline", "e9c43bb"]).baseline == "e9c43bb"
     assert list(tmp_path.iterdir()) == []
+
+
+# --- the page's own commands ------------------------------------------------------------
+def bad_records():
+    raw = (DATA / "fig1.json").read_bytes()
+    yield "empty", b""
+    yield "cut", raw[: len(raw) // 2]
+    yield "a list", b"[1, 2]"
+    yield "no form", json.dumps({k: v for k, v in json.loads(raw).items() if k != "form"}).encode()
+    yield "claims a number", json.dumps(dict(json.loads(raw), claims=3)).encode()
+    yield "random bytes", random.Random(9).randbytes(200)
+
+
+def test_the_page_commands_refuse_a_damaged_table_or_record_in_one_line(tmp_path, capsys):
+    """``python -m validation.report`` and ``validation.regrade`` over a copy of the data
+    with a damaged fig1.csv or fig1.json: status 2, one line naming the file; the page and
+    the data are not written."""
+    from validation import regrade, report
+
+    d = _runs_copy(tmp_path)
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    good_csv, good_json = (d / "fig1.csv").read_bytes(), (d / "fig1.json").read_bytes()
+    cases = [("fig1.csv", what, data) for what, data in
+             list(damaged(DATA / "fig1.csv", random.Random(2)))[:8]]
+    cases += [("fig1.json", what, data) for what, data in bad_records()]
+    for name, what, data in cases:
+        (d / "fig1.csv").write_bytes(good_csv)
+        (d / "fig1.json").write_bytes(good_json)
+        (d / name).write_bytes(data)
+        before = _tree(tmp_path)
+        for cmd in (lambda: report.main(["--src", str(d), "--docs", str(docs),
+                                         "--preamble", ""]),
+                    lambda: regrade.main(["fig1", "--src", str(d), "--out", str(tmp_path / "o")])):
+            capsys.readouterr()
+            assert cmd() == 2, (name, what)
+            err = capsys.readouterr().err
+            assert len(err.strip().splitlines()) == 1 and name in err, (name, what, err)
+            assert _tree(tmp_path) == before and (d / name).read_bytes() == data
