@@ -28,7 +28,6 @@ single run already in the committed table counts as replica 0 and is not rerun.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -44,6 +43,7 @@ from shearzone_graph.sweep import LocalExecutor, run_sweep
 from . import entries  # noqa: F401  (registers the entries)
 from .common import REGISTRY, ROOT_SEED, _record, _specs
 from .regrade import DOCS_DATA, write_entry
+from .schema import TABLES, read_record, read_table
 
 #: A run's identity in the per-run table.
 RUN_KEYS = ("split_radius", "fill_height", "disorder", "replica", "bands")
@@ -51,6 +51,8 @@ RUN_KEYS = ("split_radius", "fill_height", "disorder", "replica", "bands")
 RUN_COLS = ("split_radius", "fill_height", "disorder", "x", "replica", "bands", "m", "m_err",
             "tau_open", "burn_in", "bands_used", "n_blocks", "block_len", "error_too_short",
             "stationary", "wall_fraction", "wall_s", "engine", "version", "notes")
+#: The schema of a per-run table (``validation.schema``; Fig. 5's is its own entry there).
+RUNS_SCHEMA = TABLES["fig5_runs.csv"]
 #: Where a point sits relative to the transition, for the order of the runs.
 TRANSITION_MIDDLE = 0.745
 
@@ -69,10 +71,12 @@ def _run_key(row) -> tuple:
 
 
 def read_runs(src: Path, name: str) -> pd.DataFrame:
+    """The per-run table (none yet: no rows), checked by ``validation.schema``."""
     p = runs_path(src, name)
     if not p.exists():
         return pd.DataFrame(columns=list(RUN_COLS))
-    return pd.read_csv(p, keep_default_na=True)
+    return read_table(p, "fig5_runs.csv" if name == "fig5" else RUNS_SCHEMA,
+                      keep_default_na=True)
 
 
 def grid_runs(name: str, form: str) -> list:
@@ -200,7 +204,7 @@ def rebuild(name: str, form: str, src: Path, runs: pd.DataFrame) -> dict:
     table = grid_table(name, form, runs)
     claims, csv_df, params = e.analyse(form, table, None, Path(src))
     rec_path = Path(src) / f"{name}.json"
-    rec = json.loads(rec_path.read_text()) if rec_path.exists() else {
+    rec = read_record(rec_path) if rec_path.exists() else {
         "entry": name, "title": e.title, "caption": e.caption, "form": form,
         "root_seed": ROOT_SEED}
     n_grid = len(grid_runs(name, form))
