@@ -22,6 +22,7 @@ import numpy as np
 from ._version import __version__
 from .fits import ZoneFit, fit_profile_blocks
 from .observables.registry import observed
+from .options import check_count
 from .scene import Scene
 from .stats import (ErrorBlocks, Stationarity, block_jackknife, error_blocks, group_blocks,
                     integrated_time, replica_estimate, stationarity)
@@ -313,7 +314,8 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         Discard at least this many bands (the burn-in is the larger of it and the
         MSER verdicts; rounded up to a block boundary as usual). Used to test
         whether discarding more of a run changes the numbers
-        (``validation/stationarity.py``).
+        (``validation/stationarity.py``). An integer >= 0 (the package's one integer
+        rule, :func:`~shearzone_graph.options.check_count`) that leaves at least one band.
 
     Returns
     -------
@@ -322,11 +324,20 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     Raises
     ------
     ValueError
-        No band has run yet.
+        No band has run yet, or ``min_burn_in`` is not an integer >= 0, or it leaves no
+        band of the run (a one-line message naming it and its value).
     """
     sc = state.scene
     if state.n == 0:
         raise ValueError("no bands have run yet")
+    min_burn_in = check_count("min_burn_in", min_burn_in, 0)
+    bl = state.acc.block_len if state.acc.fields else 1
+    if -(-min_burn_in // bl) * bl >= state.n:
+        raise ValueError(
+            f"min_burn_in = {min_burn_in} leaves none of the {state.n} band"
+            f"{'' if state.n == 1 else 's'} run" + (f" (a burn-in is whole blocks of {bl} "
+                                                     "bands)" if bl > 1 else "")
+            + f"; give at most {(state.n - 1) // bl * bl}")
     costs = np.array(state.series["cost"])
     mean_xi = np.array(state.series["mean_xi"])
     end_r = np.array(state.series["end_r"], dtype=np.int64)

@@ -129,10 +129,41 @@ class Simulation:
         self.resumed_at: int | None = None
 
     def __getattr__(self, name):
-        # only reached for names the simulation itself lacks: the state's
-        if name == "state":
+        # only reached for names the simulation itself lacks: the state's (never the
+        # protocol's names, which copy and pickle look up on a half-made simulation)
+        if name == "state" or name.startswith("__"):
             raise AttributeError(name)
         return getattr(self.state, name)
+
+    def check_options(self, options: RunOptions, where: str = "checkpoint",
+                      remedy: str | None = None) -> None:
+        """Refuse to continue this run with other options than its own.
+
+        Parameters
+        ----------
+        options : RunOptions
+            The options asked for; ``bands`` and ``engine`` are free (a run continues up
+            to any number of bands, on any engine), ``observe``, ``ties`` and
+            ``max_blocks`` must be the run's.
+        where : str
+            Names the run in the message (``checkpoint 'run.npz'``).
+        remedy : str, optional
+            What the message ends with (default: ask for the run's value, or give another
+            checkpoint).
+
+        Raises
+        ------
+        ValueError
+            One line naming the option, the run's value and the one asked for.
+        """
+        held = self.state.options()
+        for name in ("observe", "ties", "max_blocks"):
+            mine, asked = getattr(held, name), getattr(options, name)
+            if mine != asked:
+                raise ValueError(f"{where} holds a run with {name}={_shown(mine)}, not "
+                                 f"{name}={_shown(asked)}; " + (remedy or (
+                                     f"ask for {name}={_shown(mine)} to continue it, or "
+                                     "give another checkpoint")))
 
     # --- the loop ---------------------------------------------------------------
     def step(self) -> Band:
@@ -269,20 +300,14 @@ class Simulation:
         Raises
         ------
         shearzone_graph.persist.CheckpointError
-            The file is not a readable shearzone-graph checkpoint (one-line
-            message; the file is never unpickled).
+            The file is not a readable shearzone-graph checkpoint, is damaged (a
+            checksum does not match) or does not describe one run
+            (:func:`~shearzone_graph.state_schema.check_checkpoint`): a one-line
+            message naming the file and the field, before any work. The file is
+            only read, and never unpickled.
         """
-        from .persist import CheckpointError
-
         meta, arrays = read_checkpoint(path)
-        try:
-            st = BandState.from_checkpoint(meta, arrays, engine, where=f"checkpoint {str(path)!r}")
-        except CheckpointError:
-            raise
-        except ValueError as exc:
-            if str(exc).startswith("checkpoint "):
-                raise CheckpointError(str(exc)) from None
-            raise
+        st = BandState.from_checkpoint(meta, arrays, engine, where=f"checkpoint {str(path)!r}")
         sim = cls(st.scene, state=st)
         sim.resumed_at = st.n
         return sim
@@ -294,14 +319,26 @@ class Simulation:
         Parameters
         ----------
         min_burn_in : int
-            Discard at least this many bands (default: the MSER burn-in alone).
+            Discard at least this many bands (default: the MSER burn-in alone): an
+            integer >= 0 that leaves at least one band.
 
         Returns
         -------
         SimulationResult
             The fields, fits and errors of the bands after the burn-in.
+
+        Raises
+        ------
+        ValueError
+            ``min_burn_in`` is not an integer >= 0 (``True``, ``2.5``, NaN), or leaves
+            none of the bands run; the message names it and its value.
         """
         return analyse(self.state, notes=self.notes, min_burn_in=min_burn_in)
+
+
+def _shown(value) -> str:
+    """An option's value as the user spells it (``observe`` as a tuple of names)."""
+    return repr(tuple(value)) if isinstance(value, (list, tuple)) else repr(value)
 
 
 def simulate(scene: Scene, bands: int = 2000, *args, engine: EngineLike = "scipy",
@@ -376,6 +413,10 @@ def simulate(scene: Scene, bands: int = 2000, *args, engine: EngineLike = "scipy
         bands, engine, observe = options.bands, options.engine, options.observe
         ties, max_blocks = options.ties, options.max_blocks
     bands = check_count("bands", bands, 1, MAX_BANDS)
+    # every option checked before a checkpoint is read or a run is set up
+    wanted = RunOptions(bands=bands, engine=engine if isinstance(engine, str) else
+                        getattr(engine, "name", "engine"), observe=observe, ties=ties,
+                        max_blocks=max_blocks)
     if resume and checkpoint and os.path.exists(checkpoint):
         sim = Simulation.load(checkpoint, engine=engine)
         if sim.scene != scene:
@@ -388,9 +429,7 @@ def simulate(scene: Scene, bands: int = 2000, *args, engine: EngineLike = "scipy
                     f"checkpoint {checkpoint!r} holds a run of another seed (entropy "
                     f"{sim.seedseq.entropy}, spawn key {list(sim.seedseq.spawn_key)}), not "
                     f"rng={rng!r}; pass rng=None to continue it, or another checkpoint")
-        if sim.ties != ties:
-            raise ValueError(f"checkpoint {checkpoint!r} holds a run with ties={sim.ties!r}, "
-                             f"not ties={ties!r}")
+        sim.check_options(wanted, where=f"checkpoint {checkpoint!r}")
     else:
         sim = Simulation(scene, engine=engine, rng=rng, observe=observe, max_blocks=max_blocks,
                          ties=ties)

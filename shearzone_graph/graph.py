@@ -25,6 +25,7 @@ rewrites the arcs touching the redrawn sites in one compiled pass (numba, the
 
 from __future__ import annotations
 
+import copy
 import functools
 from typing import TYPE_CHECKING
 
@@ -243,6 +244,24 @@ class RadialCutGraph:
         if self.csr.nnz != self.n_arcs or not np.shares_memory(self.csr.data, self.weight):
             raise RuntimeError(
                 f"CSR lost arcs: nnz={self.csr.nnz}, expected {self.n_arcs} (explicit zeros dropped?)")
+
+    def __deepcopy__(self, memo) -> "RadialCutGraph":
+        """A graph of its own, sharing nothing that changes: ``strength`` a view of its own
+        strengths, ``weight`` its CSR's data (a plain deep copy would part them); the
+        read-only topology, the scene and the compiled kernels are shared."""
+        new = copy.copy(self)
+        memo[id(self)] = new
+        new._u_ext = self._u_ext.copy()
+        new.strength = new._u_ext[:-1].reshape(self.scene.shape)
+        new.weight = self.weight.copy()
+        new.csr = sp.csr_matrix((new.weight, self.head, self.indptr),
+                                shape=(self.n_nodes, self.n_nodes), copy=False)
+        new._mark = None if self._mark is None else self._mark.copy()
+        new._nx = None      # rebuilt on demand
+        # what else refers to these arrays (an engine's view of the live weights) follows
+        memo[id(self._u_ext)], memo[id(self.weight)] = new._u_ext, new.weight
+        memo[id(self.strength)], memo[id(self.csr)] = new.strength, new.csr
+        return new
 
     @property
     def in_pos(self) -> np.ndarray:

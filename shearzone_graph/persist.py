@@ -5,7 +5,9 @@ Everything the package writes to disk goes through here: the CLI's outputs
 run keys, and checkpoints of a running simulation.
 
 * :func:`atomic_write` writes through a temporary sibling and ``os.replace``,
-  so a reader (or a crash) never sees half a file.
+  so a reader (or a crash) never sees half a file. A path that is a symbolic
+  link is written through: :func:`write_target` resolves it, and the target is
+  replaced (beside it, in its own folder), while the link stays a link.
 * :func:`json_value` turns numpy scalars, arrays and tuples into plain JSON
   values, with non-finite floats as ``null`` (strict JSON has no NaN);
   :func:`canonical_json` is the one canonical text of a value (sorted keys,
@@ -13,14 +15,19 @@ run keys, and checkpoints of a running simulation.
 * A checkpoint is an ``.npz`` archive of plain numeric arrays plus one JSON
   document (``meta``). It is read with ``allow_pickle=False`` always: a file
   that is not one of ours gets a one-line :class:`CheckpointError` and is
-  never unpickled.
+  never unpickled. The document carries the format version and a sha256
+  checksum of itself and of every array (``sha256``), verified before anything
+  in the file is used; what the fields must hold is
+  :mod:`shearzone_graph.state_schema`'s.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import stat
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,14 +36,49 @@ from typing import IO
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_writer", "json_value", "canonical_json", "CheckpointError",
+__all__ = ["atomic_write", "atomic_writer", "write_target", "json_value", "canonical_json", "CheckpointError",
            "write_checkpoint", "read_checkpoint", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
 CHECKPOINT_FORMAT = "shearzone-graph checkpoint"
-CHECKPOINT_VERSION = 1
+#: 2: the ``sha256`` record of the document and of every array. Version 1 files (without it)
+#: are refused: nothing would tell a damaged one from a sound one.
+CHECKPOINT_VERSION = 2
+#: The algorithm of the checksums, and the name of their record in the document.
+CHECKSUM = "sha256"
+# A checkpoint holds a handful of arrays (xi and two per accumulated field).
+_MAX_MEMBERS = 64
 # A checkpoint's JSON document is a few kilobytes per thousand bands; anything
 # far larger is not one of ours.
 _MAX_META_CHARS = 200_000_000
+
+
+def write_target(path: str | os.PathLike) -> Path:
+    """The file a write to ``path`` replaces: ``path`` itself, or the final target of the
+    symbolic link(s) it is.
+
+    A link is written through, never replaced by a regular file: the new content goes to
+    a temporary file beside the target and is renamed onto the target, so the link stays
+    a link and every other name of the target sees the new content.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    Path
+        ``path`` when it is not a symbolic link, else the link's target (absolute; a link
+        whose target does not exist yet gives the path where the target is made).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp(); os.symlink("real.json", os.path.join(d, "link.json"))
+    >>> write_target(os.path.join(d, "link.json")).name
+    'real.json'
+    """
+    path = Path(path)
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 
 @contextmanager
@@ -58,14 +100,22 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     The temporary file is flushed and fsync'ed before ``os.replace``, so after
     a crash the path holds either the old or the new content, never a mix. If
     the block raises, the temporary file is removed and ``path`` is untouched.
+    A symbolic link is written through (:func:`write_target`), and a file that
+    is replaced keeps its permission bits.
     """
-    path = Path(path)
+    path = write_target(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        mode_bits = stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        mode_bits = None
     try:
         with open(tmp, mode) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        if mode_bits is not None:
+            os.chmod(tmp, mode_bits)
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -157,20 +207,78 @@ class CheckpointError(ValueError):
     """A checkpoint file cannot be used; the one-line message says why."""
 
 
+def array_digest(name: str, arr: np.ndarray) -> str:
+    """The sha256 of one checkpoint array: its name, dtype, shape and bytes (C order)."""
+    arr = np.asarray(arr)
+    h = hashlib.sha256(f"{name}\0{arr.dtype.str}\0{arr.shape}\0".encode())
+    h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()
+
+
+def meta_digest(doc: dict) -> str:
+    """The sha256 of a checkpoint's document without its checksum record (its JSON text
+    with sorted keys, as read back, so writing and reading hash the same text)."""
+    plain = json.loads(json.dumps({k: v for k, v in doc.items() if k != CHECKSUM}))
+    return hashlib.sha256(json.dumps(plain, sort_keys=True, separators=(",", ":"))
+                          .encode()).hexdigest()
+
+
+def checksums(doc: dict, arrays: dict) -> dict:
+    """The checksum record of a checkpoint: ``{"meta": ..., name: ...}`` (see
+    :func:`meta_digest`, :func:`array_digest`)."""
+    return {"meta": meta_digest(doc), **{k: array_digest(k, a) for k, a in arrays.items()}}
+
+
 def write_checkpoint(path: str | os.PathLike, meta: dict, arrays: dict) -> None:
     """Write a checkpoint atomically: ``meta`` as JSON beside plain numeric ``arrays``.
 
     Parameters
     ----------
     path : str or path-like
+        A symbolic link is written through (:func:`atomic_writer`).
     meta : dict
-        JSON-ready state; the format name and version are added.
+        JSON-ready state; the format name, its version and the checksum record
+        (``sha256``: of the document and of every array) are added.
     arrays : dict of str to ndarray
         Numeric arrays (no object arrays: they would need pickle to read).
     """
-    doc = dict(meta, format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION)
+    if "meta" in arrays:
+        raise ValueError("a checkpoint array may not be named 'meta'")
+    doc = {k: v for k, v in meta.items() if k != CHECKSUM}
+    doc.update(format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION)
+    doc[CHECKSUM] = checksums(doc, arrays)
     with atomic_writer(path) as fh:
         np.savez(fh, meta=np.array(json.dumps(doc)), **arrays)
+
+
+def _check_members(path, where: str) -> None:
+    """Refuse an archive whose members are not plain ``.npy`` arrays of the size they claim,
+    before any of them is loaded (a damaged header must not ask for terabytes)."""
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        if len(infos) > _MAX_MEMBERS:
+            raise CheckpointError(f"{where} was not written by shearzone-graph "
+                                  f"({len(infos)} members)")
+        for info in infos:
+            if not info.filename.endswith(".npy"):
+                raise CheckpointError(f"{where} was not written by shearzone-graph "
+                                      f"(member {info.filename!r})")
+            with zf.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                read_header = {(1, 0): np.lib.format.read_array_header_1_0,
+                               (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+                if read_header is None:
+                    raise CheckpointError(f"{where} is damaged or truncated")
+                shape, _, dtype = read_header(fh)
+                header = fh.tell()
+            if dtype.hasobject:
+                raise CheckpointError(f"{where} was not written by shearzone-graph (holds "
+                                      "object data, which is never loaded)")
+            size = math.prod(shape) * dtype.itemsize
+            if header + size != info.file_size:
+                raise CheckpointError(f"{where} is damaged: array "
+                                      f"{info.filename[:-4]!r} does not hold what its header "
+                                      "says")
 
 
 def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
@@ -183,15 +291,17 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     Returns
     -------
     meta : dict
-        The JSON document.
+        The JSON document (its ``sha256`` record verified).
     arrays : dict of str to ndarray
-        Every other member of the archive.
+        Every other member of the archive, each matching its checksum.
 
     Raises
     ------
     CheckpointError
-        The file cannot be read, is not an ``.npz`` archive, is damaged, or
-        was not written by shearzone-graph (or by a newer format version).
+        The file cannot be read, is not an ``.npz`` archive, is damaged (a
+        checksum does not match), was not written by shearzone-graph, or is of
+        another format version (an older one, without checksums, is refused too).
+        The file is only read.
     """
     where = f"checkpoint {str(path)!r}"
     try:
@@ -205,6 +315,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     except OSError as exc:
         raise CheckpointError(f"{where} cannot be read: {exc.strerror or exc}") from None
     try:
+        _check_members(path, where)
         with np.load(path, allow_pickle=False) as z:
             if "meta" not in z.files:
                 raise CheckpointError(f"{where} was not written by shearzone-graph "
@@ -217,7 +328,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             arrays = {k: z[k] for k in z.files if k != "meta"}
     except CheckpointError:
         raise
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, UnicodeError):
         raise CheckpointError(f"{where} was not written by shearzone-graph "
                               "(meta record is not JSON)") from None
     except ValueError as exc:
@@ -226,12 +337,46 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             raise CheckpointError(f"{where} was not written by shearzone-graph (holds "
                                   "object data, which is never loaded)") from None
         raise CheckpointError(f"{where} is damaged or truncated") from None
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError):
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError, MemoryError,
+            SyntaxError, TypeError, OverflowError):
+        # (a damaged .npy header is parsed by ast.literal_eval: SyntaxError and kin)
         raise CheckpointError(f"{where} is damaged or truncated") from None
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{where} was not written by shearzone-graph")
-    fv = meta.get("format_version")
-    if not isinstance(fv, int) or fv > CHECKPOINT_VERSION:
-        raise CheckpointError(f"{where} has format_version {fv!r}, newer than this version "
-                              f"understands ({CHECKPOINT_VERSION})")
+    _check_version(meta, where)
+    _verify(meta, arrays, where)
     return meta, arrays
+
+
+def _check_version(meta: dict, where: str) -> None:
+    fv = meta.get("format_version")
+    if isinstance(fv, bool) or not isinstance(fv, int):
+        raise CheckpointError(f"{where} is damaged: format_version is {fv!r}, not a version "
+                              "number")
+    if fv > CHECKPOINT_VERSION:
+        raise CheckpointError(f"{where} has format_version {fv}, newer than this version "
+                              f"understands ({CHECKPOINT_VERSION})")
+    if fv < CHECKPOINT_VERSION:
+        raise CheckpointError(f"{where} has format_version {fv}, from before checkpoints "
+                              f"carried checksums (format_version {CHECKPOINT_VERSION}): it "
+                              "cannot be verified and is not resumed; move it away to start "
+                              "the run again")
+
+
+def _verify(meta: dict, arrays: dict, where: str) -> None:
+    """Every checksum of the record matches, and the record covers every array."""
+    rec = meta.get(CHECKSUM)
+    if not isinstance(rec, dict) or not all(isinstance(v, str) for v in rec.values()):
+        raise CheckpointError(f"{where} is damaged: its {CHECKSUM} record is missing or not "
+                              "a record of checksums")
+    for name in sorted(set(rec) - {"meta"} - set(arrays)):
+        raise CheckpointError(f"{where} is damaged: array {name!r} is missing")
+    for name in sorted(set(arrays) - set(rec)):
+        raise CheckpointError(f"{where} is damaged: array {name!r} has no checksum")
+    if rec.get("meta") != meta_digest(meta):
+        raise CheckpointError(f"{where} is damaged: its meta record does not match its "
+                              f"{CHECKSUM} checksum")
+    for name in sorted(arrays):
+        if rec[name] != array_digest(name, arrays[name]):
+            raise CheckpointError(f"{where} is damaged: array {name!r} does not match its "
+                                  f"{CHECKSUM} checksum")

@@ -14,6 +14,7 @@ measured is :func:`shearzone_graph.analysis.analyse`.
 
 from __future__ import annotations
 
+import copy
 
 import numpy as np
 
@@ -24,17 +25,13 @@ from .observables import BlockAccumulator
 from .observables.registry import DEFAULT_OBSERVE, field_names, observed
 from .scene import Scene
 from .options import MAX_BANDS, TIE_CONVENTIONS, RunOptions, check_count
+from .persist import CheckpointError
+from .state_schema import SERIES, TIE_WEIGHT, TIMINGS, check_checkpoint
 from .strength import strength_from_xi
 
 __all__ = ["BandState", "seed_sequence", "check_count", "MAX_BANDS", "SERIES", "TIE_WEIGHT",
            "TIE_CONVENTIONS"]
 
-#: The per-band series every run records (the observables add to these).
-SERIES = ("mean_xi", "cost", "end_r", "end_h", "open_share", "wall")
-#: Integer weight of one band in the accumulated fields: divisible by every number of tied
-#: ends that can occur (at most 10 targets are one step of the 16-stencil from a site).
-TIE_WEIGHT = 2520
-_TIMINGS = ("solve", "refresh", "observe")
 
 def seed_sequence(rng) -> np.random.SeedSequence:
     """The run's ``SeedSequence`` from an int seed, a SeedSequence or None (fresh entropy).
@@ -118,7 +115,7 @@ class BandState:
         self.recorders = tuple(o for o in observed(self.observe) if o.records)
         keys = SERIES + tuple(k for o in self.recorders for k in o.records)
         self.series = {k: list((series or {}).get(k, ())) for k in keys}
-        self.timings = {k: float((timings or {}).get(k, 0.0)) for k in _TIMINGS}
+        self.timings = {k: float((timings or {}).get(k, 0.0)) for k in TIMINGS}
         self.live = ~scene.target_mask()
         self.n_live = int(self.live.sum())
         self.xi_sum = float(np.sum(xi[self.live])) if xi_sum is None else float(xi_sum)
@@ -178,6 +175,10 @@ class BandState:
     def from_checkpoint(cls, meta: dict, arrays: dict, engine=None, where: str = "checkpoint"):
         """The state a checkpoint holds (see :meth:`checkpoint`), on ``engine`` or its own.
 
+        The document and the arrays are checked first
+        (:func:`~shearzone_graph.state_schema.check_checkpoint`), before any of them is
+        used; they are never changed.
+
         Parameters
         ----------
         meta : dict
@@ -190,9 +191,11 @@ class BandState:
 
         Raises
         ------
-        ValueError
-            The document or the arrays do not describe a run (a one-line message).
+        CheckpointError
+            The document or the arrays do not describe a run (a one-line message naming
+            the field).
         """
+        check_checkpoint(meta, arrays, where)
         try:
             scene = Scene.from_dict(meta["scene"])
             ss = np.random.SeedSequence(meta["seed"]["entropy"],
@@ -201,22 +204,26 @@ class BandState:
             rng.bit_generator.state = meta["rng_state"]
             arrays = dict(arrays)
             xi = np.array(arrays.pop("xi"), dtype=np.float64)
-            if xi.shape != scene.shape:
-                raise ValueError(f"xi has shape {xi.shape}, the scene {scene.shape}")
             acc = BlockAccumulator.from_state(meta["acc"], arrays, scene=scene)
             opts = RunOptions(engine=str(meta["engine"]), observe=tuple(meta["observe"]),
-                              ties=meta.get("ties", "share"),
-                              max_blocks=meta["acc"].get("max_blocks", 16))
-            observe = opts.observe
-            n = int(meta["n"])
-            # checkpoints before the engine record: every band by the recorded engine
-            engine_bands = meta.get("engine_bands") or ({meta["engine"]: n} if n else {})
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            raise ValueError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
-        return cls(scene, engine or meta["engine"], ss, rng, xi, acc, observe,
+                              ties=meta["ties"], max_blocks=meta["acc"]["max_blocks"])
+            n = check_count("n", meta["n"], 0, MAX_BANDS)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:  # pragma: no cover
+            # (what check_checkpoint lets through builds: a failure here is a gap in it)
+            raise CheckpointError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
+        return cls(scene, engine or meta["engine"], ss, rng, xi, acc, opts.observe,
                    ties=opts.ties, n=n,
                    series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
-                   engine_bands=engine_bands)
+                   engine_bands={k: int(v) for k, v in meta["engine_bands"].items()})
+
+    def __deepcopy__(self, memo) -> "BandState":
+        """An independent copy that runs on to the same bands: the graph is copied first, so
+        what refers to its live arrays (an engine's cache) refers to the copy's."""
+        new = BandState.__new__(BandState)
+        memo[id(self)] = new
+        copy.deepcopy(self.graph, memo)
+        new.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return new
 
     def checkpoint(self) -> tuple[dict, dict]:
         """The complete state as ``(meta, arrays)``: a JSON document and numeric arrays."""

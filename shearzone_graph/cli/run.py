@@ -32,6 +32,7 @@ DEFAULT_REPLICAS = 4
 def cmd_run(args) -> int:
     from ..config import run_config
     from ..dynamics import Simulation
+    from ..options import RunOptions
     from ..scene import scene_arguments
 
     flags = scene_arguments(args)
@@ -65,6 +66,14 @@ def cmd_run(args) -> int:
             if sim.scene != cfg.scene or sim.seedseq.entropy != cfg.seed:
                 raise InputError(f"--checkpoint: {str(ckpt)!r} holds another run "
                                  f"(scene {sim.scene.to_dict()}, seed {sim.seedseq.entropy})")
+            try:   # the command runs with the default options: a run of others is not its
+                sim.check_options(RunOptions(engine=cfg.engine or "scipy"),
+                                  where=f"checkpoint {str(ckpt)!r}",
+                                  remedy="shearzone run continues runs of the default "
+                                         "options; continue it with simulate(..., "
+                                         "resume=True)")
+            except ValueError as exc:
+                raise InputError(f"--checkpoint: {exc}") from None
             log.info("resuming %s at band %d", ckpt, sim.n)
         else:
             sim = Simulation(cfg.scene, engine=cfg.engine, rng=cfg.seed)

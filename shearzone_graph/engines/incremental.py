@@ -67,6 +67,8 @@ run (:class:`~shearzone_graph.engines.EngineUnavailable`).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -126,6 +128,17 @@ class ReversedGraph:
         self.k = len(topo.moves)
         self.off = np.ascontiguousarray(topo.moves[:, 0] * n_h + topo.moves[:, 1], dtype=np.int64)
         self.st = np.ascontiguousarray(self.steps[: self.k])
+
+    def __deepcopy__(self, memo) -> "ReversedGraph":
+        """A copy with its own weights, still its CSR's data (a plain deep copy would part
+        them); the index arrays, never written after they are built, are shared."""
+        new = copy.copy(self)
+        memo[id(self)] = new
+        new.weight = self.weight.copy()
+        new.csr = sp.csr_matrix((new.weight, self.tail, self.ptr),
+                                shape=(self.n_nodes, self.n_nodes))
+        memo[id(self.weight)], memo[id(self.csr)] = new.weight, new.csr
+        return new
 
     def matches(self, graph) -> bool:
         return (graph.scene == self.scene and graph.n_arcs == self.n_arcs

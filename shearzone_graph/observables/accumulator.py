@@ -273,12 +273,13 @@ class BlockAccumulator:
         scene : Scene, optional
             Needed to continue with :meth:`add_band`.
         """
-        shape = tuple(d["shape"])
+        shape = tuple(int(x) for x in d["shape"])
         if scene is not None and tuple(scene.shape) != shape:
             raise ValueError(f"accumulator shape {shape} does not match the scene {scene.shape}")
-        acc = cls(scene if scene is not None else shape, d["fields"], d["max_blocks"],
-                  band_weight=d.get("band_weight", 1))
-        acc.block_len, acc.cur_n, acc.n_done = d["block_len"], d["cur_n"], d["n_done"]
+        acc = cls(scene if scene is not None else shape, d["fields"], int(d["max_blocks"]),
+                  band_weight=int(d.get("band_weight", 1)))
+        acc.block_len, acc.cur_n, acc.n_done = (int(d[k]) for k in ("block_len", "cur_n",
+                                                                      "n_done"))
         for f in acc.fields:
             acc.cur[f] = acc._internal(f, arrays[f"cur_{f}"])
             acc.done[f] = [acc._internal(f, b) for b in arrays[f"done_{f}"]]
