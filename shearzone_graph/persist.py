@@ -16,8 +16,9 @@ run keys, and checkpoints of a running simulation.
   document (``meta``). It is read with ``allow_pickle=False`` always: a file
   that is not one of ours gets a one-line :class:`CheckpointError` and is
   never unpickled. The document carries the format version and a sha256
-  checksum of itself and of every array (``sha256``), verified before anything
-  in the file is used; what the fields must hold is
+  checksum of itself and of every array (``sha256``), and the archive's comment
+  the sha256 of the file's bytes before it, all verified before anything in
+  the file is used; what the fields must hold is
   :mod:`shearzone_graph.state_schema`'s.
 """
 
@@ -238,7 +239,8 @@ def write_checkpoint(path: str | os.PathLike, meta: dict, arrays: dict) -> None:
         A symbolic link is written through (:func:`atomic_writer`).
     meta : dict
         JSON-ready state; the format name, its version and the checksum record
-        (``sha256``: of the document and of every array) are added.
+        (``sha256``: of the document and of every array) are added, and the archive
+        is sealed: its comment is the sha256 of every byte before it.
     arrays : dict of str to ndarray
         Numeric arrays (no object arrays: they would need pickle to read).
     """
@@ -247,8 +249,56 @@ def write_checkpoint(path: str | os.PathLike, meta: dict, arrays: dict) -> None:
     doc = {k: v for k, v in meta.items() if k != CHECKSUM}
     doc.update(format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION)
     doc[CHECKSUM] = checksums(doc, arrays)
-    with atomic_writer(path) as fh:
+    with atomic_writer(path, "w+b") as fh:
         np.savez(fh, meta=np.array(json.dumps(doc)), **arrays)
+        _seal(fh)
+
+
+# The archive's comment: this prefix and the sha256 (hex) of every byte before it, so that a
+# change anywhere in the file (a zip header, a timestamp) is seen, not only in its content.
+_SEAL = b"shearzone-graph sha256 "
+_SEAL_LEN = len(_SEAL) + 64
+
+
+def _sealed_digest(fh, body: int) -> str:
+    h = hashlib.sha256()
+    fh.seek(0)
+    while body > 0:
+        chunk = fh.read(min(body, 1 << 20))
+        if not chunk:
+            break
+        h.update(chunk)
+        body -= len(chunk)
+    return h.hexdigest()
+
+
+def _seal(fh) -> None:
+    """Give the zip archive just written to ``fh`` (no comment yet) its seal as its comment."""
+    fh.seek(-22, os.SEEK_END)
+    end = fh.read(22)
+    if end[:4] != b"PK\x05\x06" or end[-2:] != b"\0\0":  # pragma: no cover - zipfile's own
+        raise RuntimeError("the checkpoint archive does not end with an empty comment")
+    fh.seek(-2, os.SEEK_END)
+    fh.write(_SEAL_LEN.to_bytes(2, "little") + _SEAL)
+    fh.flush()
+    size = fh.tell()
+    digest = _sealed_digest(fh, size)
+    fh.seek(size)
+    fh.write(digest.encode())
+
+
+def _check_seal(path, where: str) -> None:
+    """The file's bytes match the seal its archive comment holds (see :func:`_seal`)."""
+    with open(path, "rb") as fh:
+        size = fh.seek(0, os.SEEK_END)
+        fh.seek(max(size - _SEAL_LEN, 0))
+        tail = fh.read()
+        if size < _SEAL_LEN + 22 or not tail.startswith(_SEAL):
+            raise CheckpointError(f"{where} is damaged: its archive has no seal (the sha256 "
+                                  "of its bytes)")
+        if _sealed_digest(fh, size - 64) != tail[len(_SEAL):].decode("ascii", "replace"):
+            raise CheckpointError(f"{where} is damaged: its bytes do not match the sha256 "
+                                  "seal of its archive")
 
 
 def _check_members(path, where: str) -> None:
@@ -337,19 +387,27 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             raise CheckpointError(f"{where} was not written by shearzone-graph (holds "
                                   "object data, which is never loaded)") from None
         raise CheckpointError(f"{where} is damaged or truncated") from None
-    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError, MemoryError,
-            SyntaxError, TypeError, OverflowError):
-        # (a damaged .npy header is parsed by ast.literal_eval: SyntaxError and kin)
+    except Exception:   # noqa: BLE001 - whatever a damaged archive makes zipfile or numpy
+        # raise (BadZipFile, EOFError, a CRC error, a header that ast.literal_eval cannot
+        # parse: SyntaxError, tokenize.TokenError ...) is a damaged file
         raise CheckpointError(f"{where} is damaged or truncated") from None
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{where} was not written by shearzone-graph")
     _check_version(meta, where)
     _verify(meta, arrays, where)
+    try:
+        _check_seal(path, where)
+    except OSError as exc:
+        raise CheckpointError(f"{where} cannot be read: {exc.strerror or exc}") from None
     return meta, arrays
 
 
 def _check_version(meta: dict, where: str) -> None:
-    fv = meta.get("format_version")
+    if "format_version" not in meta:
+        raise CheckpointError(f"{where} has no format_version: it is from before format "
+                              "versions, or damaged, and is not resumed; move it away to start "
+                              "the run again")
+    fv = meta["format_version"]
     if isinstance(fv, bool) or not isinstance(fv, int):
         raise CheckpointError(f"{where} is damaged: format_version is {fv!r}, not a version "
                               "number")

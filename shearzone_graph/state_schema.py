@@ -187,10 +187,15 @@ def _check_series(series, observe: tuple, n: int, scene: Scene) -> None:
         if k not in keys:
             _refuse(f"series {k!r}", f"is not one a run of observe={list(observe)} records")
     n_r, n_h = scene.shape
+    # a band is a path through distinct sites, each in at most one arc as its tail and one
+    # as its head, of weight at most u_max times the longest step: its cost is below this
+    steps = np.sqrt((np.asarray(scene.moves, dtype=float) ** 2).sum(axis=1))
+    top_cost = float(steps.max() * scene.u_max().sum()) * (1 + 1e-9)
     # (kind, lowest, highest) of each series' values
-    ranges = {"mean_xi": ("f", 0.0, 1.0), "cost": ("f", 0.0, math.inf),
+    ranges = {"mean_xi": ("f", 0.0, 1.0), "cost": ("f", 0.0, top_cost),
               "end_r": ("i", 0, n_r - 1), "end_h": ("i", 0, n_h - 1),
-              "open_share": ("f", 0.0, 1.0), "wall": ("i", 0, 1), "length": ("i", 1, math.inf)}
+              "open_share": ("f", 0.0, 1.0), "wall": ("i", 0, 1),
+              "length": ("i", 1, n_r * n_h)}
     for k in keys:
         values = _typed(f"series {k!r}", series[k], list, "a list")
         if len(values) != n:

@@ -183,7 +183,7 @@ def _same_path(a: Path, b: Path) -> bool:
             return os.path.samefile(a, b)
     except OSError:
         pass
-    return os.path.abspath(a) == os.path.abspath(b)
+    return os.path.realpath(a) == os.path.realpath(b)   # a link names its target
 
 
 def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
@@ -236,7 +236,11 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
             want = " or ".join(FILE_KINDS[k].split(" (")[0] for k in replaces)
             raise InputError(f"{flag}: {str(p)!r} exists and is {FILE_KINDS[kind]}, not "
                              f"{want}; it is left as it is: give another path")
-    writable_folder(p.parent if str(p.parent) else Path("."), flag)
+    from ..persist import write_target
+
+    # a symbolic link is written through (persist.write_target): its target's folder
+    target = write_target(p)
+    writable_folder(target.parent if str(target.parent) else Path("."), flag)
     return p
 
 
