@@ -32,8 +32,11 @@ TIE_CONVENTIONS = ("share", "canonical", "outer")
 def check_count(name: str, value, minimum: int, maximum: int | None = None) -> int:
     """``value`` as an int, or a ``ValueError`` naming ``name`` and the value.
 
-    An integral float (``2000.0``, as TOML or a computation may give it) is taken; ``2.5``,
-    ``"10"``, ``True``, NaN and infinities are not.
+    The package's one rule for counts (bands, replicas, jobs, ``max_blocks``,
+    ``min_burn_in``, the counts in a checkpoint; a TOML file's ``bands`` and ``replicas``
+    are meant to go through it too): an integral float (``2000.0``, as TOML or a
+    computation may give it) is taken; ``2.5``, ``"10"``, ``True``, NaN and infinities are
+    not. Seeds are not counts: they must be integers (``seed_sequence``).
 
     Examples
     --------

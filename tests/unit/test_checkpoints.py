@@ -535,8 +535,8 @@ def test_min_burn_in_is_a_non_negative_integer(ran, value):
     with pytest.raises(ValueError) as exc:
         ran.result(min_burn_in=value)
     msg = str(exc.value)
-    assert "\n" not in msg and msg.startswith("min_burn_in must be") and repr(value) in msg \
-        or str(value) in msg, msg
+    assert "\n" not in msg and msg.startswith("min_burn_in must be"), msg
+    assert repr(value) in msg or str(value) in msg, msg
 
 
 @pytest.mark.parametrize("value", [20, 21, 10**6, 10**30])
