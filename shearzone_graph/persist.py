@@ -37,8 +37,9 @@ from typing import IO
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_writer", "write_target", "json_value", "canonical_json", "CheckpointError",
-           "write_checkpoint", "read_checkpoint", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
+__all__ = ["atomic_write", "atomic_writer", "write_target", "json_value", "canonical_json",
+           "CheckpointError", "write_checkpoint", "read_checkpoint", "document_text",
+           "array_digest", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
 CHECKPOINT_FORMAT = "shearzone-graph checkpoint"
 #: 2: the ``sha256`` record of the document and of every array. Version 1 files (without it)
@@ -212,22 +213,46 @@ def array_digest(name: str, arr: np.ndarray) -> str:
     """The sha256 of one checkpoint array: its name, dtype, shape and bytes (C order)."""
     arr = np.asarray(arr)
     h = hashlib.sha256(f"{name}\0{arr.dtype.str}\0{arr.shape}\0".encode())
-    h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(np.ascontiguousarray(arr).reshape(-1).view(np.uint8))
     return h.hexdigest()
 
 
-def meta_digest(doc: dict) -> str:
-    """The sha256 of a checkpoint's document without its checksum record (its JSON text
-    with sorted keys, as read back, so writing and reading hash the same text)."""
-    plain = json.loads(json.dumps({k: v for k, v in doc.items() if k != CHECKSUM}))
-    return hashlib.sha256(json.dumps(plain, sort_keys=True, separators=(",", ":"))
-                          .encode()).hexdigest()
+def _text_digest(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
 
 
-def checksums(doc: dict, arrays: dict) -> dict:
-    """The checksum record of a checkpoint: ``{"meta": ..., name: ...}`` (see
-    :func:`meta_digest`, :func:`array_digest`)."""
-    return {"meta": meta_digest(doc), **{k: array_digest(k, a) for k, a in arrays.items()}}
+def document_text(doc: dict, arrays: dict) -> str:
+    """The JSON text of a checkpoint's document, its checksum record last.
+
+    The record (``sha256``) holds the sha256 of the text of the document without it, and of
+    every array (:func:`array_digest`); ``doc``'s own record, if any, is replaced. The text
+    is made once and hashed as it is, so a large document costs one more hash, not another
+    JSON pass.
+
+    Parameters
+    ----------
+    doc : dict
+        JSON-ready values.
+    arrays : dict of str to ndarray
+
+    Returns
+    -------
+    str
+    """
+    body = json.dumps({k: v for k, v in doc.items() if k != CHECKSUM})
+    rec = {"meta": _text_digest(body), **{k: array_digest(k, a) for k, a in arrays.items()}}
+    return body[:-1] + (", " if body != "{}" else "") + f'"{CHECKSUM}": {json.dumps(rec)}}}'
+
+
+def _body_digest(text: str, rec) -> str | None:
+    """The digest of the text of the document without its record (the inverse of
+    :func:`document_text`), or None if the text does not end with the record."""
+    tail = f'"{CHECKSUM}": {json.dumps(rec)}}}'
+    if not text.endswith(tail):
+        return None
+    head = text[:-len(tail)]
+    body = "{}" if head == "{" else head[:-2] + "}" if head.endswith(", ") else None
+    return None if body is None else _text_digest(body)
 
 
 def write_checkpoint(path: str | os.PathLike, meta: dict, arrays: dict) -> None:
@@ -246,11 +271,10 @@ def write_checkpoint(path: str | os.PathLike, meta: dict, arrays: dict) -> None:
     """
     if "meta" in arrays:
         raise ValueError("a checkpoint array may not be named 'meta'")
-    doc = {k: v for k, v in meta.items() if k != CHECKSUM}
-    doc.update(format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION)
-    doc[CHECKSUM] = checksums(doc, arrays)
+    doc = dict(meta, format=CHECKPOINT_FORMAT, format_version=CHECKPOINT_VERSION)
+    text = document_text(doc, arrays)
     with atomic_writer(path, "w+b") as fh:
-        np.savez(fh, meta=np.array(json.dumps(doc)), **arrays)
+        np.savez(fh, meta=np.array(text), **arrays)
         _seal(fh)
 
 
@@ -374,7 +398,8 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
             if raw.dtype.kind != "U" or raw.shape != () or raw.dtype.itemsize > 4 * _MAX_META_CHARS:
                 raise CheckpointError(f"{where} was not written by shearzone-graph "
                                       "(meta record is not text)")
-            meta = json.loads(str(raw))
+            text = str(raw)
+            meta = json.loads(text)
             arrays = {k: z[k] for k in z.files if k != "meta"}
     except CheckpointError:
         raise
@@ -394,7 +419,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict, dict]:
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{where} was not written by shearzone-graph")
     _check_version(meta, where)
-    _verify(meta, arrays, where)
+    _verify(meta, text, arrays, where)
     try:
         _check_seal(path, where)
     except OSError as exc:
@@ -421,7 +446,7 @@ def _check_version(meta: dict, where: str) -> None:
                               "the run again")
 
 
-def _verify(meta: dict, arrays: dict, where: str) -> None:
+def _verify(meta: dict, text: str, arrays: dict, where: str) -> None:
     """Every checksum of the record matches, and the record covers every array."""
     rec = meta.get(CHECKSUM)
     if not isinstance(rec, dict) or not all(isinstance(v, str) for v in rec.values()):
@@ -431,7 +456,7 @@ def _verify(meta: dict, arrays: dict, where: str) -> None:
         raise CheckpointError(f"{where} is damaged: array {name!r} is missing")
     for name in sorted(set(arrays) - set(rec)):
         raise CheckpointError(f"{where} is damaged: array {name!r} has no checksum")
-    if rec.get("meta") != meta_digest(meta):
+    if rec.get("meta") != _body_digest(text, rec):
         raise CheckpointError(f"{where} is damaged: its meta record does not match its "
                               f"{CHECKSUM} checksum")
     for name in sorted(arrays):
