@@ -211,7 +211,15 @@ class BandState:
         except (KeyError, TypeError, ValueError, IndexError) as exc:  # pragma: no cover
             # (what check_checkpoint lets through builds: a failure here is a gap in it)
             raise CheckpointError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
-        return cls(scene, engine or meta["engine"], ss, rng, xi, acc, opts.observe,
+        if engine is None:   # the recorded engine: one this installation has, for this scene
+            try:
+                engine = get_engine(meta["engine"], scene)
+                engine.check(scene)
+            except ValueError as exc:
+                raise CheckpointError(f"{where} holds a run on engine {meta['engine']!r}, "
+                                      f"which cannot continue it here ({exc}); load it with "
+                                      "engine=... to continue on another") from None
+        return cls(scene, engine, ss, rng, xi, acc, opts.observe,
                    ties=opts.ties, n=n,
                    series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
                    engine_bands={k: int(v) for k, v in meta["engine_bands"].items()})

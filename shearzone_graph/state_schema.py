@@ -100,6 +100,10 @@ def check_checkpoint(meta: dict, arrays: dict, where: str = "checkpoint") -> Non
     except _Refused as exc:
         field, what = exc.args
         raise CheckpointError(f"{where} is damaged: {field} {what}") from None
+    except (TypeError, KeyError, IndexError, AttributeError, ValueError,
+            OverflowError) as exc:   # a value of a type no check above expects
+        raise CheckpointError(f"{where} is damaged: {type(exc).__name__}: "
+                              f"{_show(str(exc))}") from None
 
 
 def _check(meta: dict, arrays: dict) -> None:
@@ -117,9 +121,11 @@ def _check(meta: dict, arrays: dict) -> None:
         _refuse("scene", f"is not a scene ({type(exc).__name__}: {exc})")
     if not isinstance(meta["engine"], str) or not meta["engine"]:
         _refuse("engine", f"is {_show(meta['engine'])}, not an engine's name")
+    observe = _typed("observe", meta["observe"], list, "a list of names")
+    if not all(isinstance(o, str) for o in observe):
+        _refuse("observe", f"is {_show(observe)}, not a list of names")
     try:
-        opts = RunOptions(engine=meta["engine"], observe=_typed(
-            "observe", meta["observe"], list, "a list of names"), ties=meta["ties"])
+        opts = RunOptions(engine=meta["engine"], observe=observe, ties=meta["ties"])
     except ValueError as exc:
         _refuse("observe or ties", f"are not a run's ({exc})")
     n = _count("n", meta["n"])

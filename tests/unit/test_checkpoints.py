@@ -552,3 +552,52 @@ def test_the_cli_writes_a_symlinked_checkpoint_through(tmp_path):
                  "--out", str(tmp_path / "o2")]) == 0
     assert link.is_symlink() and link.resolve() == target.resolve()
     assert Simulation.load(str(target)).n == 20
+
+
+# --- any JSON value anywhere in the document ------------------------------------------------------
+def _paths(doc, prefix=()):
+    """Every place in the document a value sits (dict keys and list items, 3 deep at most)."""
+    yield prefix
+    if len(prefix) < 3:
+        items = doc.items() if isinstance(doc, dict) else enumerate(doc[:3]) \
+            if isinstance(doc, list) else ()
+        for k, v in items:
+            yield from _paths(v, prefix + (k,))
+
+
+def test_any_json_value_anywhere_in_the_document_is_refused_or_loads(clean, tmp_path):
+    """Hypothesis puts JSON values of every type anywhere in the document (checksums made
+    anew): loading never raises anything but a one-line CheckpointError, never warns, and
+    never changes the file."""
+    from hypothesis import given, settings, strategies as st
+
+    _, meta, arrays, _ = clean
+    body = {k: v for k, v in meta.items() if k != "sha256"}
+    places = [p for p in _paths(body) if p]
+    json_values = st.recursive(
+        st.none() | st.booleans() | st.integers(-2**70, 2**70) | st.floats() | st.text(max_size=5),
+        lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=3), inner,
+                                                                     max_size=3),
+        max_leaves=6)
+    p = tmp_path / "any.npz"
+
+    @settings(max_examples=150, deadline=None, database=None)
+    @given(where=st.sampled_from(places), value=json_values)
+    def check(where, value):
+        doc = copy.deepcopy(body)
+        d = doc
+        for k in where[:-1]:
+            d = d[k]
+        d[where[-1]] = value
+        _write(p, doc, arrays)
+        before = p.read_bytes()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                Simulation.load(str(p))
+            except CheckpointError as exc:
+                assert "\n" not in str(exc) and str(p) in str(exc)
+        assert not caught, [str(w.message) for w in caught]
+        assert p.read_bytes() == before
+
+    check()
