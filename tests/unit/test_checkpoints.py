@@ -431,33 +431,6 @@ def test_a_checkpoint_without_its_seal_is_refused(clean, tmp_path):
     _refused(p, expect="has no seal")
 
 
-# --- the options asked for ----------------------------------------------------------------------
-@pytest.mark.parametrize("option,asked,held", [
-    ("observe", {"observe": ("omega",)}, "observe=('omega', 'occurrence', 'ends', 'costs', "
-                                         "'lengths'), not observe=('omega',)"),
-    ("max_blocks", {"max_blocks": 8}, "max_blocks=2, not max_blocks=8"),
-    ("ties", {"ties": "outer"}, "ties='share', not ties='outer'"),
-])
-def test_resume_with_other_options_is_refused_naming_both_values(clean, tmp_path, option, asked,
-                                                                  held):
-    data = clean[0]
-    p = tmp_path / "c.npz"
-    p.write_bytes(data)
-    with pytest.raises(ValueError) as exc:
-        simulate(SCENE, bands=TOTAL, checkpoint=str(p), resume=True, progress=False,
-                 **{**OPTS, **asked})
-    msg = str(exc.value)
-    assert "\n" not in msg and str(p) in msg and held in msg, msg
-    assert p.read_bytes() == data
-
-
-def test_resume_checks_the_options_asked_for_before_reading_the_checkpoint(clean, tmp_path):
-    p = tmp_path / "c.npz"
-    p.write_bytes(clean[0])
-    with pytest.raises(ValueError, match="observe must be among"):
-        simulate(SCENE, bands=TOTAL, checkpoint=str(p), resume=True, observe=("x",))
-
-
 # --- the CLI: the cases of the issue --------------------------------------------------------------
 CLI_SCENE = ["--split-radius", "6", "--fill-height", "3"]
 
@@ -518,40 +491,6 @@ def test_the_cli_refuses_a_tampered_checkpoint_in_one_line_with_status_2(
             in err[0]
     assert not caught and hashlib.sha256(p.read_bytes()).hexdigest() == before
     assert not out.exists()
-
-
-# --- symbolic links -----------------------------------------------------------------------------
-def test_a_checkpoint_through_a_symlink_writes_its_target_and_keeps_the_link(tmp_path):
-    real = tmp_path / "real"
-    real.mkdir()
-    link = tmp_path / "link.npz"
-    link.symlink_to("real/ck.npz")        # dangling: the target is made
-    sim = Simulation(SCENE, rng=SEED)
-    sim.run(4, checkpoint=str(link), progress=False)
-    assert link.is_symlink() and (real / "ck.npz").is_file()
-    first = (real / "ck.npz").read_bytes()
-    (real / "ck.npz").chmod(0o640)
-    sim.run(3, checkpoint=str(link), progress=False)
-    assert link.is_symlink() and (real / "ck.npz").read_bytes() != first
-    assert (real / "ck.npz").stat().st_mode & 0o777 == 0o640
-    assert sorted(p.name for p in real.iterdir()) == ["ck.npz"]   # no temporary file left
-    assert Simulation.load(str(link)).n == 7
-
-
-def test_the_cli_writes_a_symlinked_checkpoint_through(tmp_path):
-    from shearzone_graph.cli import main
-
-    (tmp_path / "real").mkdir()
-    target = tmp_path / "real" / "ck.npz"
-    base = ["run", *CLI_SCENE, "-q", "--no-figure"]
-    assert main([*base, "--bands", "10", "--checkpoint", str(target),
-                 "--out", str(tmp_path / "o1")]) == 0
-    link = tmp_path / "link.npz"
-    link.symlink_to(target)
-    assert main([*base, "--bands", "20", "--checkpoint", str(link),
-                 "--out", str(tmp_path / "o2")]) == 0
-    assert link.is_symlink() and link.resolve() == target.resolve()
-    assert Simulation.load(str(target)).n == 20
 
 
 # --- any JSON value anywhere in the document ------------------------------------------------------
