@@ -131,3 +131,18 @@ def test_the_cli_writes_a_symlinked_checkpoint_through(tmp_path):
                  "--out", str(tmp_path / "o2")]) == 0
     assert link.is_symlink() and link.resolve() == target.resolve()
     assert Simulation.load(str(target)).n == 20
+
+
+def test_json_through_a_symlink_is_written_through(tmp_path):
+    """Every atomic write goes through persist.write_target: ``--json`` too."""
+    import json
+
+    from shearzone_graph.cli import main
+
+    target = tmp_path / "real.json"
+    target.write_text("{}")
+    link = tmp_path / "link.json"
+    link.symlink_to(target.name)
+    assert main(["run", *CLI_SCENE, "-q", "--no-figure", "--replicas", "1", "--bands", "10",
+                 "--out", str(tmp_path / "o"), "--json", str(link)]) == 0
+    assert link.is_symlink() and json.loads(target.read_text())["bands"] == 10
