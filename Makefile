@@ -1,13 +1,15 @@
 # Two commands on a fresh machine with Python 3.11:
 #   make run    - set up .venv, run the default scene, print its numbers, write out/default/
 #   make test   - set up .venv, run the test suite (slow checks in their quick form)
+# and, for students and readers:
+#   make notebook - the teaching notebook in JupyterLab (installs the `notebook` extra if missing)
 PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 EXTRAS := .[test,fast,dask,peers]
 
-.PHONY: run test test-full test-baseline-cpu venv clean
+.PHONY: run test test-full test-baseline-cpu venv clean notebook
 
 # Bytecode is what makes the later imports fast: with --no-compile below, a module is compiled
 # when it is first imported and its .pyc written then. An environment that sets
@@ -55,6 +57,21 @@ test-full: $(STAMP)
 # the results hold there too (docs/reproducibility.md). Kernels compile again for that CPU.
 test-baseline-cpu: $(STAMP)
 	eval "$$($(BIN)/python -m shearzone_graph.reproducibility)" && $(PYTEST)
+
+# The teaching notebook: docs/teaching/walkthrough.py is its source (jupytext's percent format,
+# paired with walkthrough.ipynb, which git ignores): jupytext --sync writes the .ipynb from
+# the newer of the two, and JupyterLab's jupytext extension saves both. JupyterLab is the
+# `notebook` extra, installed on the first `make notebook` (uv, or pip where uv is missing).
+# Run it without a front end: .venv/bin/jupyter execute docs/teaching/walkthrough.ipynb
+NOTEBOOK := docs/teaching/walkthrough
+notebook: $(STAMP)
+	@$(BIN)/python -c "import jupyterlab, jupytext" 2>/dev/null \
+	  || { echo "installing JupyterLab (the notebook extra) into $(VENV)"; \
+	       $(BIN)/uv pip install -q --python $(BIN)/python -e '.[notebook]' 2>/dev/null \
+	       || $(BIN)/python -m pip install -q -e '.[notebook]'; }
+	$(BIN)/jupytext --sync $(NOTEBOOK).py
+	cd $(dir $(NOTEBOOK)) && ../../$(BIN)/jupyter lab $(notdir $(NOTEBOOK)).ipynb \
+	  $(if $(filter 0,$(shell id -u)),--allow-root)
 
 clean:
 	rm -rf $(VENV) out

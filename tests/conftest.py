@@ -30,6 +30,7 @@ SHARED_UNITS: dict[str, str] = {}
 # files not listed follow in collection order.
 LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_validation.py",
                  "tests/integration/test_cli.py", "tests/integration/test_docs.py",
+                 "tests/integration/test_walkthrough.py",
                  "tests/unit/test_incremental.py", "tests/integration/test_benchmarks.py",
                  "tests/integration/test_dynamics.py", "tests/integration/test_figures.py",
                  "tests/integration/test_sweep.py", "tests/unit/test_engines.py",

@@ -6,7 +6,8 @@
 
 The walk-through has one source, ``docs/teaching/walkthrough.py``: a Jupyter notebook in
 jupytext's percent format (``# %%`` code cells, ``# %% [markdown]`` prose cells). This script
-reads it with jupytext, sets its ``parameters`` cell to ``--out``, runs it with nbclient in an
+reads it with jupytext, injects ``OUT = --out`` after its ``parameters`` cell (as papermill
+does: :func:`inject`; tests/integration/test_walkthrough.py injects other parameters), runs it with nbclient in an
 IPython kernel of this interpreter (started from ``sys.executable``, whatever kernels are
 installed elsewhere) in the notebook's own folder, with the package's DeprecationWarnings as
 errors (the page teaches the public API), and writes the page from the run:
@@ -80,20 +81,50 @@ def _kernel_manager_class():
     return ThisInterpreter
 
 
-def execute(nb, out: Path, timeout: int = 600):
-    """Run a copy of ``nb`` with its pictures written to ``out``; return the executed copy.
+def inject(nb, **parameters):
+    """A copy of ``nb`` with a cell setting ``parameters`` right after its ``parameters`` cell,
+    tagged ``injected-parameters``: what papermill does, so the notebook runs with them."""
+    import nbformat
 
-    The copy has the same cells as ``nb`` (the prelude is removed after the run); a cell that
-    raises raises ``nbclient.exceptions.CellExecutionError`` naming it.
+    run = copy.deepcopy(nb)
+    where = [i for i, c in enumerate(run.cells)
+             if "parameters" in c.get("metadata", {}).get("tags", ())]
+    if len(where) != 1:
+        raise ValueError(f"{SOURCE.name}: expected one cell tagged 'parameters', found {len(where)}")
+    known = _parameter_names(run.cells[where[0]].source)
+    unknown = sorted(set(parameters) - known)
+    if unknown:
+        raise ValueError(f"{SOURCE.name}: no parameter {', '.join(unknown)} "
+                         f"(the parameters cell sets {', '.join(sorted(known))})")
+    cell = nbformat.v4.new_code_cell("# Injected parameters\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in parameters.items()))
+    cell.metadata["tags"] = ["injected-parameters"]
+    run.cells.insert(where[0] + 1, cell)
+    return run
+
+
+def _parameter_names(source: str) -> set[str]:
+    import ast
+
+    return {t.id for node in ast.parse(source).body if isinstance(node, ast.Assign)
+            for t in node.targets if isinstance(t, ast.Name)}
+
+
+def execute(nb, out: Path | None, timeout: int = 600, parameters: dict | None = None):
+    """Run a copy of ``nb`` with its pictures written to ``out`` and its parameters cell
+    overridden by ``parameters``; return the executed copy.
+
+    The copy has the same cells as ``nb`` and, after its parameters cell, the injected one
+    (:func:`inject`; none when there is nothing to inject); the prelude is removed after the
+    run. A cell that raises raises ``nbclient.exceptions.CellExecutionError`` naming it.
     """
     import nbformat
     from nbclient import NotebookClient
 
-    run = copy.deepcopy(nb)
-    params = [c for c in run.cells if "parameters" in c.get("metadata", {}).get("tags", ())]
-    if len(params) != 1:
-        raise ValueError(f"{SOURCE.name}: expected one cell tagged 'parameters', found {len(params)}")
-    params[0].source += f"\nOUT = Path({str(Path(out).resolve())!r})"
+    parameters = dict(parameters or {})
+    if out is not None:
+        parameters["OUT"] = str(Path(out).resolve())
+    run = inject(nb, **parameters) if parameters else copy.deepcopy(nb)
     run.cells.insert(0, nbformat.v4.new_code_cell(PRELUDE))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
@@ -103,8 +134,6 @@ def execute(nb, out: Path, timeout: int = 600):
                             resources={"metadata": {"path": str(HERE)}})
     client.execute(env=env)
     run.cells.pop(0)
-    for mine, ran in zip(nb.cells, run.cells):
-        ran.source = mine.source
     return run
 
 
@@ -160,6 +189,8 @@ def render(nb, png_dir: str) -> str:
     """The markdown page of an executed notebook; pictures linked as ``png_dir/NAME``."""
     blocks = []
     for cell in nb.cells:
+        if "injected-parameters" in cell.get("metadata", {}).get("tags", ()):
+            continue
         if cell.cell_type == "markdown":
             blocks.append(_relink(cell.source.strip()))
         elif cell.cell_type == "code":

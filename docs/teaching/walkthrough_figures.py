@@ -10,6 +10,8 @@ writes the same bytes wherever the pixels are the same.
 from __future__ import annotations
 
 import functools
+import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +22,26 @@ from shearzone_graph import RadialCutGraph
 from shearzone_graph.fits import erf_profile
 from shearzone_graph.observables import band_omega2
 
-__all__ = ["draw_graph", "draw_band", "draw_refresh", "draw_ensemble"]
+__all__ = ["draw_graph", "draw_band", "draw_refresh", "draw_ensemble", "draw_zones",
+           "figure_folder", "REFRESH_ENV"]
+
+HERE = Path(__file__).resolve().parent
+#: Set to 1 to make a run of the notebook rewrite the committed pictures in docs/teaching/.
+REFRESH_ENV = "SHEARZONE_REFRESH_FIGURES"
+
+
+def figure_folder(out=None) -> Path:
+    """Where the notebook saves its pictures: ``out`` when given; else docs/teaching/ when
+    the environment sets :data:`REFRESH_ENV` to 1; else ``out/walkthrough/`` of the checkout
+    (ignored by git), so that experimenting never overwrites a tracked file."""
+    if out is not None:
+        folder = Path(out)
+    elif os.environ.get(REFRESH_ENV) == "1":
+        folder = HERE
+    else:
+        folder = HERE.parents[1] / "out" / "walkthrough"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 # Fixed PNG metadata so that reruns differ only where the pixels do.
 PNG_META = {"Software": None}
@@ -55,11 +76,20 @@ def _cells(ax, scene, values, cmap, norm, label):
                    extent=(-0.5, n_r - 0.5, -0.5, n_h - 0.5), interpolation="nearest")
     ax.set_xlabel("r")
     ax.set_ylabel("h")
-    ax.set_xticks(range(n_r))
-    ax.set_yticks(range(n_h))
+    ax.set_xticks(_ticks(n_r))
+    ax.set_yticks(_ticks(n_h))
     ax.set_aspect("equal")
     plt.colorbar(im, ax=ax, shrink=0.8, label=label)
     return im
+
+
+def _ticks(n: int, most: int = 11) -> range:
+    """Integer ticks 0, step, 2 step ... below ``n``, at most ``most`` of them, with step
+    1, 2, 5, 10, 20 ...: every site on a small lattice, labels that do not overlap on a
+    larger one."""
+    steps = (m * 10 ** k for k in range(12) for m in (1, 2, 5))
+    step = next(s for s in steps if math.ceil(n / s) <= most)
+    return range(0, n, step)
 
 
 def _band_line(ax, band, **kw):
@@ -233,5 +263,45 @@ def draw_ensemble(scene, snapshots, seed: int):
         ax.legend(fontsize=7, loc="upper right")
     fig.suptitle("The apparent shear zone is the ensemble mean of instantaneous bands "
                  f"(Simulation, seed {seed}); dotted: R_s", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+# --- 7. an open and a closed zone ----------------------------------------------------
+def _profile(ax, x, values, fit, label, what):
+    ax.plot(x, values, "o", color="tab:blue", label=label)
+    if np.isfinite(fit.position) and np.isfinite(fit.width):
+        xs = np.linspace(0, x[-1], 200)
+        ax.plot(xs, erf_profile(xs, fit.position, fit.width), "k-", lw=1,
+                label=f"erf fit: {what[0]} = {fit.position:.2f}, {what[1]} = {fit.width:.2f}")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_ylabel("omega / Omega")
+    ax.set_title(f"fit status '{fit.status}'", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+
+
+@_figure(dpi=100)
+def draw_zones(shallow, deep):
+    """omega of a shallow and a deep layer; the surface profile of the first, the axis
+    profile of the second, each with its erf fit. ``shallow`` and ``deep`` are
+    ``(scene, result)`` pairs."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.6), gridspec_kw={"height_ratios": [1.2, 0.8]})
+    for k, (scene, res) in enumerate((shallow, deep)):
+        ax = axes[0, k]
+        _cells(ax, scene, res.omega, "Blues", colors.Normalize(0, 1), "omega / Omega")
+        ax.axvline(scene.split_radius, color="crimson", lw=0.8, ls=":")
+        ax.set_title(f"H = {scene.fill_height} (H/R_s = {scene.fill_height / scene.split_radius:.2f}): "
+                     f"m = {res.m:.3f}", fontsize=9)
+    scene, res = shallow
+    r = np.arange(scene.shape[0])
+    _profile(axes[1, 0], r, res.omega[:, -1], res.surface, "omega(r, H)", ("R_c", "W"))
+    axes[1, 0].set_xlabel("r (on the surface h = H)")
+    axes[1, 0].axvline(scene.split_radius, color="crimson", lw=0.8, ls=":")
+    scene, res = deep
+    h = np.arange(scene.shape[1])
+    _profile(axes[1, 1], h, res.omega[0, :], res.axis, "omega(0, h)", ("h_top", "W_c"))
+    axes[1, 1].set_xlabel("h (on the axis r = 0)")
+    fig.suptitle(f"A shallow and a deep layer (R_s = {scene.split_radius}, alpha = {scene.disorder}); "
+                 "dotted: R_s", fontsize=10)
     fig.tight_layout()
     return fig

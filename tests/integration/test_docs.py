@@ -34,7 +34,8 @@ from shearzone_graph.reproducibility import printout_difference
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
-PNGS = ["01_graph.png", "02_band.png", "03_refresh.png", "04_next_band.png", "05_ensemble.png"]
+PNGS = ["01_graph.png", "02_band.png", "03_refresh.png", "04_next_band.png", "05_ensemble.png",
+        "06_zones.png"]
 
 
 def _run(*args, timeout=120):
@@ -68,7 +69,7 @@ def test_walkthrough_notebook(tmp_path, capsys):
     script = _load_generator()
     executed = tmp_path / "walkthrough.ipynb"
     assert script.main(["--out", str(tmp_path), "--ipynb", str(executed)]) == 0
-    assert capsys.readouterr().out.startswith(f"wrote 5 PNGs to {tmp_path.resolve()}")
+    assert capsys.readouterr().out.startswith(f"wrote 6 PNGs to {tmp_path.resolve()}")
     nb = nbformat.read(executed, as_version=4)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code and all(c.execution_count for c in code), "a code cell did not run"
