@@ -3,13 +3,14 @@
 #   make test   - set up .venv, run the test suite (slow checks in their quick form)
 # and, for students and readers:
 #   make notebook - the teaching notebook in JupyterLab (installs the `notebook` extra if missing)
+#   make docs     - the documentation site in out/site/ (installs the `docs` extra if missing)
 PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 EXTRAS := .[test,fast,dask,peers]
 
-.PHONY: run test test-full test-baseline-cpu venv clean notebook
+.PHONY: run test test-full test-baseline-cpu venv clean notebook docs docs-check docs-tools
 
 # Bytecode is what makes the later imports fast: with --no-compile below, a module is compiled
 # when it is first imported and its .pyc written then. An environment that sets
@@ -73,5 +74,30 @@ notebook: $(STAMP)
 	cd $(dir $(NOTEBOOK)) && ../../$(BIN)/jupyter lab $(notdir $(NOTEBOOK)).ipynb \
 	  $(if $(filter 0,$(shell id -u)),--allow-root)
 
+# The documentation site (docs/conf.py says why Sphinx): the pages of docs/, the notebook run
+# with its outputs, the API reference from the docstrings, into out/site/ (open
+# out/site/index.html). The doc tools are the `docs` extra, installed on the first `make docs`.
+# docs-check is CI's (.ci/run, after `make test`): the same build, strict (-W: every warning
+# is an error; -n: every cross-reference must resolve), then tests/integration/test_site.py on
+# it: every internal link and anchor of the HTML exists, the API reference documents every
+# public name, and three pages render in headless Chromium (title, figures, navigation).
+# About 1-2 minutes.
+SITE   := out/site
+SPHINX := $(BIN)/python -m sphinx -b html -n --keep-going -q docs $(SITE)
+docs-tools: $(STAMP)
+	@$(BIN)/python -c "import sphinx, myst_nb, numpydoc, pydata_sphinx_theme" 2>/dev/null \
+	  || { echo "installing the doc tools (the docs extra) into $(VENV)"; \
+	       $(BIN)/uv pip install -q --python $(BIN)/python -e '.[docs]' 2>/dev/null \
+	       || $(BIN)/python -m pip install -q -e '.[docs]'; }
+
+docs: docs-tools
+	$(SPHINX)
+	@echo "the site: $(SITE)/index.html"
+
+docs-check: docs-tools
+	rm -rf $(SITE) docs/generated
+	$(SPHINX) -W
+	SHEARZONE_SITE=$(SITE) $(BIN)/python -m pytest -p no:randomly -n 0 tests/integration/test_site.py
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out docs/generated docs/quickstart.md docs/teaching/notebook.md
