@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ._version import __version__
-from .fits import ZoneFit, fit_profile_blocks
+from .fits import P_REJECT, ZoneFit, fit_profile_blocks
 from .observables.registry import observed
 from .scene import Scene
 from .stats import (ErrorBlocks, Stationarity, block_jackknife, error_blocks, group_blocks,
@@ -300,6 +300,42 @@ def _weighted_mean(values, weights) -> float:
     return math.fsum((w * np.asarray(values, dtype=float)).tolist()) / math.fsum(w.tolist())
 
 
+def fit_note(where: str, fit: ZoneFit) -> str | None:
+    """The run's note on a fit, or ``None`` when there is nothing to say.
+
+    A withheld number says why (``surface fit [at_boundary]: fitted R_c = ... lies outside
+    the lattice ...``). A fit its own chi^2 rejects says two things apart, so that neither is
+    read for the other: the fit converged (with its status), and the chi^2 test says the erf
+    does not describe the profile within its errors.
+
+    Parameters
+    ----------
+    where : str
+        ``"surface"`` or ``"axis"``.
+    fit : ZoneFit
+        The fit.
+
+    Returns
+    -------
+    str or None
+        One line for ``SimulationResult.notes``.
+
+    Examples
+    --------
+    >>> f = ZoneFit(50.0, 5.0, 0.1, 0.1, "ok", chi2=47.5, dof=21, p=0.0008)
+    >>> print(fit_note("surface", f))
+    surface fit converged (status ok); chi2 test: the erf does not describe the profile within its errors (chi2/dof = 47.5/21 = 2.26, p = 0.0008 < 0.05); its errors are the block jackknife's, not widened
+    """
+    if fit.reason:
+        return f"{where} fit [{fit.status}]: {fit.reason}"
+    q = fit.quality
+    if not q.rejected:
+        return None
+    return (f"{where} fit converged (status {fit.status}); chi2 test: the erf does not describe "
+            f"the profile within its errors (chi2/dof = {q.chi2:.3g}/{q.dof} = {q.chi2_dof:.2f}, "
+            f"p = {q.p:.2g} < {P_REJECT:g}); its errors are the block jackknife's, not widened")
+
+
 def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
     """Analyse what has run: burn-in, ensemble fields, fits, errors.
 
@@ -384,13 +420,7 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
             m_err = 0.0
             surface = _exact_errors(surface)
             axis = _exact_errors(axis)
-        for where, f in (("surface", surface), ("axis", axis)):
-            if f.reason:
-                notes.append(f"{where} fit [{f.status}]: {f.reason}")
-            elif f.quality.rejected:
-                notes.append(f"{where} fit [{f.status}]: the erf does not describe the profile "
-                             f"within its errors ({f.quality.text()}); the errors are the block "
-                             "jackknife's, not scaled")
+        notes += [n for n in (fit_note("surface", surface), fit_note("axis", axis)) if n]
     if "occurrence" in state.acc.fields:
         obk, lens, burn_in = _blocks(state, "occurrence", want)
         obk, lens = group_blocks(obk, lens, plan.group)

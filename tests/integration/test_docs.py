@@ -124,7 +124,7 @@ def test_doc_examples_print_what_is_pasted(page, tmp_path, monkeypatch):
 
 
 # --- doctests ------------------------------------------------------------------------------
-MODULES = ["scene", "rules", "strength", "graph", "engines.registry", "testing", "fits", "stats",
+MODULES = ["scene", "rules", "strength", "graph", "engines.registry", "testing", "fits", "analysis", "stats",
            "dynamics", "config", "store", "sweep", "observables", "continuum.rays",
            "continuum.discretised", "continuum.asymptotes", "cli", "cli.kit", "reproducibility"]
 
@@ -172,3 +172,14 @@ def test_no_page_says_engines_break_ties_differently():
     found = [f"{p.relative_to(ROOT)}: {m.group(0)!r}" for p in texts
              for pat in STALE for m in re.finditer(pat, p.read_text(), re.I | re.S)]
     assert found == []
+
+
+def test_no_tracked_symlink_points_outside_the_repository():
+    """A tracked link to a folder outside the checkout (it was `.venv-main`) dangles in every
+    other clone."""
+    proc = subprocess.run(["git", "ls-files", "-s"], cwd=ROOT, capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.skip("not a git checkout: no tracked files to look at")
+    links = [line.split("\t", 1)[1] for line in proc.stdout.splitlines() if line.startswith("120000")]
+    outside = [p for p in links if not (ROOT / p).resolve().is_relative_to(ROOT.resolve())]
+    assert outside == [], f"tracked symlinks that leave the repository: {outside}"

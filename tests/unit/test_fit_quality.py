@@ -85,3 +85,25 @@ def test_the_chi2_follows_its_distribution_for_independent_points(seed):
     P = _blocks(erf_profile(x, 40.0, 8.0), n_blocks=60, bands=2000, seed=seed)
     f = fit_profile_blocks(x, P, np.full(60, 2000.0))
     assert 0.5 < f.chi2 / f.dof < 1.6, (f.chi2, f.dof)
+
+
+def test_the_note_tells_the_fits_status_from_its_chi2_verdict():
+    """A rejected fit's note says that the fit converged and, apart from that, what the chi^2
+    test says (it read `surface fit [ok]: ... p = 0.00081 (rejected)`, an `ok` beside a
+    rejection); a clean fit has no note; a withheld number says why."""
+    from shearzone_graph.analysis import fit_note
+
+    x = np.arange(60.0)
+    lens = np.full(40, 400.0)
+    two = np.where(x < 30, erf_profile(x, 30.0, 2.0), erf_profile(x, 30.0, 9.0))
+    bad = fit_profile_blocks(x, _blocks(two), lens)
+    note = fit_note("surface", bad)
+    assert note.startswith("surface fit converged (status ok); chi2 test: the erf does not "
+                           "describe the profile within its errors (chi2/dof = ")
+    assert f"p = {bad.p:.2g} < {P_REJECT:g})" in note
+    assert "[ok]" not in note and "(rejected)" not in note
+    good = fit_profile_blocks(x, _blocks(erf_profile(x, 30.2, 5.0)), lens)
+    assert fit_note("surface", good) is None
+    withheld = ZoneFit(float("nan"), float("nan"), float("nan"), float("nan"), "at_boundary",
+                       reason="fitted h_top = 99 lies outside the lattice")
+    assert fit_note("axis", withheld) == "axis fit [at_boundary]: fitted h_top = 99 lies outside the lattice"
