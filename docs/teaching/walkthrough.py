@@ -282,7 +282,7 @@ print(f"after {last.bands} bands: burn-in {last.burn_in} bands; tau_int of the b
       f"bands; {100 * (1 - last.m):.0f}% of the bands closed")
 
 STATUS_TEXT = {
-    "ok": "the fit is clean: the profile runs from 1 to 0 inside the lattice",
+    "ok": "the fit's status is `ok`: the profile runs from 1 to 0 inside the lattice",
     "at_boundary": ("the fit is made but flagged `at_boundary`: the profile does not reach 1 at the "
                     "axis or 0 at the wall, so the zone is pressed against a boundary of this small "
                     "lattice and R_c, W are biased"),
@@ -317,7 +317,7 @@ draw_ensemble(scene, snapshots, SEED, path=out / "05_ensemble.png",
 # open bands; it drops from 1 to 0 around H/R_s ~ 0.735 at large R_s and alpha = 0 (the paper's
 # Fig. 5), and at H/R_s = 0.85 on this lattice at alpha = 1 (docs/continuum.md). Below, the same
 # disorder and seed at two depths, H = R_s/2 and H = 0.95 R_s, with R_s at least 12 so that the
-# cupola is more than a site or two high. A closed zone is measured on the axis: omega(0, h) is
+# cupola spans a few sites. A closed zone is measured on the axis: omega(0, h) is
 # fitted by (1 - erf((h - h_top)/W_c))/2, its top h_top and width W_c.
 
 # %%
@@ -448,4 +448,5 @@ else:
         f"{m_at[answer_3]:.3f}"
         + (f"; at H = {answer_3 - 1}, m = {m_at[answer_3 - 1]:.3f}" if answer_3 > 1 else "")
         + "). The paper's large systems switch at H/R_s ~ 0.735; small ones are blurred by "
-          "their finite size, and 400 bands leave m an error of a few per cent.")
+          "their finite size, and 400 bands measure m only roughly: near the transition the "
+          "zone flips between open and closed for many bands at a time.")
