@@ -5,17 +5,21 @@ each file against the layout that ``shearzone conformance export`` writes: the
 format numbers, the fields of ``scene.json`` and ``expected.json`` and their
 types, ``strength.npy`` against the scene's lattice, ``strength.txt`` against
 ``strength.npy`` (value for value), and the expected band against the field
-(its cost re-summed along its sites). The first problem raises one
-:class:`CorpusError` naming the file, the case and what is wrong. Every read is
-bounded by what the case can hold, so a device or a huge file is refused, not
-read.
+(its cost re-summed along its sites), and then every case file against the
+SHA-256 that ``corpus.json`` lists for it (``files``), so an edit that leaves a
+file consistent (a scene's ``split_radius`` and ``r_max`` changed together) is
+found too. The first problem raises one :class:`CorpusError` naming the file,
+the case and what is wrong. Every read is bounded by what the case can hold, so
+a device or a huge file is refused, not read.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,10 +28,13 @@ import numpy as np
 from .band import path_cost
 from .scene import SCENE_FIELD_NAMES, Scene
 
-__all__ = ["FORMAT", "CorpusError", "Case", "Corpus", "read_corpus"]
+__all__ = ["FORMAT", "CASE_FILES", "CorpusError", "Case", "Corpus", "read_corpus",
+           "corpus_files", "sha256_file"]
 
-#: Version of the corpus files' layout.
-FORMAT = 1
+#: Version of the corpus files' layout (2: corpus.json lists each case file's SHA-256).
+FORMAT = 2
+#: The files of every case folder.
+CASE_FILES = ("scene.json", "strength.npy", "strength.txt", "expected.json")
 #: Relative agreement required between an expected cost and its sites re-summed on the field
 #: (the oracle sums forward, :func:`path_cost` pairwise; subnormal fields round coarsely).
 _RESUM_RTOL = 1e-9
@@ -192,10 +199,48 @@ def read_corpus(folder) -> Corpus:
         if name in seen:
             raise CorpusError(path, None, f"case {name!r} is listed twice")
         seen.add(name)
-    return Corpus(root, version, [read_case(root, name) for name in names])
+    files = _get(index, "files", dict, "an object of file names and their SHA-256", path, None)
+    for rel, digest in files.items():
+        if not (isinstance(digest, str) and _SHA256.fullmatch(digest)):
+            raise CorpusError(path, None, f"'files'[{_clip(rel)}] must be a SHA-256 in hex, "
+                                          f"got {_clip(digest)}")
+    return Corpus(root, version, [read_case(root, name, files) for name in names])
 
 
-def read_case(root, name: str) -> Case:
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def sha256_file(path: Path) -> str:
+    """The SHA-256 of a file's bytes, in hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def corpus_files(index: dict) -> list[str]:
+    """The files of a corpus, relative to its folder, as its ``corpus.json`` (``index``)
+    names them: ``corpus.json``, each listed case's :data:`CASE_FILES`, and the case files
+    its ``files`` lists. Names that are not case folder names are left out (what a corpus
+    export may replace, and only that)."""
+    cases = index.get("cases") if isinstance(index, dict) else None
+    files = index.get("files") if isinstance(index, dict) else None
+    names = list(cases) if isinstance(cases, list) else []
+    if isinstance(files, dict):
+        names += [k.split("/")[0] for k in files if isinstance(k, str) and k.count("/") == 1
+                  and k.split("/")[1] in CASE_FILES]
+    out = {"corpus.json"}
+    for name in names:
+        try:
+            _case_name(name, 0, "corpus.json")
+        except CorpusError:
+            continue
+        out |= {f"{name}/{f}" for f in CASE_FILES}
+    return sorted(out)
+
+
+def read_case(root, name: str, files: dict | None = None) -> Case:
     """The case ``name`` of the corpus in ``root``, every file checked.
 
     Parameters
@@ -204,6 +249,9 @@ def read_case(root, name: str) -> Case:
         The corpus folder.
     name : str
         The case's folder name, as listed in ``corpus.json``.
+    files : dict, optional
+        ``corpus.json``'s ``files``: each case file must be listed with the SHA-256 of its
+        bytes (checked after its contents). None: not checked.
 
     Returns
     -------
@@ -252,6 +300,20 @@ def read_case(root, name: str) -> Case:
         raise CorpusError(path, name, f"'cost' {text} is not the cost of 'sites' on "
                                       f"strength.npy ({resum!r}): the band and the field "
                                       "do not belong together")
+    if files is not None:
+        for f in CASE_FILES:
+            want = files.get(f"{name}/{f}")
+            if want is None:
+                raise CorpusError(folder / f, name, "is not listed in corpus.json's 'files'")
+            try:
+                got = sha256_file(folder / f)
+            except OSError as exc:
+                raise CorpusError(folder / f, name, f"cannot be read: {exc.strerror or exc}") \
+                    from None
+            if got != want:
+                raise CorpusError(folder / f, name, f"its SHA-256 is {got[:16]}..., not the "
+                                                    f"{want[:16]}... corpus.json lists: the file "
+                                                    "was changed after the export")
     return Case(name, folder, scene, cost, sites, tied, version)
 
 

@@ -10,7 +10,8 @@
   ``cost_hex`` (``float.hex``), ``sites`` (the canonical band, source first),
   ``tied_ends``, ``kind`` and ``end``.
 
-``corpus.json`` lists the cases with the format number and the package version.
+``corpus.json`` lists the cases with the format number and the package version, and
+(``files``) the SHA-256 of every case file, which ``check`` verifies.
 
 ``shearzone conformance check DIR --command "CMD"`` runs ``CMD CASE_DIR`` for each
 case (the case folder is appended as the last argument) and reads the band
@@ -36,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._conformance_corpus import FORMAT, Case, CorpusError, read_corpus
+from ._conformance_corpus import (CASE_FILES, FORMAT, Case, CorpusError, read_corpus,
+                                 sha256_file)
 from ._conformance_engine import read_band_output, run_engine
 from ._version import __version__
 from .engines import minimal_band
@@ -111,7 +113,7 @@ def export_corpus(folder, quick: bool = False, progress=None) -> int:
     """Write the corpus into ``folder`` (created); returns the number of cases."""
     root = Path(folder)
     root.mkdir(parents=True, exist_ok=True)
-    index = []
+    index, files = [], {}
     cases = list(corpus_cases(quick=quick))
     bar = _progress_bar(len(cases), progress)
     for name, scene, u in cases:
@@ -127,12 +129,13 @@ def export_corpus(folder, quick: bool = False, progress=None) -> int:
                     "kind": band.kind, "end": list(band.end)}
         (d / "expected.json").write_text(json.dumps(expected))
         index.append(name)
+        files.update({f"{name}/{f}": sha256_file(d / f) for f in CASE_FILES})
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
     (root / "corpus.json").write_text(json.dumps(
-        {"format": FORMAT, "version": __version__, "cases": index}, indent=1))
+        {"format": FORMAT, "version": __version__, "cases": index, "files": files}, indent=1))
     return len(index)
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import secrets
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -46,7 +47,8 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     Parameters
     ----------
     path : str or path-like
-        The file to (re)write; its folder must exist.
+        The file to (re)write; its folder must exist. A symbolic link is written
+        through: its target (resolved) is replaced, and the link stays a link.
     mode : {"wb", "w"}
 
     Yields
@@ -56,19 +58,30 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     Notes
     -----
     The temporary file is flushed and fsync'ed before ``os.replace``, so after
-    a crash the path holds either the old or the new content, never a mix. If
-    the block raises, the temporary file is removed and ``path`` is untouched.
+    a crash the path holds either the old or the new content, never a mix. It
+    has a short name of its own (``.tmp-`` and random letters, created
+    exclusively, so no other file is ever written over), whatever the length of
+    ``path``'s name. If the block raises, the temporary file is removed and
+    ``path`` is untouched.
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    while True:
+        tmp = path.with_name(f".tmp-{secrets.token_hex(6)}")
+        try:   # 0o666 less the umask, as open() would give the file
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:   # pragma: no cover - 48 random bits
+            continue
     try:
-        with open(tmp, mode) as fh:
+        with open(fd, mode) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     finally:
-        if tmp.exists():
+        if os.path.lexists(tmp):
             tmp.unlink()
 
 

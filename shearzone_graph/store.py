@@ -12,9 +12,17 @@ engine, package version): a sweep asks :meth:`ResultStore.has` and skips what
 is stored. A new package version recomputes, by design.
 
 The file identifies itself with ``PRAGMA application_id`` and a ``schema``
-table holding the schema version. A file written by another program, or by a
-newer version of this schema, is refused with a :class:`StoreError` and never
-written to: it is inspected through a read-only connection first.
+table holding the schema version. An existing file is inspected through a
+read-only connection when it is opened (:mod:`shearzone_graph._store_check`):
+one written by another program, by a newer version of this schema, one whose
+version record is not a number, one missing a table or a column, or one SQLite's
+``PRAGMA quick_check`` finds damaged is refused with a :class:`StoreError` and
+never written to. A query that meets damage later raises a :class:`StoreError`
+too. A new store that cannot be created (a full disk) is removed again.
+
+``height_ratio`` in the table is the run's own ``H / R_s``: two grid ratios that
+round to the same ``H`` are one run, stored once, and the ratio the grid asked
+for stays in the run's configuration (``config_json``, under ``values``).
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._version import __version__
+from ._store_check import StoreError, _clip, _Reading, inspect_store
 from .analysis import SUMMARY_FIELDS
 from .persist import canonical_json, json_value
 from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
@@ -48,7 +57,6 @@ __all__ = ["ResultStore", "StoreError", "combine_rows", "REPLICA_GROUP", "run_ke
 
 SCHEMA_VERSION = 1
 APPLICATION_ID = 0x535A4731  # "SZG1"
-_SQLITE_MAGIC = b"SQLite format 3\x00"
 
 def _scene_columns() -> tuple:
     """The scene's fields (from its field table), ``height_ratio`` beside ``fill_height``,
@@ -88,10 +96,6 @@ CREATE TABLE arrays (
     PRIMARY KEY (key, name)
 );
 """
-
-
-class StoreError(ValueError):
-    """The store file cannot be used; the message says why. The file is left untouched."""
 
 
 def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None,
@@ -152,6 +156,14 @@ def _sql_value(v):
     if isinstance(v, (bool, np.bool_)):
         return int(v)
     return v
+
+
+#: The columns each table of this schema version has (what an opened store is checked for).
+_TABLE_COLUMNS = {
+    "schema": ("name", "version", "written_by"),
+    "runs": ("key", *SCALAR_COLUMNS, "scene_json", "config_json", "result_json"),
+    "arrays": ("key", "name", "npy"),
+}
 
 
 class ResultStore:
@@ -219,58 +231,56 @@ class ResultStore:
             self.conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
         except sqlite3.Error as exc:
             raise StoreError(f"store {str(self.path)!r} cannot be opened: {exc}") from None
-        self.conn.execute("PRAGMA foreign_keys = ON")
-        # Rollback journal (the default) rather than WAL: WAL needs shared
-        # memory, which network file systems on clusters do not provide.
-        self.conn.execute("PRAGMA synchronous = FULL")
-        if not exists:
-            self._initialise()
+        try:
+            self.conn.execute("PRAGMA foreign_keys = ON")
+            # Rollback journal (the default) rather than WAL: WAL needs shared
+            # memory, which network file systems on clusters do not provide.
+            self.conn.execute("PRAGMA synchronous = FULL")
+            if not exists:
+                self._initialise()
+        except (sqlite3.Error, OSError) as exc:
+            self.conn.close()
+            what = "created" if not exists else "opened"
+            if mode is None:   # a file this call made: it goes, with its journal
+                for q in (self.path, self.path.with_name(self.path.name + "-journal")):
+                    try:
+                        q.unlink()
+                    except OSError:
+                        pass
+            raise StoreError(f"store {str(self.path)!r} cannot be {what}: "
+                             f"{getattr(exc, 'strerror', None) or exc}"
+                             + ("; nothing is left behind" if mode is None else "")) from None
+
+    @staticmethod
+    def exists(path) -> bool:
+        """Whether ``path`` holds something a store would be opened from (not nothing, not an
+        empty file, which a new store is written into).
+
+        Raises
+        ------
+        StoreError
+            The path cannot be looked at (a name too long, a folder without permission).
+        """
+        p = Path(path)
+        try:
+            st = p.stat()
+        except (FileNotFoundError, NotADirectoryError):
+            return False
+        except OSError as exc:
+            raise StoreError(f"store {str(p)!r} cannot be read: {exc.strerror or exc}") \
+                from None
+        return not (stat.S_ISREG(st.st_mode) and st.st_size == 0)
 
     # --- identification -------------------------------------------------------------
     def _inspect(self) -> None:
-        """Check an existing file through a read-only connection; raise if it is not ours."""
-        where = f"store {str(self.path)!r}"
-        try:
-            with open(self.path, "rb") as fh:
-                head = fh.read(len(_SQLITE_MAGIC))
-        except OSError as exc:
-            raise StoreError(f"{where} cannot be read: {exc.strerror or exc}") from None
-        if head != _SQLITE_MAGIC:
-            raise StoreError(f"{where} is not an SQLite database (written by another "
-                             "program?); left untouched")
-        try:
-            ro = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
-                                 timeout=self._timeout)
-        except sqlite3.Error as exc:
-            raise StoreError(f"{where} cannot be opened: {exc}") from None
-        try:
-            app = ro.execute("PRAGMA application_id").fetchone()[0]
-            tables = {r[0] for r in ro.execute(
-                "SELECT name FROM sqlite_master WHERE type = 'table'")}
-            if app != APPLICATION_ID:
-                if not tables:
-                    return  # an empty SQLite file: ours to initialise
-                raise StoreError(f"{where} is an SQLite database written by another program "
-                                 f"(application_id {app}, tables {', '.join(sorted(tables))}); "
-                                 "left untouched")
-            if "schema" not in tables:
-                raise StoreError(f"{where} has no schema table; left untouched")
-            row = ro.execute("SELECT version FROM schema WHERE name = 'shearzone-graph'"
-                             ).fetchone()
-        except sqlite3.DatabaseError as exc:
-            raise StoreError(f"{where} is not a readable SQLite database ({exc}); "
-                             "left untouched") from None
-        finally:
-            ro.close()
-        if row is None:
-            raise StoreError(f"{where} has no shearzone-graph schema record; left untouched")
-        if row[0] > SCHEMA_VERSION:
-            raise StoreError(f"{where} has schema version {row[0]}, newer than this "
-                             f"shearzone-graph understands ({SCHEMA_VERSION}); upgrade "
-                             "shearzone-graph to read it; left untouched")
-        if row[0] < SCHEMA_VERSION:  # pragma: no cover - no older schema exists yet
-            raise StoreError(f"{where} has schema version {row[0]}; no migration to "
-                             f"{SCHEMA_VERSION} is known")
+        """Check an existing file through a read-only connection; raise if it is not ours
+        (:func:`~shearzone_graph._store_check.inspect_store`)."""
+        inspect_store(self.path, self._timeout, APPLICATION_ID, SCHEMA_VERSION, _TABLE_COLUMNS)
+
+    def _reading(self, what: str = "read"):
+        """Around a query: SQLite's errors on a file damaged since it was opened, as a
+        :class:`StoreError` naming the file."""
+        return _Reading(self.path, what)
 
     def _initialise(self) -> None:
         c = self.conn
@@ -304,7 +314,8 @@ class ResultStore:
 
     # --- queries -------------------------------------------------------------------
     def __len__(self) -> int:
-        return self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+        with self._reading():
+            return self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
 
     def __contains__(self, key: str) -> bool:
         return self.has(key)
@@ -322,8 +333,9 @@ class ResultStore:
         bool
             True if the store holds it.
         """
-        return self.conn.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone() \
-            is not None
+        with self._reading():
+            return self.conn.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone() \
+                is not None
 
     def keys(self) -> set[str]:
         """The keys of every stored run.
@@ -333,7 +345,8 @@ class ResultStore:
         set of str
             One key per stored run.
         """
-        return {r[0] for r in self.conn.execute("SELECT key FROM runs")}
+        with self._reading():
+            return {r[0] for r in self.conn.execute("SELECT key FROM runs")}
 
     def integrity_check(self) -> str:
         """Run SQLite's ``PRAGMA integrity_check`` on the file.
@@ -361,7 +374,8 @@ class ResultStore:
         wall_seconds : float
             Compute time of the run.
         values : dict, optional
-            The grid values (``height_ratio`` is taken from it when present).
+            The grid values; kept for callers, the configuration holds them
+            (``height_ratio`` in the table is always the run's own H/R_s).
 
         Returns
         -------
@@ -371,10 +385,10 @@ class ResultStore:
         sc = result.scene
         summ = result.summary()
         sd = sc.to_dict()
-        values = values or {}
-        ratio = values.get("height_ratio", sc.fill_height / sc.split_radius)
         row = dict(sd)
-        row["height_ratio"] = ratio
+        # the run's own H/R_s, not a grid's asked ratio: two ratios rounding to one H are one
+        # run, and the asked value stays in the configuration (config_json, "values")
+        row["height_ratio"] = sc.fill_height / sc.split_radius
         row.update({"bands_requested": config.get("bands", result.bands), "engine": result.engine,
                     "seed": _seed_column(result.seed["entropy"]),
                     "spawn_key": canonical_json(list(result.seed["spawn_key"])),
@@ -394,6 +408,9 @@ class ResultStore:
         except sqlite3.OperationalError as exc:
             raise StoreError(f"store {str(self.path)!r}: cannot start a write ({exc}); another "
                              "program may hold it locked") from None
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"store {str(self.path)!r}: run not written ({exc}; the file is "
+                             "damaged?)") from None
         try:
             if c.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone():
                 c.execute("ROLLBACK")
@@ -406,8 +423,11 @@ class ResultStore:
             # SQLite may already have rolled back (SQLITE_FULL does): only roll back
             # an open transaction, so the original error is the one reported.
             if c.in_transaction:
-                c.execute("ROLLBACK")
-            if isinstance(exc, sqlite3.OperationalError):
+                try:
+                    c.execute("ROLLBACK")
+                except sqlite3.Error:   # the original error is the one to report
+                    pass
+            if isinstance(exc, sqlite3.DatabaseError):
                 raise StoreError(f"store {str(self.path)!r}: run not written ({exc}); the "
                                  "store holds only complete runs") from None
             raise
@@ -433,17 +453,23 @@ class ResultStore:
         KeyError
             If no run has this key.
         """
-        cur = self.conn.execute(f"SELECT {', '.join(SCALAR_COLUMNS)}, config_json, result_json "
-                                "FROM runs WHERE key = ?", (key,))
-        row = cur.fetchone()
-        if row is None:
-            raise KeyError(key)
+        with self._reading():
+            cur = self.conn.execute(f"SELECT {', '.join(SCALAR_COLUMNS)}, config_json, "
+                                    "result_json FROM runs WHERE key = ?", (key,))
+            row = cur.fetchone()
+            if row is None:
+                raise KeyError(key)
+            blobs = self.conn.execute("SELECT name, npy FROM arrays WHERE key = ? ORDER BY name",
+                                      (key,)).fetchall()
         out = dict(zip(SCALAR_COLUMNS, row[:len(SCALAR_COLUMNS)]))
         out["key"] = key
-        out["config"] = json.loads(row[-2])
-        out["result"] = json.loads(row[-1])
-        out["arrays"] = {n: _from_npy(b) for n, b in self.conn.execute(
-            "SELECT name, npy FROM arrays WHERE key = ? ORDER BY name", (key,))}
+        try:
+            out["config"] = json.loads(row[-2])
+            out["result"] = json.loads(row[-1])
+            out["arrays"] = {n: _from_npy(b) for n, b in blobs}
+        except (TypeError, ValueError, OSError, EOFError) as exc:
+            raise StoreError(f"store {str(self.path)!r}: run {key[:12]}... cannot be read: "
+                             f"{_clip(str(exc))} (the file is damaged or was edited)") from None
         return out
 
     def replica_table(self) -> pd.DataFrame:
@@ -467,9 +493,11 @@ class ResultStore:
         import pandas as pd
 
         order = ", ".join(SCENE_FIELD_NAMES + ("bands_requested", "engine", "replica", "key"))
-        cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs "
-                                f"ORDER BY {order}")
-        df = pd.DataFrame(cur.fetchall(), columns=["key", *SCALAR_COLUMNS])
+        with self._reading():
+            cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs "
+                                    f"ORDER BY {order}")
+            rows = cur.fetchall()
+        df = pd.DataFrame(rows, columns=["key", *SCALAR_COLUMNS])
         # Types a CSV reader would infer: missing numbers are NaN (an integer
         # column with gaps becomes float), flags are booleans.
         for col, kind in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from .kit import InputError, float_between, int_at_least, show_progress, writable_file
+from .kit import (InputError, csv_table_with, float_between, int_at_least, show_progress,
+                  writable_file)
 from .outputs import atomic_write
 
 __all__ = ["CONTINUUM_MAX_HEIGHTS", "add_continuum", "cmd_continuum", "continuum_task"]
@@ -38,7 +39,9 @@ def cmd_continuum(args) -> int:
     if args.min == args.max and args.num > 1:
         raise InputError(f"--min = --max = {args.min:g} is an empty range for --num "
                          f"{args.num}; give --num 1 or a wider range")
-    out = writable_file(args.out, "--out", suffixes=(".csv",), replaces=("text",))
+    out = writable_file(args.out, "--out", suffixes=(".csv",), replaces=("text",),
+                        ours=("a table written by shearzone continuum",
+                              csv_table_with(*_CONTINUUM_COLUMNS)))
     heights = [float(h) for h in np.linspace(args.min, args.max, args.num)]
     bar = None
     if show_progress(args):

@@ -6,22 +6,39 @@ import io
 import sys
 from pathlib import Path
 
-from .kit import InputError, writable_file
+from .kit import InputError, csv_table_with, distinct_paths, readable_file, writable_file
 from .outputs import atomic_write
 
 __all__ = ["EXPORT_FORMATS", "add_export", "cmd_export"]
 
 #: The ``--out`` suffixes and the format each means.
 EXPORT_FORMATS = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+#: The columns every export has (one row a run, or a scene with --replicas): what makes an
+#: existing table one that ``--out`` may write over.
+_EXPORT_COLUMNS = ("split_radius", "fill_height", "disorder", "R_c", "R_c_err")
+
+
+def _parquet_is_ours(p: Path) -> bool:
+    try:
+        import pyarrow.parquet as pq
+
+        names = set(pq.read_schema(p).names)
+    except Exception:   # not readable as Parquet (or no pyarrow): not ours to replace
+        return False
+    return set(_EXPORT_COLUMNS) <= names
+
+
+_CSV_OURS = ("a table written by shearzone export (with the columns "
+             f"{', '.join(_EXPORT_COLUMNS)})", csv_table_with(*_EXPORT_COLUMNS))
+_PARQUET_OURS = ("a table written by shearzone export", _parquet_is_ours)
 
 
 def cmd_export(args) -> int:
     """``shearzone export STORE``: the table on stdout or into ``--out``."""
     from ..store import ResultStore
 
-    store_path = Path(args.store)
-    if not store_path.exists():
-        raise InputError(f"store: {str(store_path)!r} does not exist")
+    store_path = readable_file(args.store, "STORE", "store")
+    distinct_paths(reads={"the store being exported": store_path}, writes={"--out": args.out})
     fmt = args.format
     out = None
     if args.out:
@@ -33,7 +50,7 @@ def cmd_export(args) -> int:
             fmt = EXPORT_FORMATS[suffix]
         out = writable_file(args.out, "--out",
                             replaces=("parquet",) if fmt == "parquet" else ("text",),
-                            others={"the store being exported": store_path})
+                            ours=_PARQUET_OURS if fmt == "parquet" else _CSV_OURS)
     fmt = fmt or "csv"
     if fmt == "parquet":
         if out is None:

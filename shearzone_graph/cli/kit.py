@@ -15,6 +15,7 @@ import logging
 import math
 import os
 import signal
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -25,7 +26,9 @@ from ._exit import READY_ENV
 from .._signals import interrupt_behind
 
 __all__ = ["InputError", "Parser", "tool_prog", "guarded", "int_at_least", "float_between",
-           "writable_folder", "writable_file", "file_kind", "FILE_KINDS", "PROG_ENV",
+           "writable_folder", "writable_file", "readable_file", "distinct_paths", "same_file",
+           "check_names", "json_document_with", "csv_table_with", "file_kind", "FILE_KINDS",
+           "PROG_ENV",
            "READY_ENV", "user_errors", "setup_logging", "show_progress"]
 
 #: Environment variable giving a tool run by ``shearzone validate``/``bench`` its program name.
@@ -130,7 +133,8 @@ def writable_folder(path, flag: str, create: bool = True) -> Path:
         The path is a file, cannot be created, or is not writable.
     """
     p = Path(path)
-    if p.exists() and not p.is_dir():
+    check_names(p, flag)
+    if _stat(p, flag) is not None and not p.is_dir():
         raise InputError(f"{flag}: {str(p)!r} exists and is not a folder")
     if not p.exists():
         if not create:
@@ -174,26 +178,186 @@ def file_kind(path) -> str:
         text = head[:exc.start].decode("utf-8")
     if "\x00" in text:
         return "binary"
-    return "json" if text.lstrip().startswith(("{", "[")) else "text"
+    if not text.lstrip().startswith(("{", "[")):
+        return "text"
+    if len(head) < 4096:   # the whole file: a TOML table header `[scene]` is not JSON
+        import json
+
+        try:
+            json.loads(text)
+        except ValueError:
+            return "text"
+    return "json"
 
 
-def _same_path(a: Path, b: Path) -> bool:
+def _name_max(p: Path) -> int:
+    """The longest file name (bytes) the file system under ``p`` allows (255 if unknown)."""
+    q = Path(os.path.abspath(p))
+    for d in (q, *q.parents):
+        try:
+            return int(os.pathconf(d, "PC_NAME_MAX"))
+        except (OSError, ValueError):
+            continue
+    return 255   # pragma: no cover - even / has no answer
+
+
+def check_names(path, flag: str) -> None:
+    """Refuse a path with a name longer than its file system allows, before anything is done.
+
+    Raises
+    ------
+    InputError
+        Naming ``flag``, the name's length and the limit.
+    """
+    p = Path(path)
+    limit = _name_max(p.parent if str(p.parent) else Path("."))
+    for part in p.parts:
+        n = len(os.fsencode(part))
+        if n > limit:
+            shown = part if len(part) <= 40 else f"{part[:20]}...{part[-10:]}"
+            raise InputError(f"{flag}: the name {shown!r} in {_short(p)!r} is {n} bytes long, "
+                             f"more than the {limit} this file system allows; give a shorter "
+                             "path")
+
+
+def _short(p) -> str:
+    text = str(p)
+    return text if len(text) <= 120 else f"{text[:60]}...{text[-40:]}"
+
+
+def _stat(p: Path, flag: str, follow: bool = True):
+    """``os.stat`` (``os.lstat`` unless ``follow``) of ``p``, None if it does not exist."""
+    try:
+        return p.stat() if follow else p.lstat()
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        raise InputError(f"{flag}: cannot read {_short(p)!r}: {exc.strerror or exc}") from None
+
+
+def readable_file(path, flag: str, what: str = "file") -> Path:
+    """Make sure ``path`` is an existing regular file this process may read, or raise.
+
+    Parameters
+    ----------
+    path : str or Path
+    flag : str
+        The argument the path came from, named in the error.
+    what : str
+        What the file should be, for the message (``"store"``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        Missing, a folder, a device, or unreadable: one line, and nothing is written.
+    """
+    p = Path(path)
+    check_names(p, flag)
+    st = _stat(p, flag)
+    if st is None:
+        raise InputError(f"{flag}: {what} {_short(p)!r} does not exist")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise InputError(f"{flag}: {what} {_short(p)!r} is {kind}")
+    if not os.access(p, os.R_OK):
+        raise InputError(f"{flag}: cannot read {what} {_short(p)!r}: permission denied")
+    return p
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name one file: the same inode when both exist (hard
+    links, symbolic links), else the same absolute path with every link resolved."""
+    a, b = Path(a), Path(b)
     try:
         if a.exists() and b.exists():
             return os.path.samefile(a, b)
     except OSError:
         pass
-    return os.path.abspath(a) == os.path.abspath(b)
+    return os.path.realpath(os.path.abspath(a)) == os.path.realpath(os.path.abspath(b))
+
+
+def distinct_paths(reads: dict | None = None, writes: dict | None = None,
+                   updates: dict | None = None) -> None:
+    """The one check of a command's paths: no output is a file the command reads, nor another
+    output. Every command calls it once, with all its paths, before anything is done.
+
+    Parameters
+    ----------
+    reads : dict, optional
+        ``{description: path}`` of the files the command only reads (``"the --config"``).
+    writes : dict, optional
+        ``{description: path}`` of the files it writes (``"--json"``); the first named of a
+        colliding pair is the one the message starts with, so flags go first.
+    updates : dict, optional
+        ``{description: path}`` of files it reads and writes on purpose (a checkpoint, a
+        store): each may be itself, but no other input or output.
+
+    ``None`` paths are left out. Paths are compared by :func:`same_file`.
+
+    Raises
+    ------
+    InputError
+        ``DESCRIPTION: 'PATH' is also OTHER; give another path``.
+    """
+    reads = {k: v for k, v in (reads or {}).items() if v is not None}
+    outs = [(k, v) for d in (writes, updates) for k, v in (d or {}).items() if v is not None]
+    # a message starts with the flag of a pair where it can (``--json``, not ``the run's
+    # result.json (--out)``): flags first
+    outs.sort(key=lambda kv: not str(kv[0]).startswith("-"))
+    for i, (what, p) in enumerate(outs):
+        for other, q in [*outs[i + 1:], *reads.items()]:
+            if same_file(p, q):
+                raise InputError(f"{what}: {_short(p)!r} is also {other}; give another path")
+
+
+def json_document_with(*keys: str, limit: int = 64 << 20) -> Callable[[Path], bool]:
+    """A predicate for :func:`writable_file`'s ``ours``: the file is one strict JSON object
+    (at most ``limit`` bytes) holding every one of ``keys``."""
+    import json
+
+    def ours(p: Path) -> bool:
+        try:
+            if p.stat().st_size > limit:
+                return False
+            d = json.loads(p.read_bytes().decode("utf-8"))
+        except (OSError, ValueError):
+            return False
+        return isinstance(d, dict) and all(k in d for k in keys)
+
+    return ours
+
+
+def csv_table_with(*columns: str) -> Callable[[Path], bool]:
+    """A predicate for :func:`writable_file`'s ``ours``: a UTF-8 CSV table whose header
+    names every one of ``columns``."""
+    import csv
+
+    def ours(p: Path) -> bool:
+        try:
+            with open(p, encoding="utf-8", newline="") as fh:
+                header = next(csv.reader([fh.readline(1 << 20)]), [])
+        except (OSError, ValueError, csv.Error):
+            return False
+        return set(columns) <= set(header)
+
+    return ours
 
 
 def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
                   replaces: Sequence[str] | None = None,
-                  others: dict | None = None) -> Path:
+                  others: dict | None = None, ours: tuple | None = None) -> Path:
     """Make sure a file can be written at ``path`` (its folder is created if missing).
 
     Parameters
     ----------
     path : str or Path
+        A file name: a path ending in ``/`` names a folder and is refused. A symbolic
+        link is written through (its target is replaced, the link stays); a link to
+        nothing is refused.
     flag : str
         The option the path came from, named in the error.
     suffixes : sequence of str, optional
@@ -204,7 +368,12 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
         ``None``: any regular file.
     others : dict, optional
         ``{description: path}`` of the command's other inputs and outputs; ``path`` may be
-        none of them (``--json`` pointed at the run's own ``result.json``).
+        none of them (:func:`distinct_paths` checks every path of a command at once).
+    ours : (str, callable), optional
+        ``(description, predicate)``: an existing, non-empty file is written over only if
+        ``predicate(path)`` holds (a file this command wrote before, e.g.
+        :func:`json_document_with`); any other is refused, named as not ``description``,
+        and left as it is.
 
     Returns
     -------
@@ -214,29 +383,42 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
     ------
     InputError
     """
+    text = os.fspath(path)
     p = Path(path)
+    if text.endswith(("/", os.sep)):
+        raise InputError(f"{flag}: {_short(text)!r} ends with '/', so it names a folder; "
+                         "give a file name")
+    check_names(p, flag)
     if suffixes is not None and p.suffix.lower() not in suffixes:
         raise InputError(f"{flag}: cannot write {p.suffix or 'a file without a suffix'!s} "
-                         f"({str(p)!r}); use {' or '.join(suffixes)}")
-    if p.exists() and p.is_dir():
-        raise InputError(f"{flag}: {str(p)!r} is a folder, not a file")
-    if p.exists() and not p.is_file():
+                         f"({_short(p)!r}); use {' or '.join(suffixes)}")
+    lst = _stat(p, flag, follow=False)
+    st = _stat(p, flag) if lst is not None else None
+    if lst is not None and st is None:
+        raise InputError(f"{flag}: {_short(p)!r} is a symbolic link to nothing "
+                         f"({os.readlink(p)!r}); give a file name")
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise InputError(f"{flag}: {_short(p)!r} is a folder, not a file")
+    if st is not None and not stat.S_ISREG(st.st_mode):
         # a device or a fifo: the atomic rename would replace the node itself (/dev/null)
-        raise InputError(f"{flag}: {str(p)!r} is not a regular file (a device or a pipe); "
+        raise InputError(f"{flag}: {_short(p)!r} is not a regular file (a device or a pipe); "
                          "give a file name")
-    for what, q in (others or {}).items():
-        if q is not None and _same_path(p, Path(q)):
-            raise InputError(f"{flag}: {str(p)!r} is also {what}; give another path")
-    if replaces is not None and p.is_file():
+    distinct_paths(writes={flag: p, **(others or {})})
+    if st is not None and (replaces is not None or ours is not None):
         try:
             kind = file_kind(p)
         except OSError as exc:
-            raise InputError(f"{flag}: cannot read {str(p)!r}: {exc.strerror or exc}") from None
-        if kind != "empty" and kind not in replaces:
+            raise InputError(f"{flag}: cannot read {_short(p)!r}: {exc.strerror or exc}") \
+                from None
+        if kind != "empty" and replaces is not None and kind not in replaces:
             want = " or ".join(FILE_KINDS[k].split(" (")[0] for k in replaces)
-            raise InputError(f"{flag}: {str(p)!r} exists and is {FILE_KINDS[kind]}, not "
+            raise InputError(f"{flag}: {_short(p)!r} exists and is {FILE_KINDS[kind]}, not "
                              f"{want}; it is left as it is: give another path")
-    writable_folder(p.parent if str(p.parent) else Path("."), flag)
+        if kind != "empty" and ours is not None and not ours[1](p):
+            raise InputError(f"{flag}: {_short(p)!r} exists and is {FILE_KINDS[kind]}, not "
+                             f"{ours[0]}; it is left as it is: give another path")
+    target = Path(os.path.realpath(p)) if lst is not None and stat.S_ISLNK(lst.st_mode) else p
+    writable_folder(target.parent if str(target.parent) else Path("."), flag)
     return p
 
 

@@ -7,20 +7,34 @@ beside the scene, in lattice units.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
+import re
 from pathlib import Path
 
+from .kit import json_document_with
+
 __all__ = ["RUN_FILES", "run_outputs", "write_run_outputs", "numbers", "format_summary",
-           "format_replicas", "csv_text", "num", "pm", "atomic_write", "json_text"]
+           "format_replicas", "csv_text", "num", "pm", "atomic_write", "json_text", "JSON_OURS",
+           "stale_outputs", "remove_stale"]
+
+#: What ``--json`` may write over: a JSON document of ours (the numbers beside the scene).
+JSON_OURS = ("a JSON document written by shearzone run (an object with 'scene' and "
+             "'version')", json_document_with("scene", "version"))
 
 
-def atomic_write(path: Path, data) -> None:
-    """Write ``data`` (str or bytes) to ``path`` atomically (:mod:`shearzone_graph.persist`)."""
+def atomic_write(path: Path, data, manifest: dict | None = None, root: Path | None = None
+                 ) -> None:
+    """Write ``data`` (str or bytes) to ``path`` atomically (:mod:`shearzone_graph.persist`);
+    with ``manifest``, record its SHA-256 there under its path relative to ``root``."""
     from ..persist import atomic_write as write
 
-    write(path, data)
+    raw = data.encode() if isinstance(data, str) else data
+    write(path, raw)
+    if manifest is not None:
+        manifest[Path(path).relative_to(root).as_posix()] = hashlib.sha256(raw).hexdigest()
 
 
 def json_text(doc) -> str:
@@ -110,50 +124,110 @@ def run_outputs(out: Path, replicas: int) -> dict:
 
 
 def write_run_outputs(out: Path, res, cfg, wall: float, figure: bool,
-                      replica=None) -> list[Path]:
-    """result.json, the CSV tables and figure.png, each written atomically (``replica``:
-    ``(i, n)`` for replica ``i`` of ``n``, named in the figure's title)."""
+                      replica=None, manifest: dict | None = None,
+                      root: Path | None = None) -> list[Path]:
+    """The CSV tables, figure.png and result.json, each written atomically (``replica``:
+    ``(i, n)`` for replica ``i`` of ``n``, named in the figure's title).
+
+    result.json comes last and lists the others with their SHA-256 (``files``): what a
+    later run into the same folder may remove as its own (:func:`remove_stale`).
+    ``manifest``: also record every file written there, relative to ``root``.
+    """
     import numpy as np
 
-    written = []
-    doc = {"config": cfg.to_dict(), "wall_seconds": wall}
-    doc.update(res.to_dict())
-    p = out / "result.json"
-    atomic_write(p, json_text(doc))
-    written.append(p)
+    written, own = [], {}
+
+    def put(p: Path, data) -> None:
+        atomic_write(p, data, own, out)
+        written.append(p)
+
     if res.omega is not None:
         occ = res.occurrence if res.occurrence is not None else np.full(res.omega.shape, np.nan)
         n_r, n_h = res.omega.shape
         rows = [(r, num(res.omega[r, -1]), num(occ[r, -1])) for r in range(n_r)]
-        p = out / "surface_profile.csv"
-        atomic_write(p, csv_text(("r", "omega", "occurrence"), rows))
-        written.append(p)
+        put(out / "surface_profile.csv", csv_text(("r", "omega", "occurrence"), rows))
         rows = [(h, num(res.omega[0, h]), num(occ[0, h])) for h in range(n_h)]
-        p = out / "axis_profile.csv"
-        atomic_write(p, csv_text(("h", "omega", "occurrence"), rows))
-        written.append(p)
+        put(out / "axis_profile.csv", csv_text(("h", "omega", "occurrence"), rows))
         rows = [(r, h, num(res.omega[r, h]), num(occ[r, h]))
                 for r in range(n_r) for h in range(n_h)]
-        p = out / "field.csv"
-        atomic_write(p, csv_text(("r", "h", "omega", "occurrence"), rows))
-        written.append(p)
+        put(out / "field.csv", csv_text(("r", "h", "omega", "occurrence"), rows))
     if res.costs is not None and res.ends_r is not None:
         rows = [(i, num(res.costs[i]), int(res.ends_r[i]), int(res.ends_h[i]),
                  int(res.ends_r[i] > 0), num(res.mean_xi[i]), int(i >= res.burn_in))
                 for i in range(len(res.costs))]
-        p = out / "bands.csv"
-        atomic_write(p, csv_text(("band", "cost", "end_r", "end_h", "open", "mean_xi",
-                                    "retained"), rows))
-        written.append(p)
+        put(out / "bands.csv", csv_text(("band", "cost", "end_r", "end_h", "open", "mean_xi",
+                                         "retained"), rows))
     if figure:
         from ..plotting import run_figure
 
         buf = io.BytesIO()
         run_figure(res, replica=replica).savefig(buf, dpi=120, format="png")
-        p = out / "figure.png"
-        atomic_write(p, buf.getvalue())
-        written.append(p)
+        put(out / "figure.png", buf.getvalue())
+    doc = {"config": cfg.to_dict(), "wall_seconds": wall}
+    doc.update(res.to_dict())
+    doc["files"] = dict(own)
+    put(out / "result.json", json_text(doc))
+    written.insert(0, written.pop())
+    if manifest is not None:
+        manifest.update({(out / k).relative_to(root).as_posix(): v for k, v in own.items()})
     return written
+
+
+#: The names a run's manifest may list: its files, at the top or in ``replica_i``.
+_OWN_NAME = re.compile(r"(replica_(0|[1-9][0-9]{0,8})/)?(" +
+                       "|".join(map(re.escape, RUN_FILES)) + ")")
+
+
+def stale_outputs(out: Path) -> dict:
+    """The manifest of the run that last wrote ``out`` (read before this one writes):
+    ``{relative path: SHA-256}`` from its result.json's ``files``, only entries that name a
+    run's own files; ``{}`` if there is none (no result.json of ours, or an older one)."""
+    p = out / "result.json"
+    try:
+        if not p.is_file() or p.is_symlink() or p.stat().st_size > 1 << 30:
+            return {}
+        doc = json.loads(p.read_bytes().decode("utf-8"))
+    except (OSError, ValueError):
+        return {}
+    files = doc.get("files") if isinstance(doc, dict) and "config" in doc else None
+    if not isinstance(files, dict):
+        return {}
+    return {k: v for k, v in files.items() if isinstance(k, str) and isinstance(v, str)
+            and _OWN_NAME.fullmatch(k) and k != "result.json"}
+
+
+def remove_stale(out: Path, before: dict, written: list) -> list[str]:
+    """Remove what the previous run into ``out`` wrote and this one did not write again.
+
+    Only files listed in that run's manifest (``before``, :func:`stale_outputs`) that still
+    hold the bytes it wrote are removed, then the ``replica_i`` folders this leaves empty;
+    a file changed since (or replaced by a link, a folder) is left. Returns those left.
+    """
+    now = {Path(p).relative_to(out).as_posix() for p in written}
+    left = []
+    for rel, digest in sorted(before.items()):
+        if rel in now:
+            continue
+        p = out / rel
+        try:
+            if p.is_symlink() or not p.is_file():
+                if p.exists() or p.is_symlink():
+                    left.append(rel)
+                continue
+            if hashlib.sha256(p.read_bytes()).hexdigest() != digest:
+                left.append(rel)
+                continue
+            p.unlink()
+        except OSError:
+            left.append(rel)
+    for sub in sorted({rel.split("/")[0] for rel in before if "/" in rel}):
+        d = out / sub
+        try:
+            if d.is_dir() and not d.is_symlink() and not any(d.iterdir()):
+                d.rmdir()
+        except OSError:
+            pass
+    return left
 
 
 def format_replicas(scene, comb: dict, results, wall: float) -> str:

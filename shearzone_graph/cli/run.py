@@ -13,9 +13,10 @@ import time
 from pathlib import Path
 
 from .. import budget
-from .kit import InputError, int_at_least, show_progress, writable_file, writable_folder
-from .outputs import (atomic_write, format_replicas, format_summary, json_text, numbers,
-                      run_outputs, write_run_outputs)
+from .kit import (InputError, distinct_paths, int_at_least, show_progress, writable_file,
+                  writable_folder)
+from .outputs import (JSON_OURS, atomic_write, format_replicas, format_summary, json_text,
+                      numbers, remove_stale, run_outputs, stale_outputs, write_run_outputs)
 
 __all__ = ["DEFAULT_SCENE", "DEFAULT_HEIGHT_RATIO", "DEFAULT_REPLICAS", "add_run", "cmd_run"]
 
@@ -46,15 +47,20 @@ def cmd_run(args) -> int:
         raise InputError(f"--bands: {cfg.bands} bands cannot be split into {replicas} replicas "
                          "of at least 2 bands; give more bands or fewer --replicas")
     outputs = run_outputs(Path(args.out), replicas)
+    # every path at once: no output is the --config, another output or the checkpoint
+    distinct_paths(reads={"the --config (which this command reads)": args.config},
+                   updates={"--checkpoint": args.checkpoint},
+                   writes={"--json": args.json, **outputs})
     json_path = writable_file(args.json, "--json", replaces=("json",),
-                              others={**outputs, "the --checkpoint": args.checkpoint}
-                              ) if args.json else None
-    ckpt = writable_file(args.checkpoint, "--checkpoint", replaces=("zip",),
-                         others=outputs) if args.checkpoint else None
+                              ours=JSON_OURS) if args.json else None
+    ckpt = writable_file(args.checkpoint, "--checkpoint", replaces=("zip",)
+                         ) if args.checkpoint else None
+    # what the last run into --out wrote, read before this one writes over its result.json
+    before = stale_outputs(Path(args.out))
     made_out = not Path(args.out).exists()
     out = writable_folder(args.out, "--out")
     if replicas > 1:
-        return _run_replicas(args, cfg, replicas, out, made_out, json_path)
+        return _run_replicas(args, cfg, replicas, out, made_out, json_path, before)
     try:
         sim = None
         if ckpt is not None and ckpt.exists():
@@ -89,6 +95,7 @@ def cmd_run(args) -> int:
     res = sim.result()
     wall = time.perf_counter() - t0
     written = write_run_outputs(out, res, cfg, wall, figure=not args.no_figure)
+    left = remove_stale(out, before, written)
     if json_path is not None:
         atomic_write(json_path, json_text(numbers(res, cfg)))
         written.append(json_path)
@@ -97,7 +104,15 @@ def cmd_run(args) -> int:
         for note in res.notes:
             print(f"note     {note}")
         print(f"wrote    {', '.join(str(p) for p in written)}")
+        _say_left(out, left)
     return 0
+
+
+def _say_left(out: Path, left: list) -> None:
+    """The note on files an earlier run into ``out`` wrote that were changed since, and kept."""
+    if left:
+        print(f"note     kept {', '.join(str(out / p) for p in left)}: written by an earlier "
+              "run into this folder and changed since (remove them if they are not yours)")
 
 
 def _engine_help() -> str:
@@ -144,7 +159,8 @@ def _weigh(args, cost) -> None:
         print(f"estimate {cost.describe()}", file=sys.stderr, flush=True)
 
 
-def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path) -> int:
+def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path,
+                  before: dict) -> int:
     """``shearzone run`` with independent replicas: means and the replicas' spread.
 
     The ``--bands`` are split evenly among the replicas (each with its own burn-in);
@@ -174,15 +190,15 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
             out.rmdir()
         raise
     wall = time.perf_counter() - t0
-    written = []
+    written, files = [], {}
     for i, res in enumerate(results):
         sub = out / f"replica_{i}"
         sub.mkdir(exist_ok=True)
         written += write_run_outputs(sub, res, cfg, wall, figure=not args.no_figure and i == 0,
-                                     replica=(i, replicas))
+                                     replica=(i, replicas), manifest=files, root=out)
     if not args.no_figure:   # replica 0's figure, titled as such, also as OUT/figure.png
         p = out / "figure.png"
-        atomic_write(p, (out / "replica_0" / "figure.png").read_bytes())
+        atomic_write(p, (out / "replica_0" / "figure.png").read_bytes(), files, out)
         written.append(p)
     combined = {"scene": cfg.scene.to_dict(), **{k: comb[k] for k in NUMBER_KEYS},
                "error": f"spread of {replicas} independent replicas (std / sqrt(n))",
@@ -193,10 +209,11 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
                "engine": results[0].engine, "seed": results[0].seed, "version": results[0].version}
     combined.update({f"{k}_n": comb[f"{k}_n"] for k in ("R_c", "W", "h_top", "W_c", "m")})
     doc = {"config": cfg.to_dict(), "wall_seconds": wall, "combined": combined,
-           "replicas": [r.summary() for r in results]}
+           "replicas": [r.summary() for r in results], "files": files}
     p = out / "result.json"
     atomic_write(p, json_text(doc))
     written.insert(0, p)
+    left = remove_stale(out, before, written)
     if json_path is not None:
         atomic_write(json_path, json_text(combined))
         written.append(json_path)
@@ -211,6 +228,7 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
               + ("" if args.no_figure else f"{out / 'figure.png'}, ")
               + f"{out}/replica_0..{replicas - 1}/"
               + (f", {json_path}" if json_path is not None else ""))
+        _say_left(out, left)
     return 0
 
 

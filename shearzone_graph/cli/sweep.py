@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
-from .kit import int_at_least, show_progress, writable_folder
+from .kit import check_names, distinct_paths, int_at_least, show_progress, writable_folder
 
 __all__ = ["add_sweep", "cmd_sweep"]
 
@@ -18,6 +19,15 @@ def _store_path(args, grid, grid_file: Path) -> Path:
     return Path("results") / f"{grid_file.stem}.sqlite"
 
 
+def _say_merged(merged: int) -> None:
+    """The note on grid points that are one run (ratios rounding to the same ``H``)."""
+    if merged > 0:
+        print(f"note     {merged} grid point{'s are' if merged > 1 else ' is'} the same run as "
+              "another (height_ratio values that round to the same H at a R_s): each run is "
+              "computed and stored once, its height_ratio in the store its own H/R_s",
+              flush=True)
+
+
 def cmd_sweep(args) -> int:
     """``shearzone sweep GRID.toml``: 1 if a run failed, else 0."""
     from ..config import sweep_grid
@@ -26,11 +36,20 @@ def cmd_sweep(args) -> int:
 
     grid_file = Path(args.grid)
     grid = sweep_grid(grid_file)
-    specs = plan_sweep(grid)
     store_path = _store_path(args, grid, grid_file)
+    check_names(store_path, "--store")
+    distinct_paths(reads={"the grid (which this command reads)": grid_file},
+                   updates={"--store": store_path})
+    # The store is checked before anything is planned, connected or computed: a damaged or
+    # foreign store is refused as it is, and no run is computed only to be lost.
+    exists = ResultStore.exists(store_path)
+    if exists:
+        ResultStore(store_path, create=False, readonly=True).close()
+    specs = plan_sweep(grid)
+    merged = math.prod(len(v) for v in grid.axes.values()) * grid.replicas - len(specs)
     if args.dry_run:
         stored = set()
-        if store_path.exists():
+        if exists:
             with ResultStore(store_path, create=False, readonly=True) as st:
                 stored = st.keys()
         for s in specs:
@@ -38,6 +57,7 @@ def cmd_sweep(args) -> int:
         n = sum(s.key in stored for s in specs)
         print(f"{len(specs)} runs planned: {n} stored, {len(specs) - n} to run; "
               f"store {store_path}")
+        _say_merged(merged)
         return 0
     writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
     # Connect first: an unreachable scheduler must not leave a new, empty store behind.
@@ -47,6 +67,7 @@ def cmd_sweep(args) -> int:
                 n = len(store.keys() & {s.key for s in specs})
                 print(f"sweep {grid_file}: {len(specs)} runs planned, {n} stored, "
                       f"{len(specs) - n} to run on {ex.describe()}", flush=True)
+                _say_merged(merged)
             rep = run_sweep(specs, store, ex, progress=show_progress(args),
                             source=str(grid_file))
             total = len(store)

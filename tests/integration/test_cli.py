@@ -502,6 +502,7 @@ def test_conformance_bad_paths_and_values(tmp_path, capsys):
     full.mkdir()
     (full / "mine.txt").write_text("mine\n")
     engine = f"{sys.executable} {ENGINE}"
+    from shearzone_graph.conformance import FORMAT
     for argv, words in [
             (["export", str(blocker / "c")], ("FOLDER", "a_file")),
             (["export", str(blocker)], ("FOLDER", "not a folder")),
@@ -520,14 +521,14 @@ def test_conformance_bad_paths_and_values(tmp_path, capsys):
             (["frobnicate"], ("frobnicate",)),
             ([], ("ACTION",))]:
         if argv[:1] == ["check"] and argv[1] == str(tmp_path):
-            (tmp_path / "corpus.json").write_text('{"format": 1, "cases": []}')
+            (tmp_path / "corpus.json").write_text(f'{{"format": {FORMAT}, "cases": []}}')
         rc = main(["conformance", *argv])
         _check_refused(rc, capsys.readouterr().err, *words)
     index = tmp_path / "corpus.json"
     for text, words in [('{"format": 99, "cases": []}', ("format 99",)),
                         ("[]", ("must hold a JSON object, got an array",)),
-                        ('{"format": 1, "version": "0.1.0"}', ("'cases' is missing",)),
-                        ('{"format": 1, "version": "0.1.0", "cases": ["gone"]}',
+                        (f'{{"format": {FORMAT}, "version": "0.1.0"}}', ("'cases' is missing",)),
+                        (f'{{"format": {FORMAT}, "version": "0.1.0", "cases": ["gone"], "files": {{}}}}',
                          ("gone (case 'gone')", "missing"))]:
         index.write_text(text)
         rc = main(["conformance", "check", str(tmp_path), "--command", engine])
