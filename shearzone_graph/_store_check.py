@@ -23,6 +23,8 @@ class StoreError(ValueError):
 
 
 def _clip(text: str, n: int = 160) -> str:
+    """``text`` on one line (SQLite's findings span lines), at most ``n`` characters."""
+    text = " ".join(str(text).split())
     return text if len(text) <= n else text[:n] + "..."
 
 
@@ -102,11 +104,12 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
         _check_tables(where, ro, tables, table_columns)
         found = [r[0] for r in ro.execute("PRAGMA quick_check(5)")]
         if found != ["ok"]:
+            findings = [f for f in map(str, found) if not f.startswith("*** in database")]
             raise StoreError(f"{where} is damaged (SQLite's quick_check: "
-                             f"{_clip('; '.join(map(str, found)))}); left untouched")
+                             f"{_clip('; '.join(findings))}); left untouched")
     except sqlite3.DatabaseError as exc:
-        raise StoreError(f"{where} is damaged: not a readable SQLite database ({exc}); "
-                         "left untouched") from None
+        raise StoreError(f"{where} is damaged: not a readable SQLite database "
+                         f"({_clip(str(exc))}); left untouched") from None
     finally:
         ro.close()
 
@@ -122,6 +125,6 @@ class _Reading:
 
     def __exit__(self, kind, exc, tb):
         if kind is not None and issubclass(kind, sqlite3.DatabaseError):
-            raise StoreError(f"store {str(self.path)!r} cannot be {self.what}: {exc} (the file "
-                             "is damaged?); left untouched") from None
+            raise StoreError(f"store {str(self.path)!r} cannot be {self.what}: {_clip(str(exc))} "
+                             "(the file is damaged?); left untouched") from None
         return False

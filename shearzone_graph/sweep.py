@@ -37,7 +37,8 @@ from .scene import Scene
 from .store import ResultStore, run_key
 
 __all__ = ["ExecutorError", "RunSpec", "plan_sweep", "execute_run", "run_sweep", "SweepReport", "Executor",
-           "LocalExecutor", "DaskExecutor", "make_executor", "scene_word"]
+           "LocalExecutor", "DaskExecutor", "make_executor", "scene_word", "check_room",
+           "store_bytes"]
 
 log = logging.getLogger("shearzone_graph.sweep")
 
@@ -127,6 +128,62 @@ def execute_run(spec: dict):
     result = simulate(rs.scene, bands=rs.bands, engine=rs.engine, rng=rs.seed_sequence(),
                       progress=False, **rs.options)
     return spec, result, time.perf_counter() - t0
+
+
+def store_bytes(specs) -> int:
+    """About how many bytes ``specs`` take in a store, generously: two ``.npy`` fields of the
+    lattice, five per-band series, the JSON records, and half again for SQLite's pages."""
+    total = 0
+    for s in specs:
+        fields = 2 * (128 + 8 * s.scene.n_sites)
+        series = 5 * (128 + 8 * s.bands) + 24 * s.bands
+        total += (fields + series + 16384) * 3 // 2
+    return total
+
+
+def check_room(path, specs) -> None:
+    """Refuse, before any run is computed, a sweep whose runs cannot fit where its store is:
+    the free space of the store's file system, and the process's file size limit.
+
+    Raises
+    ------
+    StoreError
+        Naming the store, what the runs need and what there is.
+    """
+    import os
+    import resource
+    from pathlib import Path
+
+    from .store import StoreError
+
+    if not specs:
+        return
+    need = store_bytes(specs)
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    def size(b) -> str:
+        for unit, k in (("GiB", 2 ** 30), ("MiB", 2 ** 20)):
+            if b >= k:
+                return f"{b / k:.1f} {unit}"
+        return f"{b / 1024:.0f} KiB"
+
+    try:
+        st = os.statvfs(folder)
+        free = st.f_bavail * st.f_frsize
+    except OSError:
+        free = None
+    if free is not None and need > free:
+        raise StoreError(f"store {str(p)!r}: the {len(specs)} runs to compute need about "
+                         f"{size(need)}, and its file system has {size(free)} free; free some "
+                         "space or give another --store (nothing was run)")
+    soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    have = p.stat().st_size if p.is_file() else 0
+    if soft != resource.RLIM_INFINITY and have + need > soft:
+        raise StoreError(f"store {str(p)!r}: the {len(specs)} runs to compute need about "
+                         f"{size(need)}, more than the file size limit of this process "
+                         f"({size(soft)}, ulimit -f) allows; nothing was run")
 
 
 # --- the sweep ------------------------------------------------------------------------------

@@ -53,6 +53,8 @@ def _run(a, prog: str) -> int:
     if unknown:
         raise InputError(f"unknown entry {unknown[0]!r}; see '{prog} list'")
     root = writable_folder(a.out, "--out")
+    if ResultStore.exists(root / "validation.sqlite"):   # a damaged store: refused, nothing made
+        ResultStore(root / "validation.sqlite", create=False, readonly=True).close()
     out = writable_folder(root / a.form, "--out")
     summary = []
     with ResultStore(root / "validation.sqlite") as store:

@@ -135,6 +135,7 @@ def _check_conformance(args) -> int:
     from .. import conformance
 
     folder = Path(args.folder)
+    check_names(folder, "FOLDER")
     if not folder.is_dir():
         raise InputError(f"FOLDER: {str(folder)!r} is not a folder (write one with "
                          "'shearzone conformance export FOLDER')")

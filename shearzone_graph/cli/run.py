@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 from .. import budget
-from .kit import (InputError, distinct_paths, int_at_least, show_progress, writable_file,
-                  writable_folder)
+from .kit import (InputError, check_names, distinct_paths, int_at_least, show_progress,
+                  writable_file, writable_folder)
 from .outputs import (JSON_OURS, atomic_write, format_replicas, format_summary, json_text,
                       numbers, remove_stale, run_outputs, stale_outputs, write_run_outputs)
 
@@ -46,6 +46,7 @@ def cmd_run(args) -> int:
     if replicas > 1 and cfg.bands // replicas < 2:
         raise InputError(f"--bands: {cfg.bands} bands cannot be split into {replicas} replicas "
                          "of at least 2 bands; give more bands or fewer --replicas")
+    check_names(args.out, "--out")
     outputs = run_outputs(Path(args.out), replicas)
     # every path at once: no output is the --config, another output or the checkpoint
     distinct_paths(reads={"the --config (which this command reads)": args.config},

@@ -32,7 +32,7 @@ def cmd_sweep(args) -> int:
     """``shearzone sweep GRID.toml``: 1 if a run failed, else 0."""
     from ..config import sweep_grid
     from ..store import ResultStore
-    from ..sweep import make_executor, plan_sweep, run_sweep
+    from ..sweep import check_room, make_executor, plan_sweep, run_sweep
 
     grid_file = Path(args.grid)
     grid = sweep_grid(grid_file)
@@ -43,15 +43,13 @@ def cmd_sweep(args) -> int:
     # The store is checked before anything is planned, connected or computed: a damaged or
     # foreign store is refused as it is, and no run is computed only to be lost.
     exists = ResultStore.exists(store_path)
+    stored = set()
     if exists:
-        ResultStore(store_path, create=False, readonly=True).close()
+        with ResultStore(store_path, create=False, readonly=True) as st:
+            stored = st.keys()
     specs = plan_sweep(grid)
     merged = math.prod(len(v) for v in grid.axes.values()) * grid.replicas - len(specs)
     if args.dry_run:
-        stored = set()
-        if exists:
-            with ResultStore(store_path, create=False, readonly=True) as st:
-                stored = st.keys()
         for s in specs:
             print(f"{'stored ' if s.key in stored else 'to run '} {s.describe()}")
         n = sum(s.key in stored for s in specs)
@@ -60,6 +58,8 @@ def cmd_sweep(args) -> int:
         _say_merged(merged)
         return 0
     writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
+    # room for what is to run, or nothing is run (a run computed into a full disk is lost)
+    check_room(store_path, [s for s in specs if s.key not in stored])
     # Connect first: an unreachable scheduler must not leave a new, empty store behind.
     with make_executor(jobs=args.jobs, scheduler=args.scheduler) as ex:
         with ResultStore(store_path) as store:
