@@ -5,7 +5,7 @@ raises one :class:`StoreError` naming the file and what is wrong: not SQLite,
 another program's database, no schema record, a schema version that is not a
 number or is newer than this package, a table or a column of the schema missing,
 or pages that SQLite's ``PRAGMA quick_check`` finds damaged. The file is never
-changed. :class:`_Reading` does the same for a query that meets damage later.
+changed. :class:`Reading` does the same for a query that meets damage later.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import sqlite3
 from pathlib import Path
 
-__all__ = ["StoreError", "inspect_store"]
+__all__ = ["StoreError", "inspect_store", "one_line", "Reading"]
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -22,7 +22,7 @@ class StoreError(ValueError):
     """The store file cannot be used; the message says why. The file is left untouched."""
 
 
-def _clip(text: str, n: int = 160) -> str:
+def one_line(text: str, n: int = 160) -> str:
     """``text`` on one line (SQLite's findings span lines), at most ``n`` characters."""
     text = " ".join(str(text).split())
     return text if len(text) <= n else text[:n] + "..."
@@ -38,7 +38,7 @@ def _check_tables(where: str, conn, tables: set, table_columns: dict) -> None:
         missing = [c for c in columns if c not in have]
         if missing:
             raise StoreError(f"{where}: its {table} table lacks the column"
-                             f"{'s' if len(missing) > 1 else ''} {_clip(', '.join(missing))} "
+                             f"{'s' if len(missing) > 1 else ''} {one_line(', '.join(missing))} "
                              "(the file is damaged or was edited); left untouched")
 
 
@@ -82,7 +82,7 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
                 return  # an empty SQLite file: ours to initialise
             raise StoreError(f"{where} is an SQLite database written by another program "
                              f"(application_id {app}, tables "
-                             f"{_clip(', '.join(sorted(tables)))}); left untouched")
+                             f"{one_line(', '.join(sorted(tables)))}); left untouched")
         if "schema" not in tables:
             raise StoreError(f"{where} has no schema table; left untouched")
         row = ro.execute("SELECT version FROM schema WHERE name = 'shearzone-graph'"
@@ -91,7 +91,7 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
             raise StoreError(f"{where} has no shearzone-graph schema record; left untouched")
         version = row[0]
         if not isinstance(version, int) or isinstance(version, bool):
-            raise StoreError(f"{where} has schema version {_clip(repr(version), 40)}, not a "
+            raise StoreError(f"{where} has schema version {one_line(repr(version), 40)}, not a "
                              "version number (the file is damaged or was edited); left "
                              "untouched")
         if version > schema_version:
@@ -106,15 +106,15 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
         if found != ["ok"]:
             findings = [f for f in map(str, found) if not f.startswith("*** in database")]
             raise StoreError(f"{where} is damaged (SQLite's quick_check: "
-                             f"{_clip('; '.join(findings))}); left untouched")
+                             f"{one_line('; '.join(findings))}); left untouched")
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"{where} is damaged: not a readable SQLite database "
-                         f"({_clip(str(exc))}); left untouched") from None
+                         f"({one_line(str(exc))}); left untouched") from None
     finally:
         ro.close()
 
 
-class _Reading:
+class Reading:
     """A context turning SQLite's errors into one :class:`StoreError` naming the store."""
 
     def __init__(self, path: Path, what: str):
@@ -125,6 +125,6 @@ class _Reading:
 
     def __exit__(self, kind, exc, tb):
         if kind is not None and issubclass(kind, sqlite3.DatabaseError):
-            raise StoreError(f"store {str(self.path)!r} cannot be {self.what}: {_clip(str(exc))} "
+            raise StoreError(f"store {str(self.path)!r} cannot be {self.what}: {one_line(str(exc))} "
                              "(the file is damaged?); left untouched") from None
         return False

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._version import __version__
-from ._store_check import StoreError, _clip, _Reading, inspect_store
+from ._store_check import StoreError, one_line, Reading, inspect_store
 from .analysis import SUMMARY_FIELDS
 from .persist import canonical_json, json_value
 from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
@@ -252,9 +252,18 @@ class ResultStore:
                              + ("; nothing is left behind" if mode is None else "")) from None
 
     @staticmethod
-    def exists(path) -> bool:
-        """Whether ``path`` holds something a store would be opened from (not nothing, not an
-        empty file, which a new store is written into).
+    def exists(path: str | os.PathLike) -> bool:
+        """Whether ``path`` holds something to open as a store (not an empty file).
+
+        Parameters
+        ----------
+        path : str or Path
+            Where the store would be.
+
+        Returns
+        -------
+        bool
+            False for nothing there, and for an empty file (a new store is written into it).
 
         Raises
         ------
@@ -280,7 +289,7 @@ class ResultStore:
     def _reading(self, what: str = "read"):
         """Around a query: SQLite's errors on a file damaged since it was opened, as a
         :class:`StoreError` naming the file."""
-        return _Reading(self.path, what)
+        return Reading(self.path, what)
 
     def _initialise(self) -> None:
         c = self.conn
@@ -469,7 +478,7 @@ class ResultStore:
             out["arrays"] = {n: _from_npy(b) for n, b in blobs}
         except (TypeError, ValueError, OSError, EOFError) as exc:
             raise StoreError(f"store {str(self.path)!r}: run {key[:12]}... cannot be read: "
-                             f"{_clip(str(exc))} (the file is damaged or was edited)") from None
+                             f"{one_line(str(exc))} (the file is damaged or was edited)") from None
         return out
 
     def replica_table(self) -> pd.DataFrame:
