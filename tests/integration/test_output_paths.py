@@ -75,6 +75,7 @@ def work(made, tmp_path):
     (w / "link_store.sqlite").symlink_to("s.sqlite")
     os.link(w / "scene.toml", w / "hard_scene.toml")
     (w / "dangling.json").symlink_to("nowhere.json")
+    (w / "lost.json").symlink_to("no_folder/x.json")
     return w
 
 
@@ -109,7 +110,8 @@ def _cases(w: Path) -> dict:
     for what, target in (("a TOML that starts like JSON", w / "user.toml"),
                          ("the grid", w / "grid.toml"), ("someone's JSON", w / "package.json"),
                          ("a CSV", w / "data.csv"), ("a text file", w / "notes.txt"),
-                         ("a store", w / "s.sqlite"), ("a link to nothing", w / "dangling.json"),
+                         ("a store", w / "s.sqlite"),
+                         ("a link into a folder that is not there", w / "lost.json"),
                          ("a new folder (trailing slash)", str(w / "newdir") + "/"),
                          ("an existing folder (trailing slash)", str(w / "o") + "/"),
                          ("a name too long", w / f"{LONG}.json"),
@@ -249,6 +251,11 @@ def test_a_symlinked_output_is_written_through(work, capsys):
     assert (work / "link.json").is_symlink() and os.readlink(work / "link.json") == "real.json"
     assert json.loads(target.read_text())["scene"]["fill_height"] == 3
     assert not [p for p in work.iterdir() if p.name.startswith(".tmp-")]
+    # a link to nothing makes its target: a checkpoint linked to where it should go
+    assert main([*RUN, "-c", str(work / "scene.toml"), "--out", str(work / "o"),
+                 "--checkpoint", str(work / "dangling.json"), "--json",
+                 str(work / "n.json")]) == 0
+    assert (work / "dangling.json").is_symlink() and (work / "nowhere.json").is_file()
     st = work / "s.sqlite"
     (work / "t_link.csv").symlink_to("t.csv")
     assert main(["export", str(st), "--out", str(work / "t_link.csv"), "-q"]) == 0
