@@ -337,10 +337,18 @@ def tiny_disk(tmp_path):
 def test_sweep_onto_a_full_disk_is_reported_and_resumable(grid, tiny_disk, reference, tmp_path,
                                                          capsys):
     store = tiny_disk / "s.sqlite"
+    # the command weighs the room its runs need first: refused before any run, no store left
     proc = subprocess.run(sweep_cmd(grid, store, jobs=1), env=ENV, capture_output=True,
                           text=True, timeout=120)
-    assert proc.returncode != 0
-    assert "full" in proc.stderr.lower() or "space" in proc.stderr.lower(), proc.stderr
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "free" in proc.stderr and "nothing was run" in proc.stderr, proc.stderr
+    assert list(tiny_disk.iterdir()) == []
+    # a disk that fills during the sweep (here the API, which does not weigh the room): the
+    # run being stored is refused as a StoreError, the runs before it are whole
+    from shearzone_graph.store import StoreError
+
+    with ResultStore(store) as st, pytest.raises(StoreError, match="full"):
+        run_sweep(sweep_grid(grid), st, LocalExecutor(1), progress=False)
     partial = contents(store)
     assert 0 < len(partial[0]) < N_RUNS
     assert all(reference[0][k] == v for k, v in partial[0].items())
