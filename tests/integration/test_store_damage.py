@@ -89,6 +89,9 @@ def _structural(good) -> dict:
         base = (root - 1) * page + (100 if root == 1 else 0)
         cases[f"{name} b-tree page {root} header flipped"] = \
             lambda p, at=base: _flip(p, at, 4)
+    # whole pages flipped: every root, and pages spread over the file
+    for pg in sorted({*roots.values(), *range(2, pages + 1, max(1, pages // 5))}):
+        cases[f"page {pg} wholly flipped"] = lambda p, at=(pg - 1) * page: _flip(p, at, page)
     # pages other than the roots (overflow and leaf pages of the runs and their arrays)
     for pg in range(2, pages + 1, max(1, pages // 4)):
         if pg not in roots.values():
