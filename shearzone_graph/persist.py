@@ -5,7 +5,9 @@ Everything the package writes to disk goes through here: the CLI's outputs
 run keys, and checkpoints of a running simulation.
 
 * :func:`atomic_write` writes through a temporary sibling and ``os.replace``,
-  so a reader (or a crash) never sees half a file.
+  so a reader (or a crash) never sees half a file. A path that is a symbolic
+  link is written through: :func:`write_target` resolves it, and the target is
+  replaced (beside it, in its own folder), while the link stays a link.
 * :func:`json_value` turns numpy scalars, arrays and tuples into plain JSON
   values, with non-finite floats as ``null`` (strict JSON has no NaN);
   :func:`canonical_json` is the one canonical text of a value (sorted keys,
@@ -22,6 +24,7 @@ import json
 import math
 import os
 import secrets
+import stat
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -30,7 +33,7 @@ from typing import IO
 
 import numpy as np
 
-__all__ = ["atomic_write", "atomic_writer", "json_value", "canonical_json", "CheckpointError",
+__all__ = ["atomic_write", "atomic_writer", "write_target", "json_value", "canonical_json", "CheckpointError",
            "write_checkpoint", "read_checkpoint", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
 CHECKPOINT_FORMAT = "shearzone-graph checkpoint"
@@ -38,6 +41,35 @@ CHECKPOINT_VERSION = 1
 # A checkpoint's JSON document is a few kilobytes per thousand bands; anything
 # far larger is not one of ours.
 _MAX_META_CHARS = 200_000_000
+
+
+def write_target(path: str | os.PathLike) -> Path:
+    """The file a write to ``path`` replaces: ``path`` itself, or the final target of the
+    symbolic link(s) it is.
+
+    A link is written through, never replaced by a regular file: the new content goes to
+    a temporary file beside the target and is renamed onto the target, so the link stays
+    a link and every other name of the target sees the new content.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    Path
+        ``path`` when it is not a symbolic link, else the link's target (absolute; a link
+        whose target does not exist yet gives the path where the target is made).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp(); os.symlink("real.json", os.path.join(d, "link.json"))
+    >>> write_target(os.path.join(d, "link.json")).name
+    'real.json'
+    """
+    path = Path(path)
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 
 @contextmanager
@@ -48,7 +80,7 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     ----------
     path : str or path-like
         The file to (re)write; its folder must exist. A symbolic link is written
-        through: its target (resolved) is replaced, and the link stays a link.
+        through (:func:`write_target`): its target is replaced, the link stays a link.
     mode : {"wb", "w"}
 
     Yields
@@ -62,11 +94,13 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     has a short name of its own (``.tmp-`` and random letters, created
     exclusively, so no other file is ever written over), whatever the length of
     ``path``'s name. If the block raises, the temporary file is removed and
-    ``path`` is untouched.
+    ``path`` is untouched. A file that is replaced keeps its permission bits.
     """
-    path = Path(path)
-    if path.is_symlink():
-        path = Path(os.path.realpath(path))
+    path = write_target(path)
+    try:
+        mode_bits = stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        mode_bits = None
     while True:
         tmp = path.with_name(f".tmp-{secrets.token_hex(6)}")
         try:   # 0o666 less the umask, as open() would give the file
@@ -79,6 +113,8 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+        if mode_bits is not None:
+            os.chmod(tmp, mode_bits)
         os.replace(tmp, path)
     finally:
         if os.path.lexists(tmp):

@@ -356,8 +356,8 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
     ----------
     path : str or Path
         A file name: a path ending in ``/`` names a folder and is refused. A symbolic
-        link is written through (its target is replaced, or made if the link points at
-        nothing in a folder that exists; the link stays).
+        link is written through (:func:`~shearzone_graph.persist.write_target`: its target
+        is replaced, or made with its folder if it does not exist; the link stays).
     flag : str
         The option the path came from, named in the error.
     suffixes : sequence of str, optional
@@ -414,16 +414,11 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
         if kind != "empty" and ours is not None and not ours[1](p):
             raise InputError(f"{flag}: {_short(p)!r} exists and is {FILE_KINDS[kind]}, not "
                              f"{ours[0]}; it is left as it is: give another path")
-    if lst is not None and stat.S_ISLNK(lst.st_mode):
-        # written through: the target's folder must be there (a link is not a request to
-        # make folders wherever it points)
-        target = Path(os.path.realpath(p))
-        if not target.parent.is_dir():
-            raise InputError(f"{flag}: {_short(p)!r} is a symbolic link into a folder that "
-                             f"does not exist ({_short(target.parent)!r}); give a file name")
-        writable_folder(target.parent, flag, create=False)
-    else:
-        writable_folder(p.parent if str(p.parent) else Path("."), flag)
+    from ..persist import write_target
+
+    # a symbolic link is written through (persist.write_target): its target's folder
+    target = write_target(p)
+    writable_folder(target.parent if str(target.parent) else Path("."), flag)
     return p
 
 

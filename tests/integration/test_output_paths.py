@@ -75,7 +75,6 @@ def work(made, tmp_path):
     (w / "link_store.sqlite").symlink_to("s.sqlite")
     os.link(w / "scene.toml", w / "hard_scene.toml")
     (w / "dangling.json").symlink_to("nowhere.json")
-    (w / "lost.json").symlink_to("no_folder/x.json")
     return w
 
 
@@ -111,7 +110,6 @@ def _cases(w: Path) -> dict:
                          ("the grid", w / "grid.toml"), ("someone's JSON", w / "package.json"),
                          ("a CSV", w / "data.csv"), ("a text file", w / "notes.txt"),
                          ("a store", w / "s.sqlite"),
-                         ("a link into a folder that is not there", w / "lost.json"),
                          ("a new folder (trailing slash)", str(w / "newdir") + "/"),
                          ("an existing folder (trailing slash)", str(w / "o") + "/"),
                          ("a name too long", w / f"{LONG}.json"),
