@@ -159,6 +159,8 @@ def check_room(path, specs) -> None:
     if not specs:
         return
     need = store_bytes(specs)
+    runs = ("the run to compute needs" if len(specs) == 1
+            else f"the {len(specs)} runs to compute need")
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     while not folder.exists() and folder != folder.parent:
@@ -175,13 +177,13 @@ def check_room(path, specs) -> None:
     except OSError:
         free = None
     if free is not None and need > free:
-        raise StoreError(f"store {str(p)!r}: the {len(specs)} runs to compute need about "
+        raise StoreError(f"store {str(p)!r}: {runs} about "
                          f"{size(need)}, and its file system has {size(free)} free; free some "
                          "space or give another --store (nothing was run)")
     soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
     have = p.stat().st_size if p.is_file() else 0
     if soft != resource.RLIM_INFINITY and have + need > soft:
-        raise StoreError(f"store {str(p)!r}: the {len(specs)} runs to compute need about "
+        raise StoreError(f"store {str(p)!r}: {runs} about "
                          f"{size(need)}, more than the file size limit of this process "
                          f"({size(soft)}, ulimit -f) allows; nothing was run")
 
