@@ -268,6 +268,25 @@ def readable_file(path, flag: str, what: str = "file") -> Path:
     return p
 
 
+def _file_key(p, folders: dict | None = None) -> tuple:
+    """What :func:`same_file` compares: the inode of an existing file, else the absolute path
+    with every link resolved (``folders``: resolved folders already seen, to reuse)."""
+    try:
+        st = os.stat(p)
+        return ("inode", st.st_dev, st.st_ino)
+    except (OSError, ValueError):
+        pass
+    a = os.path.abspath(p)
+    if os.path.lexists(a):    # a link to nothing: where it points
+        return ("path", os.path.realpath(a))
+    head, name = os.path.split(a)
+    if folders is None:
+        folders = {}
+    if head not in folders:
+        folders[head] = os.path.realpath(head)
+    return ("path", os.path.join(folders[head], name))
+
+
 def same_file(a, b) -> bool:
     """Whether paths ``a`` and ``b`` name one file: the same inode when both exist (hard
     links, symbolic links), else the same absolute path with every link resolved."""
@@ -303,15 +322,22 @@ def distinct_paths(reads: dict | None = None, writes: dict | None = None,
     InputError
         ``DESCRIPTION: 'PATH' is also OTHER; give another path``.
     """
-    reads = {k: v for k, v in (reads or {}).items() if v is not None}
+    reads = [(k, v) for k, v in (reads or {}).items() if v is not None]
     outs = [(k, v) for d in (writes, updates) for k, v in (d or {}).items() if v is not None]
     # a message starts with the flag of a pair where it can (``--json``, not ``the run's
     # result.json (--out)``): flags first
     outs.sort(key=lambda kv: not str(kv[0]).startswith("-"))
-    for i, (what, p) in enumerate(outs):
-        for other, q in [*outs[i + 1:], *reads.items()]:
-            if same_file(p, q):
-                raise InputError(f"{what}: {_short(p)!r} is also {other}; give another path")
+    # one key per path (its inode, else its resolved path): linear in the number of paths;
+    # the outputs come first, so a pair whose first member is a read is two reads (allowed)
+    first, folders = {}, {}
+    for i, (what, p) in enumerate([*outs, *reads]):
+        k = _file_key(p, folders)
+        if k not in first:
+            first[k] = (i, what, p)
+            continue
+        j, other, q = first[k]
+        if j < len(outs):
+            raise InputError(f"{other}: {_short(q)!r} is also {what}; give another path")
 
 
 def json_document_with(*keys: str, limit: int = 64 << 20) -> Callable[[Path], bool]:
