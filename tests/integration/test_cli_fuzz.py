@@ -77,6 +77,8 @@ def fixtures(tmp_path_factory):
     (d / "full_folder" / "mine.txt").write_text("mine\n")
     f["full_folder"] = d / "full_folder"
     f["under_a_file"] = f["empty"] / "x"
+    (d / "link.toml").symlink_to("scene.toml")       # an input under another name
+    f["link.toml"] = d / "link.toml"
     # a store and a checkpoint, made by the commands themselves
     store = d / "store.sqlite"
     grid = f["grid.toml"]
@@ -146,11 +148,17 @@ def commands(draw, fixtures):
                 "--long": None}
         argv = ["run", "--split-radius", "6", "--fill-height", "3", "--bands", "30",
                 "--out", "@run_out"] + _flags(draw, spec, fixtures)
+        if draw(st.integers(0, 3)) == 0:   # an output at the input: refused, input unchanged
+            one = st.sampled_from(["scene.toml", "link.toml"])
+            argv += [draw(st.sampled_from(["--json", "--checkpoint"])), draw(one), "-c",
+                     draw(one)]
     elif sub == "sweep":
         argv = ["sweep", draw(p)] + _flags(draw, {
             "--store": p, "--jobs": st.sampled_from(["1", "0", "x", "-2"]), "--dry-run": None,
             "-q": None, "--scheduler": st.sampled_from(["tcp://127.0.0.1:1", "", "junk"])},
             fixtures)
+    elif sub == "export" and draw(st.integers(0, 3)) == 0:   # the table at the store
+        argv = ["export", "store.sqlite", "-o", "store.sqlite", "--format", "csv"]
     elif sub == "export":
         argv = ["export", draw(p)] + _flags(draw, {
             "-o": p, "--format": st.sampled_from(["csv", "parquet", "xls"]),
@@ -180,6 +188,16 @@ def commands(draw, fixtures):
     else:
         argv = draw(st.lists(st.sampled_from(WORDS + ["run", "--version", "-h"]), max_size=3))
     return argv
+
+
+def _read_only(argv) -> set[Path]:
+    """The paths a command only reads: ``-c``'s, a sweep's grid, an export's store. They
+    must come out unchanged whatever else names them (an output at one is refused)."""
+    given = [v for flag, v in zip(argv, argv[1:]) if flag == "-c"]
+    out = {Path(given[-1])} if given else set()     # argparse keeps the last
+    if argv[:1] in (["sweep"], ["export"]) and len(argv) > 1:
+        out.add(Path(argv[1]))
+    return out
 
 
 def _resolve(argv, fixtures, scratch):
@@ -236,6 +254,9 @@ def _check(argv, rc, err, before, after, named):
     for p, h in before.items():
         if not _inside(p, named):
             assert after.get(p) == h, f"{p} changed or went, but was not named\n{where}"
+    for p in _read_only(argv):
+        if p in before:
+            assert after.get(p) == before[p], f"{p} is read by the command, and changed\n{where}"
 
 
 def _checkout_state() -> list[str]:
