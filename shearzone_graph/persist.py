@@ -28,6 +28,7 @@ import hashlib
 import json
 import math
 import os
+import secrets
 import stat
 import zipfile
 from collections.abc import Iterator
@@ -90,7 +91,8 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     Parameters
     ----------
     path : str or path-like
-        The file to (re)write; its folder must exist.
+        The file to (re)write; its folder must exist. A symbolic link is written
+        through (:func:`write_target`): its target is replaced, the link stays a link.
     mode : {"wb", "w"}
 
     Yields
@@ -100,19 +102,26 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     Notes
     -----
     The temporary file is flushed and fsync'ed before ``os.replace``, so after
-    a crash the path holds either the old or the new content, never a mix. If
-    the block raises, the temporary file is removed and ``path`` is untouched.
-    A symbolic link is written through (:func:`write_target`), and a file that
-    is replaced keeps its permission bits.
+    a crash the path holds either the old or the new content, never a mix. It
+    has a short name of its own (``.tmp-`` and random letters, created
+    exclusively, so no other file is ever written over), whatever the length of
+    ``path``'s name. If the block raises, the temporary file is removed and
+    ``path`` is untouched. A file that is replaced keeps its permission bits.
     """
     path = write_target(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         mode_bits = stat.S_IMODE(os.stat(path).st_mode)
     except OSError:
         mode_bits = None
+    while True:
+        tmp = path.with_name(f".tmp-{secrets.token_hex(6)}")
+        try:   # 0o666 less the umask, as open() would give the file
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:   # pragma: no cover - 48 random bits
+            continue
     try:
-        with open(tmp, mode) as fh:
+        with open(fd, mode) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
@@ -120,7 +129,7 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
             os.chmod(tmp, mode_bits)
         os.replace(tmp, path)
     finally:
-        if tmp.exists():
+        if os.path.lexists(tmp):
             tmp.unlink()
 
 
