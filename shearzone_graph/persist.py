@@ -116,7 +116,8 @@ def atomic_writer(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
     while True:
         tmp = path.with_name(f".tmp-{secrets.token_hex(6)}")
         try:   # 0o666 less the umask, as open() would give the file
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            fd = os.open(tmp, (os.O_RDWR if "+" in mode else os.O_WRONLY)
+                         | os.O_CREAT | os.O_EXCL, 0o666)
             break
         except FileExistsError:   # pragma: no cover - 48 random bits
             continue

@@ -140,7 +140,7 @@ def test_json_through_a_symlink_is_written_through(tmp_path):
     from shearzone_graph.cli import main
 
     target = tmp_path / "real.json"
-    target.write_text("{}")
+    target.write_text("")   # empty: a --json only ever replaces an empty file or its own
     link = tmp_path / "link.json"
     link.symlink_to(target.name)
     assert main(["run", *CLI_SCENE, "-q", "--no-figure", "--replicas", "1", "--bands", "10",
