@@ -64,15 +64,11 @@ def _med(v):
 
 
 def engines_for_scene(scene, networkx_max: int):
-    from shearzone_graph.engines import get_engine, registered
+    from shearzone_graph.engines import engines_for
 
-    out = []
-    for name in registered():
-        if name == "networkx" and scene.split_radius > networkx_max:
-            continue
-        if get_engine(name, scene).unsupported(scene) is None:
-            out.append(name)
-    return out
+    # the registry's list: a plugin that fails to load or to answer is left out (reported once)
+    return [name for name in engines_for(scene)
+            if not (name == "networkx" and scene.split_radius > networkx_max)]
 
 
 def one_shot(scene, engine, fields, repeats):

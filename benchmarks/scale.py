@@ -126,7 +126,7 @@ def build_parser(prog: str | None = None):
 def run(args, prog: str, argv) -> int:
     """Measure every (size, paths, engine) in a fresh process each; ``argv`` is recorded."""
     from shearzone_graph.cli.kit import writable_file, writable_folder
-    from shearzone_graph.engines import get_engine, registered
+    from shearzone_graph.engines import engines_for
 
     if args.child:
         R, H, paths, engine, bands, seed, burn, alpha = args.child
@@ -141,9 +141,9 @@ def run(args, prog: str, argv) -> int:
         for paths in args.paths:
             scene = scene_or_error("--sizes", split_radius=R, fill_height=H, paths=paths,
                                    disorder=args.alpha)
-            names = args.engines or [n for n in registered() if n != "networkx" or R <= 150]
-            plan += [(R, H, paths, eng) for eng in names
-                     if get_engine(eng, scene).unsupported(scene) is None]
+            serving = engines_for(scene)   # a plugin that fails to load is left out
+            names = args.engines or [n for n in serving if n != "networkx" or R <= 150]
+            plan += [(R, H, paths, eng) for eng in names if eng in serving]
     info = machine_info()
     print(f"machine: {describe(info)}", flush=True)
     rows = []

@@ -10,6 +10,13 @@ of it. The results are thrown away; nothing here changes what a run computes,
 and a failure here (numba missing) only leaves the loading to the workers.
 """
 
+import logging
+
 from ._warmup import FORKSERVER_RUNS, run_engines
+
+# The process that starts the pool has reported any engine plugin that fails to load (once,
+# and not under -q); the fork server and the workers forked from it read the same entry
+# points, and do not report them again.
+logging.getLogger("shearzone_graph.engines").setLevel(logging.ERROR)
 
 run_engines(FORKSERVER_RUNS, bands=2)

@@ -63,6 +63,17 @@ def full(request) -> bool:
     return bool(request.config.getoption("--full") or os.environ.get("SHEARZONE_FULL"))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def package_engines_under_test():
+    """The package's tests test the package's engines: an installed plugin is tested only
+    when SHEARZONE_TEST_ENGINE names it (tests/integration/test_plugins.py turns it on)."""
+    from shearzone_graph.engines import package_engines_only
+
+    before = package_engines_only(True)
+    yield
+    package_engines_only(before)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20070101)

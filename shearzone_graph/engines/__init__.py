@@ -22,9 +22,12 @@ represented; every engine then raises a ``RuntimeError`` saying so.
 """
 
 from .base import Engine, EngineUnavailable, ForwardField, PathOnly, ReverseField
-from .registry import (available_engines, engine_class, engines_for, fastest_engine, get_engine,
-                       minimal_band, register_engine, registered, reload_plugins)
+from .identity import EngineIdentity
+from .registry import (available_engines, broken_plugins, engine_class, engine_identity,
+                       engines_for, fastest_engine, get_engine, minimal_band,
+                       package_engines_only, register_engine, registered, reload_plugins)
 
 __all__ = ["Engine", "EngineUnavailable", "ForwardField", "ReverseField", "PathOnly",
            "available_engines", "engine_class", "engines_for", "fastest_engine", "get_engine",
-           "minimal_band", "register_engine", "registered", "reload_plugins"]
+           "minimal_band", "register_engine", "registered", "reload_plugins", "EngineIdentity",
+           "engine_identity", "broken_plugins", "package_engines_only"]

@@ -6,12 +6,14 @@ ensemble is a function of the seed alone, whatever the engine.
 """
 
 import math
+import os
 
 import numpy as np
 import pytest
 
 from shearzone_graph import Scene, Simulation, strength_field
 from shearzone_graph.engines import engines_for, get_engine
+from shearzone_graph.engines.registry import TEST_ENGINE_ENV
 from shearzone_graph.testing import engine_bands
 
 VARIANTS = [dict(paths=p, cost_rule=c, stencil=s) for p in ("free", "directed")
@@ -63,6 +65,9 @@ def test_reverse_engine_falls_back_on_a_tie_before_the_final_step():
     why = numba_missing()
     if why:
         pytest.skip(f"the incremental engine is not there: {why}")
+    under_test = os.environ.get(TEST_ENGINE_ENV)
+    if under_test and under_test != "incremental":
+        pytest.skip(f"{TEST_ENGINE_ENV}={under_test}: the incremental engine is not under test")
     assert "incremental" in bands, "numba is installed, so the incremental engine serves this scene"
     eng = get_engine("incremental")
     b = eng.solve(RadialCutGraph(s, u))
