@@ -59,8 +59,10 @@ def corpus_cases(quick: bool = False, rng=2007):
     """``(name, scene, strength)`` of every case of the corpus.
 
     Every variant, with: random fields at alpha 0, 0.5 and 1 from tiny sizes up
-    (R_s = 600 in the full corpus), H = 1, an all-zero field, equal strengths,
-    a zero row, fields scaled by 2**900 and 2**-900, and subnormal strengths.
+    (R_s = 600 in the full corpus), the sizes engines run at (the default scene's
+    R_s = 60, H = 30 and R_s = 150, alpha 0.5, in the quick corpus too), H = 1, an
+    all-zero field, equal strengths, a zero row, fields scaled by 2**900 and
+    2**-900, and subnormal strengths.
     """
     rng = np.random.default_rng(rng)
     sizes = [(3, 2), (12, 8), (30, 15)] + ([] if quick else [(90, 45), (300, 150)])
@@ -70,6 +72,9 @@ def corpus_cases(quick: bool = False, rng=2007):
             for alpha in (0.0, 0.5, 1.0):
                 s = Scene(split_radius=R_s, fill_height=H, disorder=alpha, **v)
                 yield f"{vn}-R{R_s}-H{H}-a{alpha:g}", s, strength_field(s, rng)
+        for R_s, H in ((60, 30), (150, 75)):
+            s = Scene(split_radius=R_s, fill_height=H, disorder=0.5, **v)
+            yield f"{vn}-R{R_s}-H{H}-a0.5", s, strength_field(s, rng)
         s = Scene(split_radius=8, fill_height=1, disorder=0.5, **v)
         yield f"{vn}-H1", s, strength_field(s, rng)
         s = Scene(split_radius=6, fill_height=4, disorder=0.5, **v)
@@ -237,7 +242,7 @@ def add_arguments(parser) -> None:
     e = sub.add_parser("export", help="write the corpus of cases")
     e.add_argument("folder", help="folder to write (created)")
     e.add_argument("--quick", action="store_true",
-                   help="small sizes only (no R_s = 90, 300, 600 cases)")
+                   help="no R_s = 90, 300, 600 cases (R_s = 60 and 150 stay)")
     c = sub.add_parser("check", help="run an external engine on every case")
     c.add_argument("folder", help="a folder written by 'conformance export'")
     c.add_argument("--command", required=True,

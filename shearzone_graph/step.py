@@ -27,7 +27,9 @@ import time
 
 import numpy as np
 
+from ._signals import interrupt_behind
 from .band import Band
+from .engines.base import EngineFailure, EngineUnavailable
 from .rules import refresh_rule, strength_rule
 from .state import TIE_WEIGHT, BandState
 
@@ -111,7 +113,14 @@ def step(state: BandState) -> Band:
         The band of the strengths before the refresh.
     """
     t0 = time.perf_counter()
-    band = state.engine.solve(state.graph)
+    try:
+        band = state.engine.solve(state.graph)
+    except Exception as exc:
+        # named once, here: which engine failed, on which lattice, at which band
+        if interrupt_behind(exc) is not None or isinstance(exc, (EngineFailure,
+                                                                EngineUnavailable)):
+            raise
+        raise EngineFailure.of(state.engine, state.scene, exc, state.n) from exc
     t1 = time.perf_counter()
     observe(state, band)
     t2 = time.perf_counter()

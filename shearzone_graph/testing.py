@@ -19,8 +19,10 @@ What is checked:
   model defines one band per field (docs/model.md), so sites, tied ends and
   cost must all agree; :func:`band_difference` says where they part.
 * :func:`conformance` runs an engine callable on many ``(scene, strength)``
-  cases, checks every band against the reference's, and reports the worst
-  relative cost disagreement and every band that differs.
+  cases (by default the kit's ``"default"`` tier, :func:`kit_cases`: small random
+  cases of every variant *and* the lattices engines run at, the default scene's
+  R_s = 60, H = 30 and R_s = 150), checks every band against the reference's, and
+  reports the worst relative cost disagreement and every band that differs.
 * :func:`engine_bands` runs every registered engine that can serve a scene
   (the compiled ones included) and checks each against the oracle.
 * :func:`brute_force_cost` enumerates every simple path on tiny lattices: an
@@ -50,8 +52,16 @@ if TYPE_CHECKING:  # pragma: no cover
     from .engines.base import EngineLike
     from .graph import RadialCutGraph
 
-__all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", "conformance", "ConformanceReport", "brute_force_cost", "random_cases",
+__all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", "conformance",
+           "ConformanceReport", "brute_force_cost", "random_cases", "kit_cases", "sized_cases",
            "scenes", "strength_fields", "scenes_and_fields"]
+
+#: The kit's tiers (:func:`kit_cases`): the lattice sizes ``(R_s, H)`` each adds to the random
+#: small cases. ``"default"`` holds the default scene's lattice (``shearzone run``'s R_s = 60,
+#: H = 30) and one at R_s = 150 (11 000 - 14 000 sites): an engine that fails only on large
+#: lattices fails it. A few seconds on the slowest engine (a pure-Python heap).
+TIERS = {"quick": (), "default": ((60, 30), (150, 75)),
+         "full": ((60, 30), (150, 75), (300, 150), (600, 300))}
 
 
 def band_difference(reference: Band, band: Band) -> str | None:
@@ -246,7 +256,8 @@ def _as_callable(engine) -> Callable[[Scene, np.ndarray], Band]:
     return lambda s, u: minimal_band(s, u, eng)
 
 
-def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases: Iterable,
+def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band],
+                cases: Iterable | None = None,
                 reference: EngineLike | Callable[[Scene, np.ndarray], Band] = "scipy",
                 rtol: float = 1e-12) -> ConformanceReport:
     """Run ``engine`` on ``(scene, strength)`` cases against ``reference``.
@@ -255,8 +266,10 @@ def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases:
     ----------
     engine : str, Engine or callable ``(scene, strength) -> Band``
         The engine under test.
-    cases : iterable of ``(Scene, ndarray)``
-        Scenes and strength fields (:func:`random_cases`, a corpus).
+    cases : iterable of ``(Scene, ndarray)``, optional
+        Scenes and strength fields (:func:`random_cases`, a corpus). Default: the
+        kit's ``"default"`` tier (:func:`kit_cases`), which reaches the sizes
+        engines run at.
     reference : str, Engine or callable
         The oracle (default: scipy Dijkstra).
     rtol : float
@@ -269,6 +282,8 @@ def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases:
         its sites those of the reference band.
     """
     run, ref = _as_callable(engine), _as_callable(reference)
+    if cases is None:
+        cases = kit_cases("default")
     rep = ConformanceReport()
     for i, (scene, u) in enumerate(cases):
         rep.n_cases += 1
@@ -280,7 +295,8 @@ def conformance(engine: EngineLike | Callable[[Scene, np.ndarray], Band], cases:
             interrupt = interrupt_behind(exc)
             if interrupt is not None:   # an interrupt, disguised: not a crash
                 raise interrupt from None
-            rep.failures.append((i, f"engine raised {type(exc).__name__}: {exc}"))
+            rep.failures.append((i, f"engine raised {type(exc).__name__}: {exc} (on "
+                                    f"{scene.describe()}; {scene.n_sites} sites)"))
             continue
         try:
             check_band(scene, u, band, rtol=rtol)
@@ -336,6 +352,60 @@ def random_cases(n: int = 50, rng: SeedLike = None, max_radius: int = 12, max_he
         s = Scene(**kw)
         out.append((s, strength_field(s, rng)))
     return out
+
+
+def sized_cases(sizes: Iterable[tuple[int, int]], rng: SeedLike = 0, disorder: float = 0.5) -> list[tuple[Scene, np.ndarray]]:
+    """A drawn field on lattices of each size: both paths, and at the smallest size every variant.
+
+    Parameters
+    ----------
+    sizes : iterable of (int, int)
+        ``(split_radius, fill_height)`` pairs.
+    rng : int, SeedSequence, Generator or None
+        Seed of the fields.
+    disorder : float
+        The disorder alpha of every scene.
+
+    Returns
+    -------
+    list of (Scene, ndarray)
+        Every variant (paths, cost rule, stencil) at the first size, the default
+        variant on free and directed paths at the others.
+    """
+    rng = as_rng(rng)
+    out = []
+    for i, (R_s, H) in enumerate(sizes):
+        variants = ([dict(paths=p, cost_rule=c, stencil=st) for p in PATHS for c in COST_RULES
+                     for st in STENCILS] if i == 0 else [dict(paths=p) for p in PATHS])
+        for v in variants:
+            s = Scene(split_radius=int(R_s), fill_height=int(H), disorder=disorder, **v)
+            out.append((s, strength_field(s, rng)))
+    return out
+
+
+def kit_cases(tier: str = "default", rng: SeedLike = 0, n: int = 50) -> list[tuple[Scene, np.ndarray]]:
+    """The cases of one tier of the kit: ``n`` small random cases and the tier's sizes.
+
+    Parameters
+    ----------
+    tier : {"quick", "default", "full"}
+        ``"quick"``: small lattices only (up to R_s = 12); ``"default"``: also the
+        default scene's lattice (R_s = 60, H = 30; every variant) and R_s = 150;
+        ``"full"``: also R_s = 300 and 600 (:data:`TIERS`).
+    rng : int, SeedSequence, Generator or None
+        Seed of the draws.
+    n : int
+        Small random cases (:func:`random_cases`).
+
+    Returns
+    -------
+    list of (Scene, ndarray)
+        The random cases first, then the sized ones (:func:`sized_cases`).
+    """
+    if tier not in TIERS:
+        raise ValueError(f"tier must be one of {', '.join(map(repr, TIERS))}; got {tier!r}")
+    rng = as_rng(rng)
+    return random_cases(n=n, rng=rng) + sized_cases(TIERS[tier], rng)
 
 
 def brute_force_cost(scene: Scene, strength: ArrayLike) -> float:

@@ -277,7 +277,9 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     A user error (``InputError``, a configuration or store error, or one of
     ``errors``) gives ``prog: error: MESSAGE`` and status 2; an interrupt
     (Ctrl-C, SIGTERM) gives ``prog: interrupted`` and 128 + the signal number;
-    a closed pipe on stdout ends quietly with status 0.
+    an engine that raises during a run (:class:`~shearzone_graph.engines.base.EngineFailure`)
+    gives one line naming the engine and what it raised, and status 1; a closed pipe on
+    stdout ends quietly with status 0.
 
     Parameters
     ----------
@@ -327,4 +329,9 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         if isinstance(exc, user):
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return 2
+        from ..engines.base import EngineFailure
+
+        if isinstance(exc, EngineFailure):   # the engine's failure, not the input's: status 1
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return 1
         raise

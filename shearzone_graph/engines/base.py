@@ -33,8 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..graph import RadialCutGraph
     from ..scene import Scene
 
-__all__ = ["Engine", "EngineUnavailable", "EngineLike", "ForwardField", "ReverseField",
-           "PathOnly"]
+__all__ = ["Engine", "EngineUnavailable", "EngineFailure", "EngineLike", "ForwardField",
+           "ReverseField", "PathOnly"]
 
 
 class EngineUnavailable(ValueError):
@@ -44,6 +44,42 @@ class EngineUnavailable(ValueError):
     :class:`~shearzone_graph.Simulation`; its message names the engine and
     the capability it lacks.
     """
+
+
+class EngineFailure(RuntimeError):
+    """An engine raised while it solved a band of a run.
+
+    Raised by the band step (:func:`shearzone_graph.step.step`) with the engine's
+    exception as its cause; the message names the engine (its distribution and version),
+    the lattice and the exception in one line, which ``shearzone run`` prints (exit
+    status 1).
+    """
+
+    @classmethod
+    def of(cls, engine, scene: Scene, exc: BaseException, band: int) -> EngineFailure:
+        """The failure of ``engine`` on ``scene`` at band ``band`` (0-based), from ``exc``.
+
+        Parameters
+        ----------
+        engine : Engine
+        scene : Scene
+        exc : BaseException
+            What the engine raised.
+        band : int
+            Bands run before it.
+
+        Returns
+        -------
+        EngineFailure
+        """
+        from .registry import engine_identity
+
+        text = str(exc).strip().splitlines()
+        what = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+        n_r, n_h = scene.shape
+        return cls(f"engine {engine_identity(engine).describe()} failed at band {band + 1} on "
+                   f"a lattice of {scene.n_sites} sites ({n_r} x {n_h}, R_s = "
+                   f"{scene.split_radius}, H = {scene.fill_height}): {what}")
 
 
 _INSTALL = {"numba": "pip install 'shearzone-graph[fast]' or pip install numba"}

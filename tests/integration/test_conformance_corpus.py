@@ -55,7 +55,8 @@ def test_corpus_covers_every_variant_and_the_extremes(corpus):
             for s in (8, 16):
                 v = f"{p}-{c}-{s}"
                 for tag in ("a0-", "a1-", "H1", "zeros", "equal", "zero-row", "scale-up",
-                            "scale-down", "subnormal", "integer-ties"):
+                            "scale-down", "subnormal", "integer-ties",
+                            "R60-H30-", "R150-H75-"):   # the default scene's size, and R_s 150
                     assert any(n.startswith(v) and tag.rstrip("-") in n for n in names), (v, tag)
     case = folder / names[0]
     for f in ("scene.json", "strength.npy", "strength.txt", "expected.json"):
@@ -173,7 +174,7 @@ def test_whole_quick_corpus_through_the_protocol(corpus, full):
     if not full:
         pytest.skip("the whole corpus through the protocol takes about 40 s; the default run "
                     "sends every fourth case and every tie and zero case through it "
-                    "(test_external_engines_through_the_protocol); pytest --full runs all 136")
+                    "(test_external_engines_through_the_protocol); pytest --full runs them all")
     folder, names = corpus
     good = check_corpus(folder, f"{sys.executable} {ENGINE}")
     bad = check_corpus(folder, f"{sys.executable} {ENGINE} --other-side")

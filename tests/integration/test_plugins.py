@@ -274,3 +274,49 @@ def test_broken_and_shadowing_plugins_are_silent_under_q_and_spare_the_host_test
                             "-k", "hand_solved or brute_force and R1"],
                            env=env, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert tests.returncode == 0, tests.stdout[-3000:] + tests.stderr[-2000:]
+
+
+SMALL_ONLY = """
+from shearzone_graph.engines.scipy_engine import ScipyEngine
+
+class SmallOnly(ScipyEngine):
+    name = 'small-only'
+    speed_rank = {}
+
+    def compute(self, graph):
+        if graph.n_nodes > 2000:
+            raise MemoryError(f'cannot hold {graph.n_nodes} nodes')
+        return super().compute(graph)
+"""
+
+
+def test_an_engine_that_fails_at_real_sizes_fails_the_suite_and_a_run_says_so_in_one_line(
+        tmp_path):
+    """The engine suite under the variable reaches the default scene (it fails such an
+    engine), and ``shearzone run`` on it ends in one line naming the engine and what it
+    raised, with status 1, from this process or from a pool's workers."""
+    site = make_plugin(tmp_path / "site", "smallonly", SMALL_ONLY,
+                       {"small-only": "smallonly:SmallOnly"}, dist="small-engine", version="0.3")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(REPO)]),
+           registry.TEST_ENGINE_ENV: "small-only"}
+    for extra in (["--replicas", "1"], ["--replicas", "2", "--jobs", "2"]):
+        proc = subprocess.run([sys.executable, "-m", "shearzone_graph.cli", "run", "--engine",
+                               "small-only", "--bands", "10", "--no-figure", "-q", "--out",
+                               str(tmp_path / "o"), *extra], env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 1, proc.stderr
+        assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert proc.stderr.startswith(
+            "shearzone run: error: engine small-only (small-engine 0.3) failed at band 1 on a "
+            "lattice of 2356 sites (76 x 31, R_s = 60, H = 30): MemoryError: cannot hold 2357 "
+            "nodes"), proc.stderr
+    tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                            "-p", "no:randomly", "-n", "0",
+                            str(REPO / "tests" / "unit" / "test_engines.py"),
+                            "-k", "real_sizes or hand_solved"],
+                           env=env, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert tests.returncode == 1, tests.stdout[-3000:]
+    failed = {ln.split("::")[-1].split(" ")[0] for ln in tests.stdout.splitlines()
+              if ln.startswith("FAILED")}
+    assert failed and all(f.startswith("test_real_sizes") for f in failed), tests.stdout[-3000:]
+    assert "passed" in tests.stdout.splitlines()[-1]          # the small lattices pass

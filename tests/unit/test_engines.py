@@ -15,8 +15,9 @@ from hypothesis import assume, given, settings, strategies as st
 from shearzone_graph import (EngineUnavailable, Scene, minimal_band, path_cost,
                              strength_field)
 from shearzone_graph.engines import engines_for
-from shearzone_graph.testing import (brute_force_cost, check_band, conformance, engine_bands,
-                                     random_cases, scenes_and_fields)
+from shearzone_graph.testing import (TIERS, brute_force_cost, check_band, conformance,
+                                     engine_bands, kit_cases, random_cases, scenes_and_fields,
+                                     sized_cases)
 
 
 def all_bands(scene, u):
@@ -279,3 +280,39 @@ def test_large_lattice_solve(full):
             d = minimal_band(s, u, "dag")
             check_band(s, u, d, rtol=1e-11)
             np.testing.assert_allclose(d.cost, b.cost, rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# The sizes engines run at: the default scene's lattice (R_s = 60, H = 30, every variant)
+# and R_s = 150, on every engine under test.
+@pytest.mark.parametrize("case", sized_cases(TIERS["default"], rng=31),
+                         ids=lambda c: f"R{c[0].split_radius}{c[0].paths[0]}"
+                                       f"{c[0].cost_rule[0]}{c[0].stencil}")
+def test_real_sizes_give_the_oracle_band(case):
+    scene, u = case
+    all_bands(scene, u)
+
+
+def test_an_engine_that_fails_on_large_lattices_fails_the_default_tier(monkeypatch):
+    """The kit's default tier reaches the sizes engines run at: an engine that raises on
+    any lattice over 2000 nodes (so on the default scene) passes the quick tier and fails
+    the default one, on every case over that size."""
+    from shearzone_graph.engines import ForwardField, register_engine, registry
+    from shearzone_graph.engines.scipy_engine import ScipyEngine
+
+    class SmallOnly(ScipyEngine):
+        name = "small-only"
+
+        def compute(self, graph):
+            if graph.n_nodes > 2000:
+                raise MemoryError(f"cannot hold {graph.n_nodes} nodes")
+            return ForwardField(super().compute(graph).D)
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    register_engine("small-only", SmallOnly)
+    assert conformance("small-only", kit_cases("quick")).ok
+    cases = kit_cases("default")
+    rep = conformance("small-only")                  # the default tier
+    big = {i for i, (s, _) in enumerate(cases) if s.n_sites + 1 > 2000}
+    assert not rep.ok and big and {i for i, _ in rep.failures} == big
+    assert all("MemoryError" in msg and "sites" in msg for _, msg in rep.failures)
