@@ -187,6 +187,10 @@ class SimulationResult:
         Per-band series of the observed observables that have no field of their own
         (e.g. ``lengths``, the sites of each band, with ``observe`` including
         ``"lengths"``; all bands, burn-in included).
+    engine_identities : dict
+        ``{name: {"name", "distribution", "version", "package_version"}}`` of the engines
+        in ``engines`` (:class:`~shearzone_graph.engines.EngineIdentity`): the distribution
+        each came from and its version, so a result says which release computed it.
     """
 
     scene: Scene
@@ -224,6 +228,7 @@ class SimulationResult:
     bands_needed: int = 0
     options: dict = field(default_factory=dict)
     per_band: dict = field(default_factory=dict)
+    engine_identities: dict = field(default_factory=dict)
 
     @property
     def retained(self) -> int:
@@ -424,7 +429,8 @@ def analyse(state, notes=(), min_burn_in: int = 0) -> SimulationResult:
         notes=notes,
         bands_used=bands_used, versions=_versions(), engines=dict(state.engine_bands),
         error_too_short=plan.too_short, error_tau=plan.tau, bands_needed=plan.bands_needed,
-        options=state.options().to_dict(), per_band=per_band)
+        options=state.options().to_dict(), per_band=per_band,
+        engine_identities=state.engine_identities())
 
 
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from .analysis import seed_record
-from .engines import get_engine
+from .engines import engine_identity, get_engine
+from .engines.identity import EngineIdentity
 from .graph import RadialCutGraph
 from .observables import BlockAccumulator
 from .observables.registry import DEFAULT_OBSERVE, field_names, observed
@@ -84,6 +85,9 @@ class BandState:
         Running sum of ``xi`` over the non-target sites (recomputed if None).
     engine_bands : dict, optional
         Bands computed so far by each engine.
+    engine_identities : dict, optional
+        ``{name: EngineIdentity.to_dict()}`` of the engines that computed them (a
+        checkpoint's record).
 
     Attributes
     ----------
@@ -101,10 +105,13 @@ class BandState:
                  rng: np.random.Generator, xi: np.ndarray, acc: BlockAccumulator,
                  observe: tuple, ties: str = "share", n: int = 0, series: dict | None = None,
                  timings: dict | None = None, xi_sum: float | None = None,
-                 engine_bands: dict | None = None):
+                 engine_bands: dict | None = None, engine_identities: dict | None = None):
         self.scene = scene
         self.engine = get_engine(engine, scene)
         self.engine.check(scene)
+        #: which release of the engine computes the next bands (docs/api.md, provenance)
+        self.identity = engine_identity(self.engine)
+        self._identities = {str(k): dict(v) for k, v in (engine_identities or {}).items()}
         self.observe = tuple(observe)
         self.ties = ties
         self.seedseq = seedseq
@@ -211,12 +218,43 @@ class BandState:
             n = int(meta["n"])
             # checkpoints before the engine record: every band by the recorded engine
             engine_bands = meta.get("engine_bands") or ({meta["engine"]: n} if n else {})
+            recorded = {str(k): EngineIdentity.from_dict(v).to_dict()
+                        for k, v in (meta.get("engine_identities") or {}).items()}
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise ValueError(f"{where} is damaged: {type(exc).__name__}: {exc}") from None
-        return cls(scene, engine or meta["engine"], ss, rng, xi, acc, observe,
-                   ties=opts.ties, n=n,
-                   series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
-                   engine_bands=engine_bands)
+        state = cls(scene, engine or meta["engine"], ss, rng, xi, acc, observe,
+                    ties=opts.ties, n=n,
+                    series=meta["series"], timings=meta["timings"], xi_sum=meta["xi_sum"],
+                    engine_bands=engine_bands, engine_identities=recorded)
+        state.check_resume(where)
+        return state
+
+    def check_resume(self, where: str = "checkpoint") -> None:
+        """Refuse to continue bands of a plugin engine on another release of it.
+
+        The package's own engines follow the package's version; an engine of another
+        distribution whose checkpointed bands were computed by another version of that
+        distribution (or by one the checkpoint could not name) would mix two engines
+        under one name.
+
+        Parameters
+        ----------
+        where : str
+            Names the file in the message.
+
+        Raises
+        ------
+        ValueError
+            Naming both releases.
+        """
+        was = self._identities.get(self.identity.name)
+        if was is None or self.identity.own or self.engine_bands.get(self.identity.name, 0) == 0:
+            return
+        before = EngineIdentity.from_dict(was)
+        if not before.same_release(self.identity):
+            raise ValueError(f"{where}: its bands were computed by engine {before.describe()}, "
+                             f"and the installed one is {self.identity.describe()}; continue "
+                             "with that release, or start the run again")
 
     def checkpoint(self) -> tuple[dict, dict]:
         """The complete state as ``(meta, arrays)``: a JSON document and numeric arrays."""
@@ -227,7 +265,8 @@ class BandState:
                 "n": self.n,
                 "seed": seed_record(self.seedseq), "rng_state": self.rng.bit_generator.state,
                 "timings": self.timings, "series": self.series, "xi_sum": self.xi_sum,
-                "engine_bands": self.engine_bands}
+                "engine_bands": self.engine_bands,
+                "engine_identities": self.engine_identities()}
         acc_meta, arrays = self.acc.state()
         meta["acc"] = acc_meta
         return meta, dict(arrays, xi=self.xi)
@@ -237,6 +276,20 @@ class BandState:
     def engine_name(self) -> str:
         """The engine the next band is computed with."""
         return self.engine.name
+
+    def engine_identities(self) -> dict:
+        """``{name: EngineIdentity.to_dict()}`` of every engine that computed bands so far.
+
+        Returns
+        -------
+        dict
+        """
+        out = {name: dict(self._identities.get(name) or {"name": name, "distribution": None,
+                                                         "version": None, "package_version": ""})
+               for name, k in self.engine_bands.items() if k > 0}
+        if self.engine_bands.get(self.identity.name, 0) > 0 or not out:
+            out[self.identity.name] = self.identity.to_dict()
+        return out
 
     @property
     def engine_label(self) -> str:

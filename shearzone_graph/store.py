@@ -8,8 +8,14 @@ moment leaves either the whole run or nothing, and SQLite's journal keeps the
 file consistent.
 
 A run's key is the SHA-256 of the canonical JSON of (scene, bands, seed,
-engine, package version): a sweep asks :meth:`ResultStore.has` and skips what
-is stored. A new package version recomputes, by design.
+engine, package version, and for an engine of another distribution that
+distribution and its version): a sweep asks :meth:`ResultStore.has` and skips
+what is stored. A new package version recomputes, by design. Each row records
+the engine's distribution and version (``engine_distribution``,
+``engine_version``) and its ``base_key``, the key without the engine's release:
+a row of the same run made by another release of a plugin engine is found by it
+(:meth:`ResultStore.base_keys`), and a sweep reruns it (or reuses it when asked)
+and says which.
 
 The file identifies itself with ``PRAGMA application_id`` and a ``schema``
 table holding the schema version. A file written by another program, or by a
@@ -46,7 +52,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["ResultStore", "StoreError", "combine_rows", "REPLICA_GROUP", "run_key",
            "SCHEMA_VERSION", "APPLICATION_ID", "SCALAR_COLUMNS"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: engine_distribution, engine_version, base_key (migrated from 1)
 APPLICATION_ID = 0x535A4731  # "SZG1"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -63,7 +69,8 @@ def _scene_columns() -> tuple:
 
 SCENE_COLUMNS = _scene_columns()
 INPUT_COLUMNS = (("bands_requested", "INTEGER"), ("engine", "TEXT"), ("seed", "INTEGER"),
-                 ("spawn_key", "TEXT"), ("replica", "INTEGER"), ("version", "TEXT"))
+                 ("spawn_key", "TEXT"), ("replica", "INTEGER"), ("version", "TEXT"),
+                 ("engine_distribution", "TEXT"), ("engine_version", "TEXT"))
 # The result's summary fields (declared once, in analysis.RESULT_FIELDS), then the run's own.
 RESULT_COLUMNS = tuple((n, c) for n, c in SUMMARY_FIELDS if c is not None) + (
     ("wall_seconds", "REAL"), ("created", "TEXT"))
@@ -76,6 +83,7 @@ _SCHEMA = f"""
 CREATE TABLE schema (name TEXT PRIMARY KEY, version INTEGER NOT NULL, written_by TEXT NOT NULL);
 CREATE TABLE runs (
     key TEXT PRIMARY KEY,
+    base_key TEXT,
     {', '.join(f'{c} {t}' for c, t in SCENE_COLUMNS + INPUT_COLUMNS + RESULT_COLUMNS)},
     scene_json TEXT NOT NULL,
     config_json TEXT NOT NULL,
@@ -95,7 +103,7 @@ class StoreError(ValueError):
 
 
 def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = None,
-            options: dict | None = None) -> str:
+            options: dict | None = None, release: dict | None = None) -> str:
     """Hex SHA-256 of the canonical JSON of a run's inputs.
 
     ``seed`` is the ``{"entropy", "spawn_key"}`` record of the run's
@@ -103,7 +111,9 @@ def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = No
     ``options`` are the run's options that differ from the defaults
     (:meth:`~shearzone_graph.options.RunOptions.key_fields`: ``ties``, ``observe``,
     ``max_blocks``); they enter the key only when there are any, so a run with default
-    options keeps the key it always had.
+    options keeps the key it always had. ``release`` is ``{"distribution", "version"}``
+    of an engine from another distribution (a plugin): its version enters the key, so
+    another release of it is another run (the package's own engines follow ``version``).
 
     Examples
     --------
@@ -124,6 +134,9 @@ def run_key(scene, bands: int, seed: dict, engine: str, version: str | None = No
            "engine": str(engine), "version": str(version)}
     if options:
         doc["options"] = dict(options)
+    if release:
+        doc["engine_release"] = {"distribution": release.get("distribution"),
+                                 "version": release.get("version")}
     return sha256(canonical_json(doc).encode()).hexdigest()
 
 
@@ -201,13 +214,15 @@ class ResultStore:
             raise StoreError(f"store {str(self.path)!r} is {kind}; give a file name "
                              "(a new one, or a store written before)")
         exists = mode is not None and self.path.stat().st_size > 0
+        if not exists and (not create or readonly):
+            raise StoreError(f"store {str(self.path)!r} does not exist or is empty")
+        self._file_schema = SCHEMA_VERSION
         if exists:
             self._inspect()
-        elif not create or readonly:
-            raise StoreError(f"store {str(self.path)!r} does not exist or is empty")
         if readonly:
             self.conn = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
                                         timeout=timeout, isolation_level=None)
+            self._read_columns()
             return
         else:
             try:
@@ -225,6 +240,28 @@ class ResultStore:
         self.conn.execute("PRAGMA synchronous = FULL")
         if not exists:
             self._initialise()
+        elif self._file_schema < SCHEMA_VERSION:
+            self._migrate()
+        self._read_columns()
+
+    def _read_columns(self) -> None:
+        """The runs table's columns (an older store opened read-only lacks the new ones)."""
+        try:
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
+        except sqlite3.DatabaseError:  # pragma: no cover - checked by _inspect
+            have = set()
+        self._missing = {c for c in SCALAR_COLUMNS + ("base_key",) if have and c not in have}
+
+    def _select(self, cols) -> str:
+        """``cols`` for a SELECT; a column this file does not have yet reads as NULL."""
+        return ", ".join(f"NULL AS {c}" if c in self._missing else c for c in cols)
+
+    def _migrate(self) -> None:
+        """Bring a store of an older schema to :data:`SCHEMA_VERSION`, in one transaction."""
+        from ._store_schema import migrate
+
+        migrate(self.conn, self.path, SCHEMA_VERSION)
+        self._file_schema = SCHEMA_VERSION
 
     # --- identification -------------------------------------------------------------
     def _inspect(self) -> None:
@@ -268,9 +305,10 @@ class ResultStore:
             raise StoreError(f"{where} has schema version {row[0]}, newer than this "
                              f"shearzone-graph understands ({SCHEMA_VERSION}); upgrade "
                              "shearzone-graph to read it; left untouched")
-        if row[0] < SCHEMA_VERSION:  # pragma: no cover - no older schema exists yet
+        if row[0] < 1:
             raise StoreError(f"{where} has schema version {row[0]}; no migration to "
                              f"{SCHEMA_VERSION} is known")
+        self._file_schema = int(row[0])
 
     def _initialise(self) -> None:
         c = self.conn
@@ -346,8 +384,25 @@ class ResultStore:
         return "; ".join(r[0] for r in self.conn.execute("PRAGMA integrity_check"))
 
     # --- writing -------------------------------------------------------------------
+    def base_keys(self) -> dict[str, tuple]:
+        """``{base_key: (key, engine, engine_distribution, engine_version)}`` of every run.
+
+        The base key is the run's key without its engine's release: a run stored by
+        another release of a plugin engine has the base key of the run asked for and
+        another key.
+
+        Returns
+        -------
+        dict
+            One entry per stored run.
+        """
+        cols = ("base_key", "key", "engine", "engine_distribution", "engine_version")
+        return {r[0]: tuple(r[1:]) for r in self.conn.execute(
+            f"SELECT {self._select(cols)} FROM runs")}
+
     def put(self, key: str, result: SimulationResult, config: dict,
-            wall_seconds: float = float("nan"), values: dict | None = None) -> bool:
+            wall_seconds: float = float("nan"), values: dict | None = None,
+            base_key: str | None = None, replaces: str | None = None) -> bool:
         """Store a finished run in one transaction.
 
         Parameters
@@ -362,6 +417,11 @@ class ResultStore:
             Compute time of the run.
         values : dict, optional
             The grid values (``height_ratio`` is taken from it when present).
+        base_key : str, optional
+            The key without the engine's release (default: ``key``).
+        replaces : str, optional
+            The key of the same run made by another release of the engine: deleted in
+            the same transaction (a sweep's rerun replaces it).
 
         Returns
         -------
@@ -379,12 +439,17 @@ class ResultStore:
                     "seed": _seed_column(result.seed["entropy"]),
                     "spawn_key": canonical_json(list(result.seed["spawn_key"])),
                     "replica": config.get("replica"), "version": result.version})
+        ids = [v for v in (getattr(result, "engine_identities", None) or {}).values()]
+        if ids:
+            row["engine_distribution"] = "+".join(str(i.get("distribution")) for i in ids)
+            row["engine_version"] = "+".join(str(i.get("version")) for i in ids)
         row.update({k: summ[k] for k, c in SUMMARY_FIELDS if c is not None})
         row["wall_seconds"] = wall_seconds
         row["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         record = {k: v for k, v in result.to_dict().items() if k not in ARRAY_FIELDS}
-        cols = ["key", *SCALAR_COLUMNS, "scene_json", "config_json", "result_json"]
-        vals = [key, *(_sql_value(row.get(c)) for c in SCALAR_COLUMNS), canonical_json(sd),
+        cols = ["key", "base_key", *SCALAR_COLUMNS, "scene_json", "config_json", "result_json"]
+        vals = [key, base_key or key, *(_sql_value(row.get(c)) for c in SCALAR_COLUMNS),
+                canonical_json(sd),
                 canonical_json(json_value(config)), canonical_json(json_value(record))]
         arrays = [(key, name, _npy(getattr(result, name))) for name in ARRAY_FIELDS
                   if getattr(result, name) is not None]
@@ -398,6 +463,9 @@ class ResultStore:
             if c.execute("SELECT 1 FROM runs WHERE key = ?", (key,)).fetchone():
                 c.execute("ROLLBACK")
                 return False
+            if replaces is not None and replaces != key:
+                c.execute("DELETE FROM arrays WHERE key = ?", (replaces,))
+                c.execute("DELETE FROM runs WHERE key = ?", (replaces,))
             c.execute(f"INSERT INTO runs ({', '.join(cols)}) VALUES "
                       f"({', '.join('?' * len(cols))})", vals)
             c.executemany("INSERT INTO arrays (key, name, npy) VALUES (?, ?, ?)", arrays)
@@ -433,8 +501,8 @@ class ResultStore:
         KeyError
             If no run has this key.
         """
-        cur = self.conn.execute(f"SELECT {', '.join(SCALAR_COLUMNS)}, config_json, result_json "
-                                "FROM runs WHERE key = ?", (key,))
+        cur = self.conn.execute(f"SELECT {self._select(SCALAR_COLUMNS)}, config_json, "
+                                "result_json FROM runs WHERE key = ?", (key,))
         row = cur.fetchone()
         if row is None:
             raise KeyError(key)
@@ -467,7 +535,7 @@ class ResultStore:
         import pandas as pd
 
         order = ", ".join(SCENE_FIELD_NAMES + ("bands_requested", "engine", "replica", "key"))
-        cur = self.conn.execute(f"SELECT key, {', '.join(SCALAR_COLUMNS)} FROM runs "
+        cur = self.conn.execute(f"SELECT key, {self._select(SCALAR_COLUMNS)} FROM runs "
                                 f"ORDER BY {order}")
         df = pd.DataFrame(cur.fetchall(), columns=["key", *SCALAR_COLUMNS])
         # Types a CSV reader would infer: missing numbers are NaN (an integer

@@ -36,7 +36,8 @@ from .persist import canonical_json
 from .scene import Scene
 from .store import ResultStore, run_key
 
-__all__ = ["ExecutorError", "RunSpec", "plan_sweep", "execute_run", "run_sweep", "SweepReport", "Executor",
+__all__ = ["ExecutorError", "RunSpec", "plan_sweep", "plan_against", "SweepPlan", "execute_run",
+           "run_sweep", "SweepReport", "Executor",
            "LocalExecutor", "DaskExecutor", "make_executor", "scene_word"]
 
 log = logging.getLogger("shearzone_graph.sweep")
@@ -70,7 +71,24 @@ class RunSpec:
         return {"entropy": int(self.seed), "spawn_key": [int(k) for k in self.spawn_key]}
 
     @property
+    def release(self) -> dict | None:
+        """``{"distribution", "version"}`` of a plugin engine installed here, else None (the
+        package's own engines follow the package version, already in the key)."""
+        from .engines import engine_identity
+
+        ident = engine_identity(self.engine)
+        if ident.own or ident.distribution is None:
+            return None
+        return {"distribution": ident.distribution, "version": ident.version}
+
+    @property
     def key(self) -> str:
+        return run_key(self.scene, self.bands, self.seed_record, self.engine,
+                       options=self.options, release=self.release)
+
+    @property
+    def base_key(self) -> str:
+        """The key without the engine's release: the same run by any release of the engine."""
         return run_key(self.scene, self.bands, self.seed_record, self.engine,
                        options=self.options)
 
@@ -131,12 +149,75 @@ def execute_run(spec: dict):
 
 # --- the sweep ------------------------------------------------------------------------------
 @dataclass
+class SweepPlan:
+    """The planned runs against a store: what is stored, what another engine release made.
+
+    ``stored``: specs whose row is there; ``other_release``: ``(spec, old key, what made
+    it)`` for a run stored by another release of its (plugin) engine; ``todo``: specs to
+    run (with ``reuse``, the other releases' rows count as stored and are not in it).
+    """
+
+    stored: list = field(default_factory=list)
+    other_release: list = field(default_factory=list)
+    todo: list = field(default_factory=list)
+    reuse: bool = False
+
+    def describe_other(self) -> str:
+        """``N made by another engine release (heapq 0.1.0, this is 0.2.0): rerun``, or ``""``."""
+        if not self.other_release:
+            return ""
+        spec, _, made = self.other_release[0]
+        rel = spec.release or {}
+        now = " ".join(str(v) for v in (rel.get("distribution"), rel.get("version")) if v)
+        what = (f"{made}, this is {now}" if made else f"no release recorded, this is {now}")
+        return (f"{len(self.other_release)} made by another release of the engine ({what}): "
+                + ("reused, as asked" if self.reuse else "rerun"))
+
+
+def plan_against(specs: list[RunSpec], store: ResultStore, reuse: bool = False) -> SweepPlan:
+    """Sort ``specs`` into stored, made by another engine release, and to run.
+
+    Parameters
+    ----------
+    specs : list of RunSpec
+    store : ResultStore
+    reuse : bool
+        Count a run stored by another release of its engine as stored (not rerun).
+
+    Returns
+    -------
+    SweepPlan
+    """
+    plan = SweepPlan(reuse=reuse)
+    keys = store.keys()
+    bases = store.base_keys()
+    seen = set()
+    for s in specs:
+        k = s.key
+        if k in keys or k in seen:
+            plan.stored.append(s)
+            continue
+        old = bases.get(s.base_key)
+        if old is not None and old[0] != k:
+            made = " ".join(str(v) for v in old[2:] if v)
+            plan.other_release.append((s, old[0], made))
+            if reuse:
+                continue
+        seen.add(k)
+        plan.todo.append(s)
+    return plan
+
+
+@dataclass
 class SweepReport:
     planned: int = 0
     skipped: int = 0
     done: int = 0
     failed: list = field(default_factory=list)
     seconds: float = 0.0
+    #: runs stored by another release of their engine: rerun (replaced), or reused
+    rerun_other_release: int = 0
+    reused_other_release: int = 0
 
     @property
     def ok(self) -> bool:
@@ -146,7 +227,8 @@ class SweepReport:
 def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
               executor: Executor | None = None,
               progress: bool | None = None, source: str | None = None,
-              on_stored: Callable[[RunSpec], None] | None = None) -> SweepReport:
+              on_stored: Callable[[RunSpec], None] | None = None,
+              reuse_other_releases: bool = False) -> SweepReport:
     """Run every planned run that ``store`` does not hold yet; store each as it finishes.
 
     Parameters
@@ -163,6 +245,9 @@ def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
         Recorded in each run's stored configuration (the grid file).
     on_stored : callable, optional
         Called with each run's spec right after the run is stored (in this process).
+    reuse_other_releases : bool
+        A run stored by another release of its (plugin) engine is reused; by default it
+        is run again and its row replaced (:func:`plan_against`).
 
     Returns
     -------
@@ -173,18 +258,18 @@ def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
     specs = plan_sweep(grid_or_specs) if isinstance(grid_or_specs, SweepGrid) \
         else list(grid_or_specs)
     report = SweepReport(planned=len(specs))
-    stored = store.keys()
-    todo = []
-    seen = set()
-    for s in specs:
-        k = s.key
-        if k in stored or k in seen:
-            report.skipped += 1
-        else:
-            seen.add(k)
-            todo.append(s)
+    plan = plan_against(specs, store, reuse=reuse_other_releases)
+    todo = plan.todo
+    report.skipped = len(specs) - len(todo)
+    replaces = {} if plan.reuse else {s.key: old for s, old, _ in plan.other_release}
+    if plan.reuse:
+        report.reused_other_release = len(plan.other_release)
+    else:
+        report.rerun_other_release = len(plan.other_release)
     log.info("%d runs planned: %d already stored, %d to run", len(specs), report.skipped,
              len(todo))
+    if plan.other_release:
+        log.info("%s", plan.describe_other())
     if not todo:
         report.seconds = time.perf_counter() - t0
         return report
@@ -211,7 +296,21 @@ def run_sweep(grid_or_specs: SweepGrid | list[RunSpec], store: ResultStore,
                     cfg["grid"] = source
                 key = spec.key
                 assert key in by_key, "worker returned a run that was not asked for"
-                store.put(key, result, cfg, wall_seconds=wall, values=spec.values)
+                ran = (getattr(result, "engine_identities", None) or {}).get(spec.engine, {})
+                rel = spec.release
+                if rel and (ran.get("distribution"), ran.get("version")) != (
+                        rel["distribution"], rel["version"]):
+                    # a worker (another machine) with another release: not this run's key
+                    why = (f"the worker ran engine {spec.engine} from {ran.get('distribution')} "
+                           f"{ran.get('version')}, this process has {rel['distribution']} "
+                           f"{rel['version']}")
+                    log.error("run failed: %s: %s", spec.describe(), why)
+                    report.failed.append((spec, why))
+                    if bar is not None:
+                        bar.update(1)
+                    continue
+                store.put(key, result, cfg, wall_seconds=wall, values=spec.values,
+                          base_key=spec.base_key, replaces=replaces.get(key))
                 report.done += 1
                 log.info("stored %s (%.1f s)", spec.describe(), wall)
                 if on_stored is not None:

@@ -63,7 +63,8 @@ def numbers(res, cfg) -> dict:
     d.update({"surface_status": s["surface_status"], "axis_status": s["axis_status"],
               "error_too_short": bool(s["error_too_short"]),
               "bands": res.bands, "burn_in": res.burn_in, "stationary": res.stationary,
-              "engine": res.engine, "seed": res.seed, "version": res.version})
+              "engine": res.engine, "engine_identities": res.engine_identities,
+              "seed": res.seed, "version": res.version})
     return d
 
 

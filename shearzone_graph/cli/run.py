@@ -190,7 +190,8 @@ def _run_replicas(args, cfg, replicas: int, out: Path, made_out: bool, json_path
                "bands": int(sum(r.bands for r in results)),
                "burn_in": [int(r.burn_in) for r in results],
                "stationary": all(r.stationary for r in results),
-               "engine": results[0].engine, "seed": results[0].seed, "version": results[0].version}
+               "engine": results[0].engine, "engine_identities": results[0].engine_identities,
+               "seed": results[0].seed, "version": results[0].version}
     combined.update({f"{k}_n": comb[f"{k}_n"] for k in ("R_c", "W", "h_top", "W_c", "m")})
     doc = {"config": cfg.to_dict(), "wall_seconds": wall, "combined": combined,
            "replicas": [r.summary() for r in results]}

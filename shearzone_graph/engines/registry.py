@@ -120,9 +120,8 @@ def _load_plugins() -> None:
 def reload_plugins() -> None:
     """Read the entry points again (after installing a distribution in this process)."""
     global _plugins_loaded
-    for name in list(_PLUGINS):
-        if isinstance(_REGISTRY.get(name), str) or name in _BROKEN:
-            _REGISTRY.pop(name, None)
+    for name in list(_PLUGINS):      # loaded or not: read again from the entry points
+        _REGISTRY.pop(name, None)
     _PLUGINS.clear()
     _BROKEN.clear()
     _plugins_loaded = False
