@@ -358,7 +358,9 @@ def canonical_from_forward(graph, D, name: str) -> Band:
     D = np.asarray(D, dtype=np.float64)
     cost = D[graph.sink]
     if not np.isfinite(cost):
-        raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
+        raise RuntimeError(f"engine {name!r}: rule 1 (costs summed forward): the cheapest target "
+                           f"costs {cost!r}: no path from the split point to a target (costs "
+                           "overflowed to inf?)")
     back = _kernels()[0]
     in_ptr, in_pos = _in_arcs(graph)
     out = np.empty(graph.n_nodes, dtype=np.int64)
@@ -368,8 +370,9 @@ def canonical_from_forward(graph, D, name: str) -> Band:
         m = back(D, in_ptr, in_pos, graph.tail, graph.weight, graph.source, graph.sink,
                  _hops(graph, D), out)
     if m < 0:  # pragma: no cover - would mean D is not a forward cost field of this graph
-        raise RuntimeError(f"engine {name!r}: its costs are not consistent with the graph's "
-                           "weights (backtracking from the end found no tight predecessor)")
+        raise RuntimeError(f"engine {name!r}: rule 3 (each site's predecessor is tight): "
+                           f"backtracking from the end (cost {cost!r}) found a site without "
+                           "one: its costs are not consistent with the graph's weights")
     nodes = out[:m][::-1].copy()
     is_target = graph.is_target
     if len(nodes) >= 2:
@@ -421,7 +424,9 @@ def canonical_from_reverse(graph, D_to_go, nodes, name: str,
     m = nodes.size
     total = D_to_go[graph.source]
     if m < 2 or not np.isfinite(total):
-        raise RuntimeError("no path from the split point to a target (costs overflowed to inf?)")
+        raise RuntimeError(f"engine {name!r}: rule 1 (costs summed forward): its cost-to-go from "
+                           f"the split point is {total!r} along {m} sites: no path from the "
+                           "split point to a target (costs overflowed to inf?)")
     scene = graph.scene
     rule = _kernels()[3]
     sites = np.empty((m, 2), dtype=np.int64)

@@ -44,17 +44,17 @@ from .band import Band, path_cost
 from .engines import engines_for, get_engine, minimal_band
 from .scene import COST_RULES, PATHS, SCENE_FIELDS, STENCILS, Scene
 from .strength import as_rng, strength_field, validate_strength
+# the hypothesis strategies live in their own module (hypothesis is imported when one is built)
+from ._kit_strategies import SceneCase, scenes, scenes_and_fields, strength_fields
 
 if TYPE_CHECKING:  # pragma: no cover
-    from hypothesis.strategies import SearchStrategy
-
     from ._typing import ArrayLike, SeedLike
     from .engines.base import EngineLike
     from .graph import RadialCutGraph
 
 __all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", "conformance",
            "ConformanceReport", "brute_force_cost", "random_cases", "kit_cases", "sized_cases",
-           "scenes", "strength_fields", "scenes_and_fields"]
+           "SceneCase", "describe_band", "scenes", "strength_fields", "scenes_and_fields"]
 
 #: The kit's tiers (:func:`kit_cases`): the lattice sizes ``(R_s, H)`` each adds to the random
 #: small cases. ``"default"`` holds the default scene's lattice (``shearzone run``'s R_s = 60,
@@ -62,6 +62,65 @@ __all__ = ["check_band", "check_graph_band", "band_difference", "engine_bands", 
 #: lattices fails it. A few seconds on the slowest engine (a pure-Python heap).
 TIERS = {"quick": (), "default": ((60, 30), (150, 75)),
          "full": ((60, 30), (150, 75), (300, 150), (600, 300))}
+
+
+#: The rules a band is checked against, as their messages name them: a path of the scene
+#: (validity) and the model's one band per field (docs/model.md, rules 1-4).
+RULES = {
+    "start": "validity: a band starts at the split point",
+    "lattice": "validity: a band stays on the lattice",
+    "moves": "validity: a band steps by the scene's moves",
+    "simple": "validity: a band visits each site once",
+    "absorb": "validity: a band ends at the first target it enters (targets absorb)",
+    "end-site": "validity: band.end is the band's last site",
+    "kind": "validity: a band ending on the axis is closed, on the surface open",
+    "cost": "rule 1 (costs summed forward): the band's cost is its re-summed cost",
+    "minimum": "rule 1 (costs summed forward): the band's cost is the minimum over targets",
+    "end": "rule 2 (the end is the tied target of smallest node number)",
+    "predecessor": "rule 3 (each site's predecessor is the tight one with fewest steps, then "
+                   "smallest node number)",
+    "tied": "rule 4 (tied ends: every target one step from the exit site at the band's cost)",
+}
+
+
+def _sites_text(sites, k: int = 3) -> str:
+    pts = [tuple(int(v) for v in row) for row in np.asarray(sites).reshape(-1, 2)]
+    if len(pts) <= 2 * k + 1:
+        return " -> ".join(map(str, pts))
+    return (" -> ".join(map(str, pts[:k])) + f" -> ... ({len(pts) - 2 * k} more) -> "
+            + " -> ".join(map(str, pts[-k:])))
+
+
+def describe_band(band: Band, who: str | None = None) -> str:
+    """One line: whose band, its cost (``repr``), its sites (long ones cut) and its tied ends.
+
+    Parameters
+    ----------
+    band : Band
+        The band.
+    who : str, optional
+        Its name in the line (default: its engine).
+
+    Returns
+    -------
+    str
+        ``NAME's band: cost C, K sites A -> B -> ..., end E, tied ends [...]``.
+    """
+    ends = [tuple(int(v) for v in t) for t in getattr(band, "tied_ends", ()) or ()]
+    return (f"{who or band.engine or 'the engine'}'s band: cost {float(band.cost)!r}, "
+            f"{len(np.asarray(band.sites))} sites {_sites_text(band.sites)}, end "
+            f"{tuple(band.end)}, tied ends {ends}")
+
+
+def _rule_message(rule: str, what: str, band: Band, reference: Band | None = None,
+                  resummed: float | None = None) -> str:
+    """``RULE: WHAT; the band (and the reference band); their costs``: one message."""
+    parts = [f"{RULES[rule]}: {what}", describe_band(band)]
+    if resummed is not None:
+        parts.append(f"re-summed cost {resummed!r}")
+    if reference is not None:
+        parts.append(describe_band(reference, "the reference"))
+    return "; ".join(parts)
 
 
 def band_difference(reference: Band, band: Band) -> str | None:
@@ -77,8 +136,10 @@ def band_difference(reference: Band, band: Band) -> str | None:
     Returns
     -------
     str or None
-        None when they agree; else a sentence naming the first differing site
-        and whether the two paths cost the same (a tie broken another way) or not.
+        None when they agree; else a message naming the rule the band breaks (a
+        higher cost: rule 1; another tied end: rule 2; another tied path: rule 3;
+        other tied ends: rule 4), the first differing site, and both bands with
+        their costs.
     """
     a, b = np.asarray(reference.sites), np.asarray(band.sites)
     n = min(len(a), len(b))
@@ -88,15 +149,22 @@ def band_difference(reference: Band, band: Band) -> str | None:
         ra = tuple(int(v) for v in a[i]) if i < len(a) else "(ended)"
         rb = tuple(int(v) for v in b[i]) if i < len(b) else "(ended)"
         prev = tuple(int(v) for v in a[i - 1]) if i > 0 else None
-        tie = ("equal costs: a tie broken differently" if band.cost == reference.cost else
+        same = band.cost == reference.cost
+        last = i == len(a) - 1 and i == len(b) - 1
+        rule = "minimum" if not same else ("end" if last else "predecessor")
+        tie = ("equal costs: a tie broken differently" if same else
                f"costs {band.cost!r} vs reference {reference.cost!r}")
-        return (f"band differs from the reference at step {i} (after {prev}): reference goes to "
-                f"{ra}, {band.engine or 'engine'} to {rb}; {tie}")
+        return _rule_message(rule, f"band differs from the reference at step {i} (after "
+                                   f"{prev}): reference goes to {ra}, "
+                                   f"{band.engine or 'engine'} to {rb}; {tie}",
+                             band, reference)
     if tuple(map(tuple, reference.tied_ends)) != tuple(map(tuple, band.tied_ends)):
-        return (f"same sites, but tied ends {band.tied_ends} vs reference {reference.tied_ends} "
-                f"(exit site {reference.exit_site})")
+        return _rule_message("tied", f"same sites, but tied ends {band.tied_ends} vs reference "
+                                     f"{reference.tied_ends} (exit site {reference.exit_site})",
+                             band, reference)
     if band.cost != reference.cost:
-        return f"same sites, but cost {band.cost!r} vs reference {reference.cost!r}"
+        return _rule_message("cost", f"same sites, but cost {band.cost!r} vs reference "
+                                     f"{reference.cost!r}", band, reference)
     return None
 
 
@@ -122,39 +190,55 @@ def check_band(scene: Scene, strength: ArrayLike, band: Band, rtol: float = 1e-1
     Raises
     ------
     AssertionError
-        Naming the first property that fails.
+        Naming the rule the band breaks (:data:`RULES`), what is wrong, the band
+        with its cost and, given, the reference band with its cost.
     """
     u = validate_strength(scene, strength)
     s = np.asarray(band.sites)
-    assert s.ndim == 2 and s.shape[1] == 2 and len(s) >= 2, f"sites must be (k>=2, 2), got {s.shape}"
-    assert tuple(s[0]) == scene.source, f"band starts at {tuple(s[0])}, not the source {scene.source}"
+
+    def need(ok, rule: str, what) -> None:
+        if not ok:
+            text = what() if callable(what) else what
+            raise AssertionError(_rule_message(rule, text, band, reference, resummed))
+
+    resummed = None
+    if not (s.ndim == 2 and s.shape[1] == 2 and len(s) >= 2):
+        raise AssertionError(f"{RULES['start']}: sites must be (k>=2, 2), got {s.shape}; "
+                             f"band cost {band.cost!r}")
+    need(tuple(s[0]) == scene.source, "start",
+         lambda: f"band starts at {tuple(s[0])}, not the source {scene.source}")
     n_r, n_h = scene.shape
-    assert np.all((s[:, 0] >= 0) & (s[:, 0] < n_r) & (s[:, 1] >= 0) & (s[:, 1] < n_h)), \
-        "band leaves the lattice"
+    need(np.all((s[:, 0] >= 0) & (s[:, 0] < n_r) & (s[:, 1] >= 0) & (s[:, 1] < n_h)),
+         "lattice", f"band leaves the lattice ({n_r} x {n_h} sites)")
     steps = {tuple(m) for m in scene.moves}
     for a, b in zip(s[:-1], s[1:]):
         d = (int(b[0] - a[0]), int(b[1] - a[1]))
-        assert d in steps, f"step {d} from {tuple(a)} is not an allowed move of this scene"
+        need(d in steps, "moves", lambda d=d, a=a: f"step {d} from {tuple(a)} is not an "
+                                                   "allowed move of this scene")
     nodes = scene.node(s[:, 0], s[:, 1])
-    assert len(np.unique(nodes)) == len(nodes), "band visits a site twice"
+    need(len(np.unique(nodes)) == len(nodes), "simple", "band visits a site twice")
     tmask = scene.target_mask()
     on_target = tmask[s[:, 0], s[:, 1]]
-    assert on_target[-1], f"band ends at {tuple(s[-1])}, which is not a target"
-    assert not on_target[:-1].any(), "band passes through a target before its end (targets absorb)"
+    need(on_target[-1], "absorb", lambda: f"band ends at {tuple(s[-1])}, which is not a target")
+    need(not on_target[:-1].any(), "absorb",
+         "band passes through a target before its end (targets absorb)")
     end = (int(s[-1, 0]), int(s[-1, 1]))
-    assert tuple(band.end) == end, f"band.end {band.end} is not its last site {end}"
+    need(tuple(band.end) == end, "end-site", lambda: f"band.end {band.end} is not its last site "
+                                                     f"{end}")
     kind = "closed" if end[0] == 0 else "open"
-    assert band.kind == kind, f"band.kind {band.kind!r} but it ends at {end} ({kind})"
-    recomputed = path_cost(scene, u, s)
-    assert np.isfinite(band.cost), f"band cost is not finite: {band.cost}"
-    assert np.isclose(band.cost, recomputed, rtol=rtol, atol=0.0), \
-        f"reported cost {band.cost!r} != cost re-summed along the band {recomputed!r}"
+    need(band.kind == kind, "kind", lambda: f"band.kind {band.kind!r} but it ends at {end} "
+                                            f"({kind})")
+    resummed = float(path_cost(scene, u, s))
+    need(np.isfinite(band.cost), "cost", lambda: f"band cost is not finite: {band.cost}")
+    need(np.isclose(band.cost, resummed, rtol=rtol, atol=0.0), "cost",
+         lambda: f"reported cost {band.cost!r} != cost re-summed along the band {resummed!r}")
     ends = [tuple(int(v) for v in t) for t in band.tied_ends]
-    assert end in ends, f"band.end {end} is not among its tied ends {ends}"
+    need(end in ends, "tied", lambda: f"band.end {end} is not among its tied ends {ends}")
     ex = np.asarray(s[-2])
     for t in ends:
-        assert tmask[t] and tuple(np.subtract(t, ex)) in steps, \
-            f"tied end {t} is not a target one step from the exit site {tuple(ex)}"
+        need(tmask[t] and tuple(np.subtract(t, ex)) in steps, "tied",
+             lambda t=t: f"tied end {t} is not a target one step from the exit site "
+                         f"{tuple(ex)}")
     if reference is not None:
         why = band_difference(reference, band)
         assert why is None, why
@@ -455,88 +539,3 @@ def brute_force_cost(scene: Scene, strength: ArrayLike) -> float:
 
     dfs(rs, 0, 0.0)
     return best[0]
-
-
-# --- hypothesis strategies -------------------------------------------------------
-def scenes(max_radius: int = 8, max_height: int = 6, **fixed) -> SearchStrategy:
-    """Strategy for small valid scenes; keyword arguments fix fields or give strategies.
-
-    Parameters
-    ----------
-    max_radius, max_height : int
-        Largest ``split_radius`` and ``fill_height``.
-    **fixed
-        Scene fields fixed to a value or drawn from a given strategy.
-
-    Returns
-    -------
-    hypothesis.strategies.SearchStrategy
-        Of :class:`Scene`.
-    """
-    from hypothesis import strategies as st
-
-    def strat(name, default):
-        v = fixed.get(name, default)
-        return v if hasattr(v, "example") or hasattr(v, "map") else st.just(v)
-
-    def with_paths(paths: str):
-        # a margin shapes the free lattice only (a directed Scene refuses one)
-        margin = st.one_of(st.none(), st.integers(1, 4)) if paths == "free" else st.none()
-        return st.builds(
-            Scene,
-            split_radius=strat("split_radius", st.integers(1, max_radius)),
-            fill_height=strat("fill_height", st.integers(1, max_height)),
-            disorder=strat("disorder", st.one_of(st.sampled_from([0.0, 0.43, 1.0]),
-                                                  st.floats(0.0, 1.0))),
-            stencil=strat("stencil", st.sampled_from(STENCILS)),
-            paths=st.just(paths),
-            cost_rule=strat("cost_rule", st.sampled_from(COST_RULES)),
-            margin=strat("margin", margin),
-        )
-
-    return strat("paths", st.sampled_from(PATHS)).flatmap(with_paths)
-
-
-def strength_fields(scene: Scene) -> SearchStrategy:
-    """Strategy for strength fields of ``scene``: drawn, tie-heavy integers, or arbitrary.
-
-    Built with ``.map`` (never ``.filter``): a seed becomes a drawn field; small
-    integers give exact ties and zeros; floats cover wide magnitudes.
-
-    Parameters
-    ----------
-    scene : Scene
-        The lattice and its variant.
-
-    Returns
-    -------
-    hypothesis.strategies.SearchStrategy
-        Of float64 arrays of shape ``scene.shape``.
-    """
-    from hypothesis import strategies as st
-    from hypothesis.extra import numpy as hnp
-
-    drawn = st.integers(0, 2**32 - 1).map(lambda seed: strength_field(scene, seed))
-    ties = hnp.arrays(np.int64, scene.shape, elements=st.integers(0, 3)).map(
-        lambda a: a.astype(np.float64))
-    scaled_ties = ties.map(lambda a: a * np.maximum(scene.u_max(), 1.0))
-    # zero or normal floats: validate_strength refuses subnormal strengths
-    wide = hnp.arrays(np.float64, scene.shape,
-                      elements=st.one_of(st.just(0.0), st.floats(2.0 ** -1020, 1e6)))
-    return st.one_of(drawn, ties, scaled_ties, wide)
-
-
-def scenes_and_fields(**kw) -> SearchStrategy:
-    """Strategy for ``(scene, strength)`` pairs.
-
-    Parameters
-    ----------
-    **kw
-        Passed to :func:`scenes`.
-
-    Returns
-    -------
-    hypothesis.strategies.SearchStrategy
-        Of ``(Scene, ndarray)``.
-    """
-    return scenes(**kw).flatmap(lambda s: strength_fields(s).map(lambda u: (s, u)))

@@ -15,7 +15,8 @@ from hypothesis import assume, given, settings, strategies as st
 from shearzone_graph import (EngineUnavailable, Scene, minimal_band, path_cost,
                              strength_field)
 from shearzone_graph.engines import engines_for
-from shearzone_graph.testing import (TIERS, brute_force_cost, check_band, conformance,
+from shearzone_graph.testing import (TIERS, band_difference, brute_force_cost, check_band,
+                                     conformance,
                                      engine_bands, kit_cases, random_cases, scenes_and_fields,
                                      sized_cases)
 
@@ -316,3 +317,69 @@ def test_an_engine_that_fails_on_large_lattices_fails_the_default_tier(monkeypat
     big = {i for i, (s, _) in enumerate(cases) if s.n_sites + 1 > 2000}
     assert not rep.ok and big and {i for i, _ in rep.failures} == big
     assert all("MemoryError" in msg and "sites" in msg for _, msg in rep.failures)
+
+
+def _corruptions(s, u, b):
+    """Bands that break one rule each (validity and rules 1-4), with the rule each breaks."""
+    T = type(b)
+    alt = b.tied_ends[-1] if len(b.tied_ends) > 1 else None
+    yield "start", T(b.sites[1:], b.cost, b.kind, b.end, False, "bad", b.tied_ends)
+    yield "cost", T(b.sites, b.cost + 1, b.kind, b.end, False, "bad", b.tied_ends)
+    jump = np.array([[4, 0], [4, 3]])
+    yield "moves", T(jump, b.cost, "open", (4, 3), False, "bad", ((4, 3),))
+    yield "kind", T(b.sites, b.cost, "closed" if b.kind == "open" else "open", b.end, False,
+                    "bad", b.tied_ends)
+    through = np.array([[4, 0], [4, 1], [4, 2], [4, 3], [3, 3]])
+    yield "absorb", T(through, path_cost(s, u, through), "open", (3, 3), False, "bad", ((3, 3),))
+    yield "tied", T(b.sites, b.cost, b.kind, b.end, False, "bad", ((0, 0),))
+    if alt is not None:
+        yield "end", T(b.with_end(alt), b.cost, "closed" if alt[0] == 0 else "open", alt,
+                       b.touched_wall, "bad", b.tied_ends)
+
+
+def test_every_check_message_names_the_rule_both_bands_and_both_costs():
+    from shearzone_graph.testing import RULES, describe_band
+
+    s = Scene(split_radius=4, fill_height=3, cost_rule="arrival")
+    u = strength_field(s, rng=0)
+    ref = minimal_band(s, u)
+    assert len(ref.tied_ends) > 1           # the arrival rule ties at the final step
+    seen = set()
+    for rule, bad in _corruptions(s, u, ref):
+        with pytest.raises(AssertionError) as err:
+            check_band(s, u, bad, reference=ref)
+        msg = str(err.value)
+        assert msg.startswith(RULES[rule] + ": "), (rule, msg)
+        assert describe_band(bad) in msg, (rule, msg)            # the band and its cost
+        assert describe_band(ref, "the reference") in msg, (rule, msg)   # and the reference's
+        assert repr(float(bad.cost)) in msg and repr(float(ref.cost)) in msg
+        seen.add(rule)
+    assert seen == {"start", "cost", "moves", "kind", "absorb", "tied", "end"}
+    # a valid band that is not the reference band: named by the rule it breaks, both bands
+    # with their costs
+    other = next(b for r, b in _corruptions(s, u, ref) if r == "end")
+    other = type(other)(other.sites, other.cost, other.kind, other.end, other.touched_wall,
+                        "bad", (other.end,))
+    why = band_difference(ref, other)
+    assert why.startswith(RULES["end"]) and "tie broken differently" in why
+    assert describe_band(other) in why and describe_band(ref, "the reference") in why
+
+
+def test_hypothesis_cases_show_their_scene():
+    """A failing property's report shows the scene in full, not ``(s, array(...))``."""
+    from hypothesis import given, settings
+    from shearzone_graph.testing import SceneCase
+
+    @settings(max_examples=30, database=None, derandomize=True)
+    @given(scenes_and_fields())
+    def prop(case):
+        assert case.scene.split_radius < 3
+
+    with pytest.raises(AssertionError) as err:
+        prop()
+    report = "\n".join(getattr(err.value, "__notes__", []))
+    assert "case=SceneCase(R_s = 3, H = " in report and "scene=Scene(split_radius=3" in report, \
+        report
+    c = SceneCase(Scene(split_radius=2, fill_height=1), np.zeros((4, 2)))
+    scene, u = c                               # still a (scene, strength) pair
+    assert scene is c.scene and u is c.strength and "R_s = 2, H = 1" in repr(c)
