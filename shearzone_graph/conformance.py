@@ -12,7 +12,8 @@
 
 ``corpus.json`` lists the cases with the format number and the package version.
 
-``shearzone conformance check DIR --command "CMD"`` runs ``CMD CASE_DIR`` for each
+``shearzone conformance check DIR --engine NAME`` runs an installed engine on every case
+in one worker process (:mod:`._conformance_worker`); ``--command "CMD"`` runs ``CMD CASE_DIR`` for each
 case (the case folder is appended as the last argument) and reads the band
 from the program's standard output: a line ``cost VALUE`` and then one line
 ``r h`` per site, source first. A case passes when the program exits 0, its
@@ -38,6 +39,7 @@ import numpy as np
 
 from ._conformance_corpus import FORMAT, Case, CorpusError, read_corpus
 from ._conformance_engine import read_band_output, run_engine
+from ._conformance_worker import UNSUPPORTED
 from ._version import __version__
 from .engines import minimal_band
 from .scene import Scene
@@ -149,6 +151,8 @@ class CaseResult:
     ok: bool
     message: str = ""
     exact_cost: bool = False
+    #: an installed engine declares it does not serve the case's variant (``--engine``)
+    skipped: bool = False
 
 
 def _first_difference(want: list, got: list) -> str:
@@ -163,9 +167,14 @@ def _output_bound(scene: Scene) -> int:
     return 4096 + 64 * scene.n_sites
 
 
-def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12,
-                 progress=None, report=None) -> list:
+def check_corpus(folder, command: str | None = None, timeout: float = 600.0,
+                 rtol: float = 1e-12, progress=None, report=None,
+                 engine: str | None = None) -> list:
     """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult.
+
+    With ``engine`` (a registered name) instead of ``command``: that engine answers
+    every case in one worker process (:mod:`._conformance_worker`), with the same
+    per-case timeout, output bound and isolation.
 
     Every file of the corpus is read and checked first: a damaged corpus raises
     :class:`CorpusError` (naming the file and the case) before any engine runs.
@@ -181,14 +190,26 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
         log.warning("%s: written by version %s of the package, this is %s; the expected "
                     "bands are that version's (export the corpus again to compare with this "
                     "one's)", Path(folder) / "corpus.json", ", ".join(others), __version__)
-    argv = shlex.split(command)
-    if not argv:
-        raise ValueError("command is empty")
+    if (command is None) == (engine is None):
+        raise ValueError("give a command or an engine (one of them)")
+    worker = None
+    if engine is not None:
+        from ._conformance_worker import EngineWorker
+
+        worker = EngineWorker(engine)
+        runner = worker.run
+    else:
+        argv = shlex.split(command)
+        if not argv:
+            raise ValueError("command is empty")
+
+        def runner(folder, timeout, bound):
+            return run_engine(argv, folder, timeout, bound)
     out = []
     bar = _progress_bar(len(corpus.cases), progress)
     try:
         for case in corpus.cases:
-            result = _check_case(case, argv, timeout, rtol)
+            result = _check_case(case, runner, timeout, rtol)
             out.append(result)
             if report is not None:
                 if bar is None:
@@ -201,14 +222,18 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
     finally:
         if bar is not None:
             bar.close()
+        if worker is not None:
+            worker.close()
     return out
 
 
-def _check_case(case: Case, argv: list, timeout: float, rtol: float) -> CaseResult:
+def _check_case(case: Case, runner, timeout: float, rtol: float) -> CaseResult:
     """One case of :func:`check_corpus`: run the engine, compare its band and cost."""
     name = case.name
-    run = run_engine(argv, case.folder, timeout, _output_bound(case.scene))
+    run = runner(case.folder, timeout, _output_bound(case.scene))
     failure = run.failure()
+    if failure.startswith(UNSUPPORTED):
+        return CaseResult(name, True, failure, skipped=True)
     if failure:
         return CaseResult(name, False, failure)
     try:
@@ -245,8 +270,13 @@ def add_arguments(parser) -> None:
                    help="no R_s = 90, 300, 600 cases (R_s = 60 and 150 stay)")
     c = sub.add_parser("check", help="run an external engine on every case")
     c.add_argument("folder", help="a folder written by 'conformance export'")
-    c.add_argument("--command", required=True,
-                   help="the engine's command; the case folder is appended as its last argument")
+    how = c.add_mutually_exclusive_group(required=True)
+    how.add_argument("--command",
+                     help="the engine's command; the case folder is appended as its last "
+                          "argument")
+    how.add_argument("--engine", metavar="NAME",
+                     help="an installed engine (a package engine or a plugin), run in one "
+                          "worker process for all cases")
     c.add_argument("--timeout", type=float, default=600.0, help="seconds per case (default 600)")
 
 
@@ -262,14 +292,17 @@ def run(args) -> int:
 
     def report(r: CaseResult) -> None:   # each case as it is done; -q: the failures only
         if verbosity >= 0 or not r.ok:
-            print(f"{'pass' if r.ok else 'FAIL'}  {r.name}" + (f"  {r.message}" if r.message
-                                                               else ""), flush=True)
+            word = "skip" if r.skipped else "pass" if r.ok else "FAIL"
+            print(f"{word}  {r.name}" + (f"  {r.message}" if r.message else ""), flush=True)
 
-    results = check_corpus(args.folder, args.command, timeout=args.timeout,
-                           progress=None if verbosity >= 0 else False, report=report)
+    results = check_corpus(args.folder, getattr(args, "command", None), timeout=args.timeout,
+                           progress=None if verbosity >= 0 else False, report=report,
+                           engine=getattr(args, "engine", None))
     bad = sum(not r.ok for r in results)
     if verbosity >= 0:
         exact = sum(r.exact_cost for r in results)
-        print(f"{len(results) - bad} of {len(results)} cases pass "
-              f"({exact} with the cost bit for bit)")
+        skipped = sum(r.skipped for r in results)
+        served = len(results) - skipped
+        print(f"{served - bad} of {served} cases pass ({exact} with the cost bit for bit)"
+              + (f"; {skipped} skipped: variants the engine does not serve" if skipped else ""))
     return 1 if bad else 0

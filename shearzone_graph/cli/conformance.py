@@ -59,6 +59,14 @@ def _check_conformance(args) -> int:
                          "'shearzone conformance export FOLDER')")
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise InputError(f"--timeout must be a number of seconds > 0, got {args.timeout:g}")
+    if args.engine is not None:
+        from ..engines import get_engine
+
+        try:    # a name that is not an engine, or a plugin that does not load: one line
+            get_engine(args.engine)
+        except ValueError as exc:
+            raise InputError(f"--engine: {exc}") from None
+        return _run_check(args, conformance)
     try:
         argv = shlex.split(args.command)
     except ValueError as exc:
@@ -68,6 +76,10 @@ def _check_conformance(args) -> int:
     if shutil.which(argv[0]) is None:
         raise InputError(f"--command: {argv[0]!r} is not an executable program "
                          "(give a path or a command on PATH)")
+    return _run_check(args, conformance)
+
+
+def _run_check(args, conformance) -> int:
     try:
         return conformance.run(args)
     except ValueError as exc:   # a corpus this version cannot read

@@ -506,3 +506,128 @@ def test_each_case_is_reported_as_it_is_done_and_q_is_quiet(small, fake, tmp_pat
     assert proc.returncode == 1 and proc.stderr == ""
     assert proc.stdout.splitlines() == [f"FAIL  {names[1]}  unreadable output: line 3: "
                                         "expected 'r h' (two integers), got '2 x'"]
+
+
+# --- an installed engine: one worker process for all cases --------------------------------------
+MISBEHAVING = r'''
+import os, signal, sys, time
+from shearzone_graph.engines.scipy_engine import ScipyEngine
+
+
+class Moody(ScipyEngine):
+    """The oracle, except on the lattices chosen by their split radius."""
+    name = "moody"
+    speed_rank = {}
+    paths = ("free",)                      # directed cases: not served (skipped)
+
+    def compute(self, graph):
+        R = graph.scene.split_radius
+        print("chatter on stdout that must not reach the answer")
+        os.write(1, b"and some from fd 1\n")
+        if R == 3:
+            raise ArithmeticError("no luck at R_s = 3")
+        if R == 12 and graph.scene.cost_rule == "arrival":
+            time.sleep(60)
+        if R == 30 and graph.scene.cost_rule == "arrival" and graph.scene.stencil == 16:
+            os.kill(os.getpid(), signal.SIGSEGV)
+        return super().compute(graph)
+'''
+
+
+@pytest.fixture
+def moody(tmp_path, monkeypatch):
+    from shearzone_graph.engines import registry
+
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "moody_engine.py").write_text(MISBEHAVING)
+    info = site / "moody_engine-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: moody-engine\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[shearzone_graph.engines]\nmoody = moody_engine:Moody\n")
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    registry.reload_plugins()
+    yield "moody"
+    monkeypatch.undo()
+    registry.reload_plugins()
+
+
+def _count_starts(monkeypatch) -> list:
+    from shearzone_graph import _conformance_worker as w
+
+    starts = []
+    real = w.subprocess.Popen
+
+    def popen(argv, *a, **kw):
+        starts.append(argv)
+        return real(argv, *a, **kw)
+
+    monkeypatch.setattr(w.subprocess, "Popen", popen)
+    return starts
+
+
+def test_an_installed_engine_answers_every_case_from_one_worker(corpus, monkeypatch):
+    folder, names = corpus
+    starts = _count_starts(monkeypatch)
+    res = check_corpus(folder, engine="scipy", timeout=120)
+    assert len(res) == len(names) and all(r.ok and r.exact_cost for r in res), \
+        [(r.name, r.message) for r in res if not r.ok][:3]
+    assert len(starts) == 1                                  # not one Python per case
+    assert any("R150" in r.name for r in res)
+
+
+def test_an_installed_engine_that_raises_hangs_or_crashes_fails_those_cases_alone(
+        corpus, moody, monkeypatch, capsys):
+    from shearzone_graph.cli import main
+
+    folder, names = corpus
+    raise_, hang, crash = ("free-midpoint-8-R3-H2-a0", "free-arrival-8-R12-H8-a0.5",
+                           "free-arrival-16-R30-H15-a1")
+    picked = [raise_, hang, "free-midpoint-8-R12-H8-a0", crash, "free-midpoint-16-R60-H30-a0.5",
+              "directed-midpoint-8-R12-H8-a0"]
+    assert set(picked) <= set(names)
+    starts = _count_starts(monkeypatch)
+    rc = main(["conformance", "check", str(_subset(folder, picked)), "--engine", "moody",
+               "--timeout", "3"])
+    out = capsys.readouterr().out.splitlines()
+    assert rc == 1
+    assert out[0].startswith(f"FAIL  {raise_}  engine raised ArithmeticError: no luck at R_s = 3")
+    assert out[1] == (f"FAIL  {hang}  no answer within 3 s: the engine worker and every "
+                      "process in its group were killed")
+    assert out[2] == f"pass  {picked[2]}"                    # the chatter went to stderr
+    assert out[3].startswith(f"FAIL  {crash}  engine worker killed by SIGSEGV during the case")
+    assert out[4] == f"pass  {picked[4]}"
+    assert out[5].startswith(f"skip  {picked[5]}  not served: engine 'moody' cannot serve")
+    assert out[6] == "2 of 5 cases pass (2 with the cost bit for bit); 1 skipped: variants the " \
+                     "engine does not serve"
+    assert len(starts) == 3                # the first worker, and one after each killed one
+    assert main(["conformance", "check", str(folder), "--engine", "nope"]) == 2
+    assert "--engine: engine must be one of" in capsys.readouterr().err
+
+
+def test_the_example_plugin_passes_the_corpus_through_check_engine(corpus, tmp_path,
+                                                                    monkeypatch, capsys):
+    """examples/engine_plugin, visible as an installed distribution, passes every quick case
+    (the default scene's lattice and R_s = 150 among them), costs bit for bit."""
+    from shearzone_graph.cli import main
+    from shearzone_graph.engines import registry
+
+    folder, names = corpus
+    plugin = ROOT / "examples" / "engine_plugin"
+    info = tmp_path / "site" / "shearzone_example_engine-0.1.0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: shearzone-example-engine\n"
+                                   "Version: 0.1.0\n")
+    (info / "entry_points.txt").write_text("[shearzone_graph.engines]\n"
+                                           "heapq = shearzone_example_engine:HeapqEngine\n")
+    monkeypatch.syspath_prepend(str(plugin / "src"))
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    registry.reload_plugins()
+    try:
+        assert main(["conformance", "check", str(folder), "--engine", "heapq", "-q"]) == 0
+        assert capsys.readouterr().out == ""
+    finally:
+        monkeypatch.undo()
+        registry.reload_plugins()
