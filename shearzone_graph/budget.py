@@ -1,10 +1,13 @@
 """What a run will cost, said before it starts: its time, measured on its first bands, and memory.
 
-A run that is certainly short (fewer than :data:`CERTAINLY_SHORT` site-bands, at most a few
-seconds on any engine) is not probed. Otherwise :func:`probe` times a few bands of the run
-itself (its first band, which may compile kernels, is left out; the rate is the median of
-the later half of the bands timed) and extrapolates; the first bands after a fresh field
-are the slowest (the field relaxes), so the estimate errs long. Memory is :func:`shearzone_graph.sizing.estimate`.
+Every run is probed, whatever its size: no size makes a run certainly short, since an engine
+may take any time a band (a pure-Python plugin takes milliseconds where the compiled engines
+take microseconds). :func:`probe` times a few bands of the run itself (its first band, which
+may compile kernels, is left out; the rate is the median of the later half of the bands
+timed) and extrapolates; the first bands after a fresh field are the slowest (the field
+relaxes), so the estimate errs long. It stops timing as soon as the bands timed put the whole
+run far below :data:`SAY_SECONDS` (a short run costs a few bands of timing, no more), and it
+never steps beyond the run's own bands. Memory is :func:`shearzone_graph.sizing.estimate`.
 
 The CLI prints the estimate before a run of more than :data:`SAY_SECONDS`, and refuses one
 of more than :data:`LIMIT_HOURS` unless asked (``shearzone run --long``).
@@ -15,18 +18,17 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-__all__ = ["RunBudget", "probe", "CERTAINLY_SHORT", "SAY_SECONDS", "LIMIT_HOURS"]
-
-#: Bands x sites below which a run is not probed: a band costs at least about one
-#: nanosecond a site on every engine (the incremental engine about 15 at R_s = 300), so this
-#: is a few seconds at most.
-CERTAINLY_SHORT = 3e9
+__all__ = ["RunBudget", "probe", "SAY_SECONDS", "LIMIT_HOURS", "SURELY_BELOW"]
 
 #: Runs estimated longer than this (seconds) have the estimate printed first.
 SAY_SECONDS = 60.0
 
 #: Runs estimated longer than this (hours) are refused unless asked for.
 LIMIT_HOURS = 24.0
+
+#: The probe stops timing once its bands put the whole run below this fraction of
+#: :data:`SAY_SECONDS` (the first bands are the slowest: the estimate errs long).
+SURELY_BELOW = 0.1
 
 
 @dataclass(frozen=True)
@@ -102,18 +104,27 @@ def probe(sim, bands_left: int, runs: int = 1, workers: int = 1, timed: int = 40
     except ValueError:
         mem = estimate(sc, "scipy", bands=bands_left, runtime=True).total
     held = min(runs, workers)
-    if bands_left * runs * sc.n_sites < CERTAINLY_SHORT:
+    rounds = -(-runs // max(workers, 1))
+    if bands_left < 1:
         return RunBudget(0.0, 0.0, 0, mem * held)
+    t0 = time.perf_counter()
     sim.step()                          # compiles what it needs: not part of the rate
+    first = time.perf_counter() - t0
+    if bands_left < 2:                  # the run is this one band
+        return RunBudget(first * rounds, first, 1, mem * held)
     start = time.perf_counter()
     times = []
-    while len(times) < timed and time.perf_counter() - start < max_seconds:
+    # never more bands than the run has (the bands timed are the run's own)
+    while (len(times) < min(timed, bands_left - 1)
+           and time.perf_counter() - start < max_seconds):
         t0 = time.perf_counter()
         sim.step()
         times.append(time.perf_counter() - t0)
+        # far below the announcement even at the mean of the slowest (first) bands: done
+        if (len(times) >= 3 and sum(times) / len(times) * bands_left * rounds
+                < SURELY_BELOW * SAY_SECONDS):
+            break
     # the later half: the first repairs after a fresh field are the largest
     later = sorted(times[len(times) // 2:])
     per = later[len(later) // 2]
-    n = len(times)
-    rounds = -(-runs // max(workers, 1))
-    return RunBudget(per * bands_left * rounds, per, n, mem * held)
+    return RunBudget(per * bands_left * rounds, per, len(times), mem * held)

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import time
 import re
 import os
 import subprocess
@@ -789,6 +790,36 @@ def test_an_output_path_that_is_another_output_or_another_kind_of_file_is_refuse
                  "--no-figure"]) == 0
 
 
+def test_a_long_run_is_announced_whatever_its_size(tmp_path, capsys, monkeypatch):
+    """A small lattice with a slow engine: its own first bands predict minutes, so the estimate
+    is printed, however few its site-bands (this engine is slow for its first 45 bands only,
+    so the run itself is short)."""
+    from shearzone_graph.engines import register_engine, registry
+    from shearzone_graph.engines.scipy_engine import ScipyEngine
+
+    class Sleepy(ScipyEngine):
+        name = "sleepy"
+        calls = 0
+
+        def compute(self, graph):
+            type(self).calls += 1
+            if type(self).calls <= 45:
+                time.sleep(0.05)
+            return super().compute(graph)
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    register_engine("sleepy", Sleepy)
+    run = ["run", "--split-radius", "6", "--bands", "1500", "--replicas", "1", "--engine",
+           "sleepy", "--no-figure", "--out", str(tmp_path / "o")]
+    assert Scene(split_radius=6, fill_height=3).n_sites * 1500 < 1e6     # far below 3e9
+    assert main(run) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("estimate about ") and " min, " in err, err   # ~ 1500 x 50 ms
+    # a short run on a fast engine costs a few bands of timing and says nothing
+    assert main(["run", *SMALL, "--out", str(tmp_path / "s"), "--no-figure"]) == 0
+    assert "estimate" not in capsys.readouterr().err
+
+
 def test_a_run_of_days_is_refused_unless_asked_and_a_long_one_is_announced(tmp_path, capsys,
                                                                            monkeypatch):
     """``run --bands 10**12`` computed until it was killed: beyond MAX_BANDS the number is
@@ -804,7 +835,6 @@ def test_a_run_of_days_is_refused_unless_asked_and_a_long_one_is_announced(tmp_p
     _check_refused(rc, capsys.readouterr().err, "--bands", "more than 24 h", "--long")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
     # a short run with the limits lowered: announced, refused, and run with --long
-    monkeypatch.setattr(budget, "CERTAINLY_SHORT", 0)
     monkeypatch.setattr(budget, "SAY_SECONDS", 0.0)
     assert main([*(["run"] + SMALL), "--out", str(tmp_path / "c"), "-q", "--no-figure"]) == 0
     assert capsys.readouterr().err == ""           # -q: no estimate
