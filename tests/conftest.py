@@ -28,7 +28,8 @@ SHARED_UNITS: dict[str, str] = {}
 # The longest units are handed out first, so that the last unit to start is a short one and
 # neither worker is left running a long file alone at the end. Listed by measured duration;
 # files not listed follow in collection order.
-LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_validation.py",
+LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_wheels.py",
+                 "tests/integration/test_validation.py", "tests/integration/test_plugins.py",
                  "tests/integration/test_cli.py", "tests/integration/test_docs.py",
                  "tests/unit/test_incremental.py", "tests/integration/test_benchmarks.py",
                  "tests/integration/test_dynamics.py", "tests/integration/test_figures.py",
