@@ -232,6 +232,14 @@ def main(argv: list[str] | None = None) -> int:
         from .engines import get_engine
 
         get_engine(argv[0])
+        # the band rule's compiled kernels are loaded now, before the first case's clock
+        # starts (through the oracle: the engine under test meets its first lattice in a case)
+        from .engines import minimal_band
+        from .scene import Scene
+        from .strength import strength_field
+
+        tiny = Scene(split_radius=3, fill_height=2)
+        minimal_band(tiny, strength_field(tiny, rng=0), "scipy")
     except Exception as exc:  # noqa: BLE001 - said to the parent, which fails the case
         text = str(exc).strip().splitlines()
         out.write(f"cannot load engine {argv[0]!r}: {type(exc).__name__}: "

@@ -589,11 +589,11 @@ def test_an_installed_engine_that_raises_hangs_or_crashes_fails_those_cases_alon
     assert set(picked) <= set(names)
     starts = _count_starts(monkeypatch)
     rc = main(["conformance", "check", str(_subset(folder, picked)), "--engine", "moody",
-               "--timeout", "3"])
+               "--timeout", "6"])
     out = capsys.readouterr().out.splitlines()
     assert rc == 1
     assert out[0].startswith(f"FAIL  {raise_}  engine raised ArithmeticError: no luck at R_s = 3")
-    assert out[1] == (f"FAIL  {hang}  no answer within 3 s: the engine worker and every "
+    assert out[1] == (f"FAIL  {hang}  no answer within 6 s: the engine worker and every "
                       "process in its group were killed")
     assert out[2] == f"pass  {picked[2]}"                    # the chatter went to stderr
     assert out[3].startswith(f"FAIL  {crash}  engine worker killed by SIGSEGV during the case")

@@ -120,7 +120,7 @@ def test_the_engine_tests_run_against_the_plugin(tmp_path):
     assert probe.stdout.strip() == "['heapq', 'scipy']", probe.stderr
     # the shipped suite, as from an install (the whole of it: test_wheels.py with --full)
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           "--pyargs", "shearzone_graph.tests",
+                           "--pyargs", "shearzone_graph.engine_suite",
                            "-k", "agree or hand_solved or free_le or real_sizes or tie"],
                           env=env, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
@@ -271,7 +271,7 @@ def test_broken_and_shadowing_plugins_are_silent_under_q_and_spare_the_host_test
     assert len(reports) == len(set(reports)), reports
     tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                             "-p", "no:randomly", "-n", "0",
-                            "--pyargs", "shearzone_graph.tests",
+                            "--pyargs", "shearzone_graph.engine_suite",
                             "-k", "hand_solved or brute_force and R1"],
                            env=env, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert tests.returncode == 0, tests.stdout[-3000:] + tests.stderr[-2000:]
@@ -313,7 +313,7 @@ def test_an_engine_that_fails_at_real_sizes_fails_the_suite_and_a_run_says_so_in
             "nodes"), proc.stderr
     tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                             "-p", "no:randomly", "-n", "0",
-                            "--pyargs", "shearzone_graph.tests",
+                            "--pyargs", "shearzone_graph.engine_suite",
                             "-k", "real_sizes or hand_solved"],
                            env=env, capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert tests.returncode == 1, tests.stdout[-3000:]

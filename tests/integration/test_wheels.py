@@ -78,7 +78,7 @@ def installed(tmp_path_factory):
 
 def test_the_wheels_install_the_package_and_the_plugins_outside_the_checkout(installed):
     py, env, work = installed
-    probe = _run([py, "-c", "import sys, shearzone_graph, shearzone_graph.tests; "
+    probe = _run([py, "-c", "import sys, shearzone_graph, shearzone_graph.engine_suite; "
                   "from shearzone_graph.engines import registered, engine_identity; "
                   "print(shearzone_graph.__file__); print(registered()); "
                   "print([engine_identity(n).describe() for n in ('heapq', 'csweep')]); "
@@ -94,7 +94,7 @@ def test_the_wheels_install_the_package_and_the_plugins_outside_the_checkout(ins
 @pytest.mark.slow
 @pytest.mark.parametrize("engine", list(PLUGINS.values()))
 def test_the_engine_suite_passes_from_the_wheels_under_the_variable(installed, engine, full):
-    """``SHEARZONE_TEST_ENGINE=NAME pytest --pyargs shearzone_graph.tests``, from the install:
+    """``SHEARZONE_TEST_ENGINE=NAME pytest --pyargs shearzone_graph.engine_suite``, from the install:
     every test of the shipped suite (quick form: the hand-solved lattices, brute force and the
     real sizes, on csweep)."""
     py, env, work = installed
@@ -102,7 +102,7 @@ def test_the_engine_suite_passes_from_the_wheels_under_the_variable(installed, e
         pytest.skip(f"the quick form runs the suite's subset on csweep alone (about 30 s); "
                     f"pytest --full runs the whole suite on {engine} and csweep from the wheels")
     subset = [] if full else ["-k", "hand_solved or real_sizes or brute_force and R2"]
-    proc = _run([py, "-m", "pytest", "--pyargs", "shearzone_graph.tests", "-q",
+    proc = _run([py, "-m", "pytest", "--pyargs", "shearzone_graph.engine_suite", "-q",
                  "-p", "no:cacheprovider", *subset],
                 env={**env, "SHEARZONE_TEST_ENGINE": engine}, cwd=work, timeout=1800)
     last = proc.stdout.strip().splitlines()[-1]

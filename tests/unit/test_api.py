@@ -173,6 +173,10 @@ def test_no_module_uses_another_modules_private_names_or_imports_upwards():
     bad = []
     for path in _modules():
         mod = _dotted(path)
+        if mod.startswith("shearzone_graph.engine_suite"):
+            # the shipped engine suite is a client of the public API, as an engine author's
+            # tests are: it imports from the package root and patches the registry in tests
+            continue
         tree = ast.parse(path.read_text())
         is_pkg = path.name == "__init__.py"
         imported_modules = {}

@@ -1,9 +1,9 @@
-"""The band-rule suite of shearzone_graph/tests/test_band_rule.py, run by ``make test``, and the
+"""The band-rule suite of shearzone_graph/engine_suite/test_band_rule.py, run by ``make test``, and the
 checkout's own check of docs/model.md's tie table (which needs the checkout's docs and
 benchmarks, so it is not shipped).
 """
 
-from shearzone_graph.tests.test_band_rule import *  # noqa: F401,F403
+from shearzone_graph.engine_suite.test_band_rule import *  # noqa: F401,F403
 
 
 def test_model_page_shows_the_measured_tie_table():

@@ -2,12 +2,12 @@
 
 Run it from an install, on the package's engines::
 
-    pytest --pyargs shearzone_graph.tests
+    pytest --pyargs shearzone_graph.engine_suite
 
 or on an installed engine of another distribution (beside the ``scipy`` oracle), as
 networkx's suite runs on a backend with ``NETWORKX_TEST_BACKEND``::
 
-    SHEARZONE_TEST_ENGINE=NAME pytest --pyargs shearzone_graph.tests
+    SHEARZONE_TEST_ENGINE=NAME pytest --pyargs shearzone_graph.engine_suite
 
 It needs the ``test`` extra (pytest, hypothesis). Tests marked ``slow`` run in a bounded
 quick form; ``SHEARZONE_FULL=1`` runs them at full size. The checkout's ``tests/unit``

@@ -1,4 +1,4 @@
-"""Configuration of the shipped engine suite (``pytest --pyargs shearzone_graph.tests``).
+"""Configuration of the shipped engine suite (``pytest --pyargs shearzone_graph.engine_suite``).
 
 The checkout's own ``tests/conftest.py`` does the same for ``make test``: without
 ``SHEARZONE_TEST_ENGINE``, the package's engines are tested, whatever plugins are installed.
