@@ -43,7 +43,7 @@ def _check_tables(where: str, conn, tables: set, table_columns: dict) -> None:
 
 
 def inspect_store(path: Path, timeout: float, application_id: int, schema_version: int,
-            table_columns: dict) -> None:
+                  table_columns, oldest: int = 1) -> int:
     """Check that ``path`` is an intact store of this schema; raise :class:`StoreError` if not.
 
     An SQLite file with no tables at all passes (a new store is written into it).
@@ -56,8 +56,17 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
         Seconds to wait for another process's lock.
     application_id, schema_version : int
         What the file must say it is.
-    table_columns : dict
-        ``{table: columns}`` the file must have.
+    table_columns : callable
+        ``table_columns(version)``: the ``{table: columns}`` a file of that schema version
+        must have.
+    oldest : int
+        The oldest schema version the package migrates (an older one is refused).
+
+    Returns
+    -------
+    int
+        The file's schema version (``schema_version`` for an empty SQLite file, which
+        a new store is written into).
     """
     where = f"store {str(path)!r}"
     try:
@@ -79,7 +88,7 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
             "SELECT name FROM sqlite_master WHERE type = 'table'")}
         if app != application_id:
             if not tables:
-                return  # an empty SQLite file: ours to initialise
+                return schema_version  # an empty SQLite file: ours to initialise
             raise StoreError(f"{where} is an SQLite database written by another program "
                              f"(application_id {app}, tables "
                              f"{one_line(', '.join(sorted(tables)))}); left untouched")
@@ -98,10 +107,10 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
             raise StoreError(f"{where} has schema version {version}, newer than this "
                              f"shearzone-graph understands ({schema_version}); upgrade "
                              "shearzone-graph to read it; left untouched")
-        if version < schema_version:  # pragma: no cover - no older schema exists yet
+        if version < oldest:
             raise StoreError(f"{where} has schema version {version}; no migration to "
-                             f"{schema_version} is known")
-        _check_tables(where, ro, tables, table_columns)
+                             f"{schema_version} is known; left untouched")
+        _check_tables(where, ro, tables, table_columns(version))
         found = [r[0] for r in ro.execute("PRAGMA quick_check(5)")]
         if found != ["ok"]:
             findings = [f for f in map(str, found) if not f.startswith("*** in database")]
@@ -112,6 +121,7 @@ def inspect_store(path: Path, timeout: float, application_id: int, schema_versio
                          f"({one_line(str(exc))}); left untouched") from None
     finally:
         ro.close()
+    return version
 
 
 class Reading:

@@ -13,7 +13,8 @@
 ``corpus.json`` lists the cases with the format number and the package version, and
 (``files``) the SHA-256 of every case file, which ``check`` verifies.
 
-``shearzone conformance check DIR --command "CMD"`` runs ``CMD CASE_DIR`` for each
+``shearzone conformance check DIR --engine NAME`` runs an installed engine on every case
+in one worker process (:mod:`._conformance_worker`); ``--command "CMD"`` runs ``CMD CASE_DIR`` for each
 case (the case folder is appended as the last argument) and reads the band
 from the program's standard output: a line ``cost VALUE`` and then one line
 ``r h`` per site, source first. A case passes when the program exits 0, its
@@ -40,6 +41,7 @@ import numpy as np
 from ._conformance_corpus import (CASE_FILES, FORMAT, Case, CorpusError, read_corpus,
                                  sha256_file)
 from ._conformance_engine import read_band_output, run_engine
+from ._conformance_worker import UNSUPPORTED
 from ._version import __version__
 from .engines import minimal_band
 from .scene import Scene
@@ -61,8 +63,10 @@ def corpus_cases(quick: bool = False, rng=2007):
     """``(name, scene, strength)`` of every case of the corpus.
 
     Every variant, with: random fields at alpha 0, 0.5 and 1 from tiny sizes up
-    (R_s = 600 in the full corpus), H = 1, an all-zero field, equal strengths,
-    a zero row, fields scaled by 2**900 and 2**-900, and subnormal strengths.
+    (R_s = 600 in the full corpus), the sizes engines run at (the default scene's
+    R_s = 60, H = 30 and R_s = 150, alpha 0.5, in the quick corpus too), H = 1, an
+    all-zero field, equal strengths, a zero row, fields scaled by 2**900 and
+    2**-900, and subnormal strengths.
     """
     rng = np.random.default_rng(rng)
     sizes = [(3, 2), (12, 8), (30, 15)] + ([] if quick else [(90, 45), (300, 150)])
@@ -72,6 +76,9 @@ def corpus_cases(quick: bool = False, rng=2007):
             for alpha in (0.0, 0.5, 1.0):
                 s = Scene(split_radius=R_s, fill_height=H, disorder=alpha, **v)
                 yield f"{vn}-R{R_s}-H{H}-a{alpha:g}", s, strength_field(s, rng)
+        for R_s, H in ((60, 30), (150, 75)):
+            s = Scene(split_radius=R_s, fill_height=H, disorder=0.5, **v)
+            yield f"{vn}-R{R_s}-H{H}-a0.5", s, strength_field(s, rng)
         s = Scene(split_radius=8, fill_height=1, disorder=0.5, **v)
         yield f"{vn}-H1", s, strength_field(s, rng)
         s = Scene(split_radius=6, fill_height=4, disorder=0.5, **v)
@@ -147,6 +154,8 @@ class CaseResult:
     ok: bool
     message: str = ""
     exact_cost: bool = False
+    #: an installed engine declares it does not serve the case's variant (``--engine``)
+    skipped: bool = False
 
 
 def _first_difference(want: list, got: list) -> str:
@@ -161,9 +170,14 @@ def _output_bound(scene: Scene) -> int:
     return 4096 + 64 * scene.n_sites
 
 
-def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-12,
-                 progress=None, report=None) -> list:
+def check_corpus(folder, command: str | None = None, timeout: float = 600.0,
+                 rtol: float = 1e-12, progress=None, report=None,
+                 engine: str | None = None) -> list:
     """Run ``command CASE_DIR`` on every case of the corpus in ``folder``; a list of CaseResult.
+
+    With ``engine`` (a registered name) instead of ``command``: that engine answers
+    every case in one worker process (:mod:`._conformance_worker`), with the same
+    per-case timeout, output bound and isolation.
 
     Every file of the corpus is read and checked first: a damaged corpus raises
     :class:`CorpusError` (naming the file and the case) before any engine runs.
@@ -179,14 +193,26 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
         log.warning("%s: written by version %s of the package, this is %s; the expected "
                     "bands are that version's (export the corpus again to compare with this "
                     "one's)", Path(folder) / "corpus.json", ", ".join(others), __version__)
-    argv = shlex.split(command)
-    if not argv:
-        raise ValueError("command is empty")
+    if (command is None) == (engine is None):
+        raise ValueError("give a command or an engine (one of them)")
+    worker = None
+    if engine is not None:
+        from ._conformance_worker import EngineWorker
+
+        worker = EngineWorker(engine)
+        runner = worker.run
+    else:
+        argv = shlex.split(command)
+        if not argv:
+            raise ValueError("command is empty")
+
+        def runner(folder, timeout, bound):
+            return run_engine(argv, folder, timeout, bound)
     out = []
     bar = _progress_bar(len(corpus.cases), progress)
     try:
         for case in corpus.cases:
-            result = _check_case(case, argv, timeout, rtol)
+            result = _check_case(case, runner, timeout, rtol)
             out.append(result)
             if report is not None:
                 if bar is None:
@@ -199,14 +225,18 @@ def check_corpus(folder, command: str, timeout: float = 600.0, rtol: float = 1e-
     finally:
         if bar is not None:
             bar.close()
+        if worker is not None:
+            worker.close()
     return out
 
 
-def _check_case(case: Case, argv: list, timeout: float, rtol: float) -> CaseResult:
+def _check_case(case: Case, runner, timeout: float, rtol: float) -> CaseResult:
     """One case of :func:`check_corpus`: run the engine, compare its band and cost."""
     name = case.name
-    run = run_engine(argv, case.folder, timeout, _output_bound(case.scene))
+    run = runner(case.folder, timeout, _output_bound(case.scene))
     failure = run.failure()
+    if failure.startswith(UNSUPPORTED):
+        return CaseResult(name, True, failure, skipped=True)
     if failure:
         return CaseResult(name, False, failure)
     try:
@@ -240,11 +270,16 @@ def add_arguments(parser) -> None:
     e = sub.add_parser("export", help="write the corpus of cases")
     e.add_argument("folder", help="folder to write (created)")
     e.add_argument("--quick", action="store_true",
-                   help="small sizes only (no R_s = 90, 300, 600 cases)")
+                   help="no R_s = 90, 300, 600 cases (R_s = 60 and 150 stay)")
     c = sub.add_parser("check", help="run an external engine on every case")
     c.add_argument("folder", help="a folder written by 'conformance export'")
-    c.add_argument("--command", required=True,
-                   help="the engine's command; the case folder is appended as its last argument")
+    how = c.add_mutually_exclusive_group(required=True)
+    how.add_argument("--command",
+                     help="the engine's command; the case folder is appended as its last "
+                          "argument")
+    how.add_argument("--engine", metavar="NAME",
+                     help="an installed engine (a package engine or a plugin), run in one "
+                          "worker process for all cases")
     c.add_argument("--timeout", type=float, default=600.0, help="seconds per case (default 600)")
 
 
@@ -260,14 +295,17 @@ def run(args) -> int:
 
     def report(r: CaseResult) -> None:   # each case as it is done; -q: the failures only
         if verbosity >= 0 or not r.ok:
-            print(f"{'pass' if r.ok else 'FAIL'}  {r.name}" + (f"  {r.message}" if r.message
-                                                               else ""), flush=True)
+            word = "skip" if r.skipped else "pass" if r.ok else "FAIL"
+            print(f"{word}  {r.name}" + (f"  {r.message}" if r.message else ""), flush=True)
 
-    results = check_corpus(args.folder, args.command, timeout=args.timeout,
-                           progress=None if verbosity >= 0 else False, report=report)
+    results = check_corpus(args.folder, getattr(args, "command", None), timeout=args.timeout,
+                           progress=None if verbosity >= 0 else False, report=report,
+                           engine=getattr(args, "engine", None))
     bad = sum(not r.ok for r in results)
     if verbosity >= 0:
         exact = sum(r.exact_cost for r in results)
-        print(f"{len(results) - bad} of {len(results)} cases pass "
-              f"({exact} with the cost bit for bit)")
+        skipped = sum(r.skipped for r in results)
+        served = len(results) - skipped
+        print(f"{served - bad} of {served} cases pass ({exact} with the cost bit for bit)"
+              + (f"; {skipped} skipped: variants the engine does not serve" if skipped else ""))
     return 1 if bad else 0

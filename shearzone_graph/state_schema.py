@@ -45,7 +45,7 @@ TIMINGS = ("solve", "refresh", "observe")
 #: The fields of a checkpoint's document (beside the format's own: ``format``,
 #: ``format_version`` and the checksums).
 META_FIELDS = ("version", "scene", "engine", "observe", "ties", "n", "seed", "rng_state",
-               "timings", "series", "xi_sum", "engine_bands", "acc")
+               "timings", "series", "xi_sum", "engine_bands", "engine_identities", "acc")
 _FORMAT_FIELDS = ("format", "format_version", CHECKSUM)
 _ACC_FIELDS = ("block_len", "cur_n", "n_done", "max_blocks", "shape", "fields", "band_weight")
 #: The most one band adds to a site of an accumulated field, in units of the band weight
@@ -106,6 +106,26 @@ def check_checkpoint(meta: dict, arrays: dict, where: str = "checkpoint") -> Non
                               f"{_show(str(exc))}") from None
 
 
+_IDENTITY_FIELDS = ("name", "distribution", "version", "package_version")
+
+
+def _check_identities(ids) -> None:
+    """``engine_identities``: engine name -> the :class:`EngineIdentity` record that made its
+    bands (name, distribution, version, package version; the middle two may be null)."""
+    _typed("engine_identities", ids, dict, "a record of engine identities")
+    for name, rec in ids.items():
+        where = f"engine_identities[{name!r}]"
+        _typed(where, rec, dict, "an engine identity")
+        if set(rec) != set(_IDENTITY_FIELDS):
+            _refuse(where, f"has the fields {sorted(rec)}, not {list(_IDENTITY_FIELDS)}")
+        for k in _IDENTITY_FIELDS:
+            v = rec[k]
+            if not (isinstance(v, str) or (v is None and k in ("distribution", "version"))):
+                _refuse(f"{where}[{k!r}]", f"is {_show(v)}, not a name or version")
+        if rec["name"] != name:
+            _refuse(f"{where}['name']", f"is {_show(rec['name'])}, not {name!r}")
+
+
 def _check(meta: dict, arrays: dict) -> None:
     _typed("the document", meta, dict, "a record")
     for k in META_FIELDS:
@@ -144,6 +164,7 @@ def _check(meta: dict, arrays: dict) -> None:
     counts = [_count(f"engine_bands[{k!r}]", v) for k, v in engines.items()]
     if sum(counts) != n:
         _refuse("engine_bands", f"count {sum(counts)} bands in all, n is {n}")
+    _check_identities(meta["engine_identities"])
     xi = _array(arrays, "xi", "f", scene.shape)
     bad = ~(np.isfinite(xi) & (xi >= 0) & (xi <= 1))
     if bad.any():

@@ -28,7 +28,8 @@ SHARED_UNITS: dict[str, str] = {}
 # The longest units are handed out first, so that the last unit to start is a short one and
 # neither worker is left running a long file alone at the end. Listed by measured duration;
 # files not listed follow in collection order.
-LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_validation.py",
+LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_wheels.py",
+                 "tests/integration/test_validation.py", "tests/integration/test_plugins.py",
                  "tests/integration/test_cli.py", "tests/integration/test_docs.py",
                  "tests/integration/test_walkthrough.py",
                  "tests/unit/test_incremental.py", "tests/integration/test_benchmarks.py",
@@ -62,6 +63,17 @@ def pytest_addoption(parser):
 def full(request) -> bool:
     """True when slow tests should run at full size."""
     return bool(request.config.getoption("--full") or os.environ.get("SHEARZONE_FULL"))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def package_engines_under_test():
+    """The package's tests test the package's engines: an installed plugin is tested only
+    when SHEARZONE_TEST_ENGINE names it (tests/integration/test_plugins.py turns it on)."""
+    from shearzone_graph.engines import package_engines_only
+
+    before = package_engines_only(True)
+    yield
+    package_engines_only(before)
 
 
 @pytest.fixture

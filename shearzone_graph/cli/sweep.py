@@ -33,7 +33,8 @@ def cmd_sweep(args) -> int:
     """``shearzone sweep GRID.toml``: 1 if a run failed, else 0."""
     from ..config import sweep_grid
     from ..store import ResultStore
-    from ..sweep import check_room, make_executor, plan_sweep, run_sweep
+    from ..sweep import (SweepPlan, check_room, make_executor, plan_against, plan_sweep,
+                         run_sweep)
 
     grid_file = Path(args.grid)
     # counted from its axes, and (below) weighed like a run, before any point is planned
@@ -42,6 +43,7 @@ def cmd_sweep(args) -> int:
     check_names(store_path, "--store")
     distinct_paths(reads={"the grid (which this command reads)": grid_file},
                    updates={"--store": store_path})
+    reuse = args.reuse_other_engine_releases
     # The store is checked before anything is planned, connected or computed: a damaged or
     # foreign store is refused as it is, and no run is computed only to be lost.
     exists = ResultStore.exists(store_path)
@@ -52,11 +54,20 @@ def cmd_sweep(args) -> int:
     if args.dry_run:
         specs = plan_sweep(grid)
         merged = math.prod(len(v) for v in grid.axes.values()) * grid.replicas - len(specs)
+        plan = SweepPlan(todo=list(specs), reuse=reuse)
+        if exists:
+            with ResultStore(store_path, create=False, readonly=True) as st:
+                plan = plan_against(specs, st, reuse=reuse)
+        todo = {id(s) for s in plan.todo}
+        other = {id(s) for s, _, _ in plan.other_release}
         for s in specs:
-            print(f"{'stored ' if s.key in stored else 'to run '} {s.describe()}")
-        n = sum(s.key in stored for s in specs)
-        print(f"{len(specs)} runs planned: {n} stored, {len(specs) - n} to run; "
-              f"store {store_path}")
+            word = ("rerun  " if id(s) in todo else "reuse  ") if id(s) in other else (
+                "to run " if id(s) in todo else "stored ")
+            print(f"{word} {s.describe()}")
+        n = len(specs) - len(plan.todo)
+        print(f"{len(specs)} runs planned: {n} stored, "
+              + (f"{plan.describe_other()}, " if plan.other_release else "")
+              + f"{len(plan.todo)} to run; store {store_path}")
         _say_merged(merged)
         return 0
     writable_folder(store_path.parent if str(store_path.parent) else Path("."), "--store")
@@ -69,16 +80,22 @@ def cmd_sweep(args) -> int:
         check_room(store_path, [s for s in specs if s.key not in stored])
         with ResultStore(store_path) as store:
             if args.verbosity >= 0:
-                n = len(store.keys() & {s.key for s in specs})
+                plan = plan_against(specs, store, reuse=reuse)
+                n = len(specs) - len(plan.todo)
                 print(f"sweep {grid_file}: {len(specs)} runs planned, {n} stored, "
-                      f"{len(specs) - n} to run on {ex.describe()}", flush=True)
+                      + (f"{plan.describe_other()}, " if plan.other_release else "")
+                      + f"{len(plan.todo)} to run on {ex.describe()}", flush=True)
                 _say_merged(merged)
             rep = run_sweep(specs, store, ex, progress=show_progress(args),
-                            source=str(grid_file))
+                            source=str(grid_file), reuse_other_releases=reuse)
             total = len(store)
     if args.verbosity >= 0:
-        print(f"done {rep.done}, skipped {rep.skipped}, failed {len(rep.failed)} in "
-              f"{rep.seconds:.1f} s; store {store_path} holds {total} runs")
+        rerun = (f" ({rep.rerun_other_release} made by another release of the engine, rerun)"
+                 if rep.rerun_other_release else "")
+        reused = (f" ({rep.reused_other_release} made by another release of the engine, "
+                  "reused as asked)" if rep.reused_other_release else "")
+        print(f"done {rep.done}{rerun}, skipped {rep.skipped}{reused}, failed "
+              f"{len(rep.failed)} in {rep.seconds:.1f} s; store {store_path} holds {total} runs")
     return 1 if rep.failed else 0
 
 
@@ -122,4 +139,7 @@ def add_sweep(sub, common) -> None:
                    help="run even if the grid is estimated to take more than "
                         f"{budget.LIMIT_HOURS:g} h (the estimate is printed before a grid "
                         f"of more than {budget.SAY_SECONDS:g} s)")
+    w.add_argument("--reuse-other-engine-releases", action="store_true",
+                   help="keep a stored run that another release of its (plugin) engine made "
+                        "(default: run it again and replace it)")
     w.set_defaults(func=cmd_sweep)
