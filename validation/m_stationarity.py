@@ -28,7 +28,6 @@ series an ``.npz`` beside it, so an interrupted campaign loses only the run in p
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -43,6 +42,7 @@ from shearzone_graph.stats import integrated_time
 from shearzone_graph.sweep import scene_word
 
 from .common import ROOT_SEED
+from .schema import read_table
 
 LONG = 48_000
 STREAM = 7
@@ -105,7 +105,7 @@ def run_one(rs: int, h: int, k: int, work: Path) -> dict:
 
 
 def _append(row: dict) -> None:
-    old = pd.read_csv(RUNS) if RUNS.exists() else pd.DataFrame()
+    old = read_table(RUNS, 'm_stationarity_runs.csv') if RUNS.exists() else pd.DataFrame()
     new = pd.concat([old, pd.DataFrame([row])], ignore_index=True)
     RUNS.write_text(new.to_csv(index=False))
 
@@ -113,13 +113,13 @@ def _append(row: dict) -> None:
 def done_tags() -> set:
     if not RUNS.exists():
         return set()
-    d = pd.read_csv(RUNS)
+    d = read_table(RUNS, "m_stationarity_runs.csv")
     return {tag(int(r.split_radius), int(r.fill_height), int(r.k)) for r in d.itertuples()}
 
 
 def report() -> pd.DataFrame:
-    d = pd.read_csv(RUNS)
-    reps = pd.read_csv(DATA / "fig5_runs.csv")
+    d = read_table(RUNS, "m_stationarity_runs.csv")
+    reps = read_table(DATA / "fig5_runs.csv")
     rows = []
     for (rs, h), g in d.groupby(["split_radius", "fill_height"]):
         r = reps[(reps.split_radius == rs) & (reps.fill_height == h)]
@@ -142,8 +142,14 @@ def report() -> pd.DataFrame:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m validation.m_stationarity",
-                                 description=__doc__.splitlines()[0])
+    from shearzone_graph.cli.kit import Parser, guarded
+
+    prog = "python -m validation.m_stationarity"
+    return guarded(prog, lambda: _work(Parser(prog=prog, description=__doc__.splitlines()[0]),
+                                       argv))
+
+
+def _work(ap, argv) -> int:
     ap.add_argument("what", choices=("run", "report", "plan"))
     ap.add_argument("--only", nargs="*", default=None, help="run only these tags (R600_H444_k0 ...)")
     ap.add_argument("--work", type=Path, default=Path("out/m_stationarity"),

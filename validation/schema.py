@@ -110,6 +110,13 @@ TABLES: dict[str, Table] = {
                         "burn_in bands_used n_blocks block_len error_too_short stationary "
                         "wall_fraction wall_s engine version notes",
                         unique="split_radius fill_height disorder replica"),
+    "m_stationarity_runs.csv": _t("split_radius fill_height x k bands burn_in bands_used m m_err "
+                                  "stationary m_first m_first_err m_second m_second_err "
+                                  "tau_open_share tau_mean_xi tau_cost tau_end_r engine version "
+                                  "wall_s",
+                                  "m m_err m_first m_first_err m_second m_second_err "
+                                  "tau_open_share tau_mean_xi tau_cost tau_end_r wall_s",
+                                  unique="split_radius fill_height k", k=Col("int", lo=0)),
     "fig1.csv": _t("split_radius fill_height disorder m m_err bands burn_in wall_fraction"),
     "fig2.csv": _t("disorder split_radius fill_height x R_c R_c_err Rc_over_Rs Rc_err W W_err "
                    "surface_status m bands burn_in",
