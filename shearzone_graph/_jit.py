@@ -16,10 +16,20 @@ __all__ = ["numba_missing", "jit"]
 
 
 def numba_missing() -> str | None:
-    """``None`` if numba can be imported, else a sentence saying how to get it."""
+    """``None`` if numba can be imported and compiles, else a sentence saying why not.
+
+    With ``NUMBA_DISABLE_JIT=1`` (numba's debugging switch) numba compiles nothing: the
+    parts that have a numpy form of their kernels use it, as without numba (faster than
+    numba's plain-Python run of the loops); the compiled engines, which have none, run
+    their kernels as plain Python (:func:`_compiled_whole` leaves them as they are).
+    """
     if importlib.util.find_spec("numba") is None:
         return ("it needs numba, which is not installed "
                 "(pip install 'shearzone-graph[fast]' or pip install numba)")
+    from .environment import jit_disabled
+
+    if jit_disabled():
+        return "numba's compiler is switched off (NUMBA_DISABLE_JIT)"
     return None
 
 
@@ -54,8 +64,12 @@ def _compiled_whole(dispatcher):
     plain ``KeyboardInterrupt`` out of the call. numba's dispatcher looks
     ``_compile_for_args`` up on the object at every call that finds no compiled version, so
     the wrapper sits on the instance and costs nothing once the kernel is compiled.
+    With ``NUMBA_DISABLE_JIT=1``, ``njit`` gives the plain function back: it is returned as
+    it is.
     """
-    compile_for_args = dispatcher._compile_for_args
+    compile_for_args = getattr(dispatcher, "_compile_for_args", None)
+    if compile_for_args is None:     # NUMBA_DISABLE_JIT=1: njit gave the plain function back
+        return dispatcher
 
     def _compile_for_args(*args, **kws):
         with held():

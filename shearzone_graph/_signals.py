@@ -1,4 +1,4 @@
-"""Holding Ctrl-C and SIGTERM over a stretch of code that an interrupt must not cut.
+"""Holding Ctrl-C, SIGTERM and SIGHUP over a stretch of code that an interrupt must not cut.
 
 Some stretches cannot be left half-way by an exception: a band that is being
 added to the observables (:meth:`~shearzone_graph.dynamics.Simulation.run`),
@@ -6,10 +6,11 @@ a process that is being started (the workers of
 :class:`~shearzone_graph.executor.LocalExecutor`, the tool that ``shearzone
 validate`` runs), a shot of the Fortran integrator, which calls back into
 Python and turns an exception there into a failed shot. :func:`held` records
-SIGINT and SIGTERM that arrive meanwhile and, once the stretch is over and the
-handlers are back, raises the first of them again: it then acts as it would
-have acted had it arrived there (a ``KeyboardInterrupt``, the command's
-SIGTERM handler, or the default action).
+SIGINT, SIGTERM and SIGHUP (a closed terminal) that arrive meanwhile and, once the
+stretch is over and the handlers are back, raises the first of them again: it then
+acts as it would have acted had it arrived there (a ``KeyboardInterrupt``, the
+command's SIGTERM handler, or the default action). A signal that is ignored (SIGHUP
+under ``nohup``, SIGINT in a background job) stays ignored.
 
 An interrupt can also come back disguised: a compiled extension that calls back
 into Python while a signal handler raises (numba's dispatcher does, while it
@@ -28,13 +29,14 @@ from collections.abc import Iterator
 
 __all__ = ["held", "interrupt_behind"]
 
-#: The signals :func:`held` holds.
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signals :func:`held` holds: Ctrl-C, SIGTERM and SIGHUP (a closed terminal, which the
+#: commands handle as SIGTERM).
+SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 @contextmanager
 def held(wanted: bool = True, *, block_sigint: bool = False) -> Iterator[list[int]]:
-    """Hold SIGINT and SIGTERM for the ``with`` block; yields the list of signals seen.
+    """Hold SIGINT, SIGTERM and SIGHUP for the ``with`` block; yields the signals seen.
 
     Parameters
     ----------
@@ -55,14 +57,16 @@ def held(wanted: bool = True, *, block_sigint: bool = False) -> Iterator[list[in
     if not wanted or threading.current_thread() is not threading.main_thread():
         yield seen
         return
-    old = [signal.signal(sig, lambda signum, frame: seen.append(signum)) for sig in SIGNALS]
+    # an ignored signal stays ignored: recorded, it would end the stretch for nothing
+    sigs = [sig for sig in SIGNALS if signal.getsignal(sig) is not signal.SIG_IGN]
+    old = [signal.signal(sig, lambda signum, frame: seen.append(signum)) for sig in sigs]
     masked = block_sigint and hasattr(signal, "pthread_sigmask")
     if masked:
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield seen
     finally:
-        for sig, handler in zip(SIGNALS, old):
+        for sig, handler in zip(sigs, old):
             signal.signal(sig, handler)
         if masked:   # a Ctrl-C held in the mask reaches the restored handler now
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})

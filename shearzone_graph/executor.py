@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import sys
 import warnings
 from collections.abc import Callable, Iterable, Iterator
@@ -21,7 +22,7 @@ from functools import partial
 from ._signals import held, interrupt_behind
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "ExecutorError", "make_executor",
-           "unguarded_main_call",
+           "unguarded_main_call", "scheduler_address", "SCHEDULER_SCHEMES",
            "available_cpus"]
 
 
@@ -226,16 +227,134 @@ class LocalExecutor(Executor):
         return f"local process pool, {self.jobs} worker(s)"
 
 
+#: The address schemes of a Dask scheduler that ``shearzone sweep`` can reach, and what each is.
+SCHEDULER_SCHEMES = {"tcp": "TCP", "tls": "TCP with TLS (Dask's TLS settings give the keys)",
+                     "ws": "a websocket", "wss": "a websocket with TLS"}
+#: The port of a scheduler address that names none (Dask's own default).
+DEFAULT_SCHEDULER_PORT = 8786
+
+_HOST_LABEL = re.compile(r"(?!-)[A-Za-z0-9_-]{1,63}(?<!-)")
+
+
+def scheduler_address(text: str) -> str:
+    """``text`` checked as a Dask scheduler address, in full: ``SCHEME://HOST:PORT``.
+
+    The scheme is one of :data:`SCHEDULER_SCHEMES` (``tcp`` if none is given); the host a
+    name, an IPv4 address or an IPv6 address in brackets (``tcp://[::1]:8786``); the port
+    1 to 65535 (:data:`DEFAULT_SCHEDULER_PORT` if none). Nothing is contacted.
+
+    Raises
+    ------
+    ValueError
+        One line saying what is wrong (``inproc://`` and ``ucx://`` are refused: the first
+        lives inside one process, the second needs UCX, which the package does not support).
+    """
+    import ipaddress
+
+    shown = repr(text[:80]) + ("..." if len(text) > 80 else "")
+    if not text or not text.isprintable() or any(c.isspace() for c in text):
+        raise ValueError(f"{shown} is not an address: give SCHEME://HOST:PORT, e.g. "
+                         "tcp://head:8786")
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    scheme = scheme.lower()
+    kinds = ", ".join(f"{k}://" for k in SCHEDULER_SCHEMES)
+    if scheme == "inproc":
+        raise ValueError(f"{shown}: an inproc:// scheduler lives inside one Python process; "
+                         f"a sweep reaches one over {kinds}")
+    if scheme == "ucx":
+        raise ValueError(f"{shown}: ucx:// needs UCX (distributed-ucxx), which shearzone "
+                         f"sweep does not support; use {kinds}")
+    if scheme not in SCHEDULER_SCHEMES:
+        raise ValueError(f"{shown}: unknown scheme {scheme + '://'!r}; use {kinds}")
+    if rest.startswith("["):
+        host, close, port = rest[1:].partition("]")
+        if not close or (port and not port.startswith(":")):
+            raise ValueError(f"{shown}: an IPv6 address goes in brackets, then :PORT "
+                             "(tcp://[::1]:8786)")
+        port = port[1:] if port else ""
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise ValueError(f"{shown}: {host!r} is not an IPv6 address") from None
+        where = f"[{host}]"
+    else:
+        if rest.count(":") > 1:
+            raise ValueError(f"{shown}: an IPv6 address goes in brackets (tcp://[::1]:8786)")
+        host, colon, port = rest.partition(":")
+        if colon and not port:
+            raise ValueError(f"{shown}: no port after ':'; give one in 1..65535 or none "
+                             f"({DEFAULT_SCHEDULER_PORT})")
+        if not host:
+            raise ValueError(f"{shown}: no host; give SCHEME://HOST:PORT, e.g. "
+                             "tcp://head:8786")
+        if len(host) > 253 or not all(_HOST_LABEL.fullmatch(x) for x in host.split(".")):
+            raise ValueError(f"{shown}: {host!r} is not a host name or an IP address")
+        where = host
+    if not port:
+        port = str(DEFAULT_SCHEDULER_PORT)
+    if not (port.isascii() and port.isdigit()) or not 1 <= int(port) <= 65535:
+        raise ValueError(f"{shown}: the port must be a number in 1..65535, got {port!r}")
+    return f"{scheme}://{where}:{int(port)}"
+
+
+def _probe(address: str, timeout: float, connection_args: dict) -> None:
+    """Connect to ``address`` and finish Dask's handshake within ``timeout`` seconds, or raise
+    :class:`ExecutorError` (distributed waits for the handshake's answer without a limit: a
+    port that accepts and never answers held a sweep past 110 s)."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def attempt():
+        comm = await connect(address, timeout=timeout, **connection_args)
+        await comm.close()
+
+    def run():
+        # distributed's connect gives up at ``timeout`` when nothing accepts; a little later,
+        # a connection still in its handshake is one that was accepted and never answered
+        asyncio.run(asyncio.wait_for(attempt(), timeout + min(1.0, timeout / 10)))
+
+    try:
+        try:
+            asyncio.get_running_loop()
+        except RuntimeError:       # no loop in this thread: the usual case
+            run()
+        else:                      # called from a running loop (a notebook): in a thread
+            import concurrent.futures
+
+            with concurrent.futures.ThreadPoolExecutor(1) as pool:
+                pool.submit(run).result()
+    except asyncio.TimeoutError:
+        raise ExecutorError(f"--scheduler: {address!r} accepted the connection but gave no "
+                            f"answer within {timeout:g} s; is it a Dask scheduler?") from None
+    except (OSError, ValueError) as exc:
+        raise ExecutorError(f"--scheduler: cannot connect to {address!r} within {timeout:g} s "
+                            f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                            ) from None
+    except Exception as exc:  # noqa: BLE001 - a server that answers, but not as Dask does
+        raise ExecutorError(f"--scheduler: {address!r} did not answer as a Dask scheduler "
+                            f"({type(exc).__name__}: {str(exc)[:200]})") from None
+
+
 class DaskExecutor(Executor):
     """A Dask ``distributed`` cluster at ``address`` (or an existing ``client``).
 
     The workers need shearzone-graph installed (same version: the version is
-    part of every run's key). Needs the ``dask`` extra.
+    part of every run's key). Needs the ``dask`` extra. The address is checked first
+    (:func:`scheduler_address`); the connection, Dask's handshake included, must be made
+    within ``timeout`` seconds (default ``SHEARZONE_SCHEDULER_TIMEOUT``, 20 s).
     """
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, client=None, timeout: str = "20s"):
+    def __init__(self, address: str | None = None, client=None, timeout: float | str | None = None):
+        if client is None:
+            try:
+                address = scheduler_address(address or "")
+            except ValueError as exc:
+                raise ExecutorError(f"--scheduler: {exc}") from None
         try:
             import distributed
         except ImportError:
@@ -244,10 +363,25 @@ class DaskExecutor(Executor):
         self._distributed = distributed
         self._own = client is None
         if client is None:
+            if timeout is None:
+                from .environment import value
+
+                timeout = value("SHEARZONE_SCHEDULER_TIMEOUT")
+            from dask.utils import parse_timedelta
+
+            seconds = float(parse_timedelta(timeout, "s"))
+            args = distributed.security.Security().get_connection_args("client")
+            if address.split("://")[0] in ("tls", "wss") and args.get("ssl_context") is None:
+                raise ExecutorError(
+                    f"--scheduler: {address!r} needs TLS, and Dask's TLS settings give no keys "
+                    "(distributed.comm.tls.ca-file, .client.cert and .client.key in the Dask "
+                    "configuration, or DASK_DISTRIBUTED__COMM__TLS__CA_FILE and the like)")
+            _probe(address, seconds, args)
             try:
-                client = distributed.Client(address, timeout=timeout)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise ExecutorError(f"--scheduler: cannot connect to {address!r} ({exc})") \
+                client = distributed.Client(address, timeout=seconds)
+            except Exception as exc:  # noqa: BLE001 - any failure to connect is one line
+                first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise ExecutorError(f"--scheduler: cannot connect to {address!r} ({first})") \
                     from None
         self.client = client
         self.address = address or getattr(client.scheduler, "address", "?")

@@ -42,6 +42,8 @@ import math
 import os
 from dataclasses import dataclass, field
 
+from .environment import format_bytes
+
 __all__ = ["MemoryEstimate", "estimate", "machine_memory", "available_memory",
            "refuse_if_too_large", "lattice_counts", "RUNTIME_BYTES", "LatticeTooLarge",
            "memory_limit", "MEMORY_LIMIT_ENV",
@@ -219,27 +221,27 @@ def memory_limit() -> int | None:
     """The bytes a lattice may need: ``SHEARZONE_MEMORY_LIMIT``, else this machine's memory.
 
     ``SHEARZONE_MEMORY_LIMIT=off`` turns the check off (None); a number may end in ``K``,
-    ``M``, ``G`` or ``T`` (powers of 1024).
+    ``M``, ``G`` or ``T`` (powers of 1024); a bare number is bytes. Read through
+    :func:`shearzone_graph.environment.value`.
 
     Raises
     ------
     ValueError
-        A value that is neither ``off`` nor a size.
+        A value that is neither ``off`` nor a size of at least one byte
+        (:class:`~shearzone_graph.environment.BadEnvironment`, one line).
     """
+    from .environment import value
+
+    limit = value(MEMORY_LIMIT_ENV)
+    return machine_memory() if limit == "machine" else limit
+
+
+def _limit_source() -> str:
     raw = os.environ.get(MEMORY_LIMIT_ENV, "").strip()
-    if not raw:
-        return machine_memory()
-    if raw.lower() in ("off", "none"):
-        return None
-    scale = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}.get(raw[-1].lower(), 1)
-    try:
-        value = float(raw[:-1] if scale > 1 else raw) * scale
-    except ValueError:
-        value = float("nan")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{MEMORY_LIMIT_ENV} must be a size in bytes (512M, 40G) or 'off', "
-                         f"got {raw!r}")
-    return int(value)
+    if raw:
+        return f"{MEMORY_LIMIT_ENV}={raw!r}" + ("; a bare number is bytes" if raw[-1].isdigit()
+                                                 else "")
+    return f"this machine's memory; {MEMORY_LIMIT_ENV} sets another"
 
 
 def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None,
@@ -268,9 +270,9 @@ def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None,
     e = estimate(scene, engine, dynamics=dynamics)
     if e.total > limit:
         raise LatticeTooLarge(
-            f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about {e.gib:.1f} GiB for "
+            f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about "
+            f"{format_bytes(e.total)} for "
             f"{'a run on ' if dynamics else 'one '}{engine}{'' if dynamics else ' band'}, more "
-            f"than the {limit / GiB:.1f} GiB allowed (this machine's memory, or "
-            f"{MEMORY_LIMIT_ENV}) "
+            f"than the {format_bytes(limit)} allowed ({_limit_source()}) "
             f"(split_radius={scene.split_radius}, fill_height={scene.fill_height}, "
             f"margin={scene.margin}, outer_radius={scene.outer_radius})")

@@ -33,11 +33,14 @@ import :mod:`shearzone_graph.cli.kit` alone.
 
 from __future__ import annotations
 
+# first: in the shearzone command, importing _exit installs its signal handlers, and a signal
+# from here to guarded()'s try waits, then gets its one line
+from . import _exit  # isort: skip
+
 import argparse
 import signal
 import sys
 
-from . import _exit
 from .conformance import add_conformance
 from .continuum import add_continuum
 from .export import add_export
@@ -122,8 +125,8 @@ def main(argv=None) -> int:
 
         atexit.register(_exit.leave_after_interrupt)   # first registered, so run last
     # guarded() below says when it is ready; the console script defers an interrupt that
-    # lands inside an import to the import's end
-    _exit.install_signal_handlers(announce=False, defer=owns_process)
+    # lands inside an import to the import's end, and one before guarded()'s try to that try
+    _exit.install_signal_handlers(announce=False, defer=owns_process, starting=owns_process)
     if owns_process:
         # an ASCII-only terminal or PYTHONIOENCODING=ascii: what cannot be encoded is escaped,
         # not a UnicodeEncodeError after the work is done
@@ -162,6 +165,7 @@ def main(argv=None) -> int:
         # is ignored instead, and the command leaves with its own status, as if it had ended
         # a moment before the signal. (Masking would not do: numpy's BLAS threads would
         # take the signal.)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
+        for sig in (signal.SIGINT, *_exit.TERMINATING):
+            if signal.getsignal(sig) is not signal.SIG_DFL:
+                signal.signal(sig, signal.SIG_IGN)
     return status

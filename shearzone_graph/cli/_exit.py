@@ -1,6 +1,6 @@
 """How a ``shearzone`` command ends: signals, the state of an interrupt, standard output.
 
-SIGTERM unwinds like Ctrl-C (:class:`Interrupted`); an interrupt that Python would
+SIGTERM and SIGHUP (a closed terminal) unwind like Ctrl-C (:class:`Interrupted`); an interrupt that Python would
 swallow in a finaliser is sent again (:func:`unraisable`); once an interrupt has had
 its one line, :func:`leave_after_interrupt` leaves with its status whatever the
 interpreter's teardown does; a failed write to standard output is told apart from a
@@ -14,11 +14,14 @@ import io
 import os
 import signal
 import sys
-from pathlib import Path
 
 __all__ = ["READY_ENV", "Interrupted", "install_signal_handlers", "unraisable",
            "leave_after_interrupt", "GuardedStdout", "StreamError", "stdout_to_devnull", "say",
-           "reset", "record_interrupt"]
+           "reset", "record_interrupt", "started_as_the_command", "TERMINATING"]
+
+#: The signals that unwind a command as :class:`Interrupted`: SIGTERM (``kill PID``, a batch
+#: system) and SIGHUP (the terminal closed; left alone when ignored, as under ``nohup``).
+TERMINATING = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 #: Environment variable naming a file the command creates once it handles interrupts
 #: (so a supervisor, or a test, knows when a signal gets the one-line answer).
@@ -40,8 +43,8 @@ class Interrupted(KeyboardInterrupt):
 
 def reset() -> None:
     """Forget a reported interrupt (``main()`` called from Python, which carries on)."""
-    global stopping, interrupt_status
-    stopping, interrupt_status = False, None
+    global stopping, interrupt_status, _starting
+    stopping, interrupt_status, _starting = False, None, False
 
 
 def record_interrupt(status: int) -> None:
@@ -53,6 +56,9 @@ def record_interrupt(status: int) -> None:
 #: Imports running in the main thread, and the signals that arrived during them.
 _importing = 0
 _deferred: list = []
+#: The command is starting (from its first import to :func:`~.kit.guarded`'s ``try``): a
+#: signal waits until it can be answered in one line.
+_starting = False
 
 
 def _interrupt(signum: int):
@@ -70,7 +76,7 @@ def _terminated(signum, frame):
     libraries turn it into an ``ImportError`` that an optional import swallows, so the
     interrupt would be lost. Inside an import the signal waits for its end.
     """
-    if _importing:
+    if _importing or _starting:
         _deferred.append(signum)
         return
     _interrupt(signum)
@@ -90,7 +96,7 @@ def _deferring_import(original):
             return original(name, globals, locals, fromlist, level)
         finally:
             _importing -= 1
-            if not _importing and _deferred:
+            if not _importing and not _starting and _deferred:
                 _interrupt(_deferred[0])
 
     __import__.defers_interrupts = True
@@ -131,9 +137,28 @@ def unraisable(hook):
     return on_unraisable
 
 
-def install_signal_handlers(announce: bool = True, defer: bool = False) -> None:
-    """SIGTERM (a batch system's kill, ``kill PID``) unwinds like Ctrl-C: workers are
-    stopped and stores closed; runs already committed stay committed.
+def started_as_the_command() -> bool:
+    """Whether this interpreter was started as the ``shearzone`` command: its console script,
+    or ``python -m shearzone_graph.cli`` (read from ``sys.orig_argv``)."""
+    args = iter(getattr(sys, "orig_argv", [])[1:])
+    for a in args:
+        if a == "-m":
+            return next(args, "") == "shearzone_graph.cli"
+        if a.startswith("-m"):
+            return a[2:] == "shearzone_graph.cli"
+        if a in ("-X", "-W"):
+            next(args, None)
+        elif a == "-c" or not a.startswith("-"):
+            break
+    path = getattr(sys.modules.get("__main__"), "__file__", None) or ""
+    return os.path.basename(path) in ("shearzone", "shearzone-script.py")
+
+
+def install_signal_handlers(announce: bool = True, defer: bool = False,
+                            starting: bool = False) -> None:
+    """SIGTERM (a batch system's kill, ``kill PID``) and SIGHUP (a closed terminal) unwind
+    like Ctrl-C: workers are stopped, stores closed, a run's checkpoint written; runs
+    already committed stay committed. SIGHUP is left ignored if it is (``nohup``).
 
     With ``announce``, the caller's ready file (``SHEARZONE_READY_FILE``) is created last;
     only :func:`~shearzone_graph.cli.kit.guarded` announces, from inside its ``try``, so a
@@ -142,9 +167,20 @@ def install_signal_handlers(announce: bool = True, defer: bool = False) -> None:
     With ``defer`` (a process that is the command: the console script, a tool started
     by ``shearzone validate``/``bench``), Ctrl-C and SIGTERM that arrive during an import
     act when it is done (:func:`_terminated`); ``main()`` called from Python leaves the
-    caller's imports and Ctrl-C alone."""
+    caller's imports and Ctrl-C alone.
+
+    With ``starting`` (the console script, from the import of :mod:`shearzone_graph.cli`
+    on), every such signal waits until a later call without it (the one inside
+    :func:`~shearzone_graph.cli.kit.guarded`'s ``try``), which then raises the first: an
+    interrupt at start-up is one line, never a traceback out of an import."""
+    global _starting
+    if starting:              # before the handlers: none of them may raise from here on
+        _starting = True
     try:
         signal.signal(signal.SIGTERM, _terminated)
+        for sig in TERMINATING[1:]:    # SIGHUP: not when ignored (nohup)
+            if signal.getsignal(sig) in (signal.SIG_DFL, _terminated):
+                signal.signal(sig, _terminated)
         if defer and signal.getsignal(signal.SIGINT) in (signal.SIG_DFL,
                                                           signal.default_int_handler):
             signal.signal(signal.SIGINT, _terminated)
@@ -162,9 +198,15 @@ def install_signal_handlers(announce: bool = True, defer: bool = False) -> None:
     ready = os.environ.get(READY_ENV) if announce else None
     if ready:
         try:
+            from pathlib import Path
+
             Path(ready).touch()
-        except OSError:
+        except (OSError, ValueError):
             pass
+    if not starting and _starting:   # the caller answers in one line from here: what waited acts
+        _starting = False
+        if _deferred and not _importing:
+            _interrupt(_deferred[0])
 
 
 class StreamError(OSError):
@@ -229,3 +271,10 @@ def leave_after_interrupt() -> None:
             except (OSError, ValueError):
                 pass
         os._exit(interrupt_status)
+
+
+if started_as_the_command():
+    # the console script (or ``python -m shearzone_graph.cli``) imports this module first,
+    # before the rest of the command: from here on an interrupt is one line, never a
+    # traceback out of an import (:func:`install_signal_handlers`, ``starting``)
+    install_signal_handlers(announce=False, defer=True, starting=True)

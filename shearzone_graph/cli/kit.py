@@ -49,7 +49,12 @@ def tool_prog(default: str) -> str:
     ``shearzone validate`` sets it to ``"shearzone validate"`` when it runs
     ``python -m validation``, so usage lines say what the user typed.
     """
-    return os.environ.get(PROG_ENV) or default
+    from ..environment import BadEnvironment, value
+
+    try:
+        return value(PROG_ENV) or default
+    except BadEnvironment:   # guarded() refuses it in one line; the parser is built first
+        return default
 
 
 # --- argument types: a bad value is a one-line usage error naming the flag ----------------
@@ -244,11 +249,12 @@ def writable_file(path, flag: str, suffixes: Sequence[str] | None = None,
 def user_errors() -> tuple[type[BaseException], ...]:
     """Exception types that are the user's input, reported in one line with exit status 2."""
     from ..config import ConfigError
+    from ..environment import BadEnvironment
     from ..sizing import LatticeTooLarge
     from ..store import StoreError
     from ..sweep import ExecutorError
 
-    return (InputError, ConfigError, StoreError, ExecutorError, LatticeTooLarge)
+    return (InputError, ConfigError, StoreError, ExecutorError, LatticeTooLarge, BadEnvironment)
 
 
 def _started_as_a_tool() -> bool:
@@ -267,16 +273,19 @@ def _interrupted(prog: str, exc: KeyboardInterrupt) -> int:
     what = "interrupted" if signum == signal.SIGINT else \
         f"stopped by {signal.Signals(signum).name}"
     note = getattr(exc, "shearzone_note", "")
-    print(f"{prog}: {what}" + (f"; {note}" if note else ""), file=sys.stderr)
+    # say(): after SIGHUP the terminal may be gone, and a failed write must not hide the status
+    _exit.say(f"{prog}: {what}" + (f"; {note}" if note else ""))
     return 128 + int(signum)
 
 
 def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
     """Run ``fn()`` as a command named ``prog``: its exit status, or one line on stderr.
 
-    A user error (``InputError``, a configuration or store error, or one of
+    A user error (``InputError``, a configuration or store error, a bad environment
+    variable (:func:`shearzone_graph.environment.check`, before ``fn``), or one of
     ``errors``) gives ``prog: error: MESSAGE`` and status 2; an interrupt
-    (Ctrl-C, SIGTERM) gives ``prog: interrupted`` and 128 + the signal number;
+    (Ctrl-C, SIGTERM, SIGHUP) gives ``prog: interrupted`` (``prog: stopped by SIGTERM``)
+    and 128 + the signal number;
     a closed pipe on stdout ends quietly with status 0.
 
     Parameters
@@ -296,6 +305,10 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         # inside the try: a signal that lands while the handlers are (re)installed, just
         # after a caller's ready file appeared, still gets the one line
         _exit.install_signal_handlers(defer=_started_as_a_tool())
+        from .. import environment
+
+        environment.check()      # every variable read, before any work: one line if bad
+        environment.prepare()    # matplotlib's folder, when the home cannot be written
         status = int(fn() or 0)
         if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
             sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line

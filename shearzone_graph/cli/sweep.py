@@ -9,6 +9,18 @@ from .kit import int_at_least, show_progress, writable_folder
 __all__ = ["add_sweep", "cmd_sweep"]
 
 
+def _scheduler(text: str) -> str:
+    """``--scheduler``'s type: the address checked in full before anything is read."""
+    import argparse
+
+    from ..executor import scheduler_address
+
+    try:
+        return scheduler_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _store_path(args, grid, grid_file: Path) -> Path:
     if args.store:
         return Path(args.store)
@@ -66,7 +78,9 @@ def add_sweep(sub, common) -> None:
     x = w.add_mutually_exclusive_group()
     x.add_argument("--jobs", "-j", type=int_at_least(1), metavar="N",
                    help="local worker processes (default: one per CPU)")
-    x.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler, e.g. tcp://host:8786 (needs the dask extra)")
+    x.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
+                   help="Dask scheduler, e.g. tcp://host:8786 (tcp, tls, ws or wss; needs the "
+                        "dask extra); connecting may take SHEARZONE_SCHEDULER_TIMEOUT "
+                        "seconds (default 20)")
     w.add_argument("--dry-run", action="store_true", help="list the runs, run nothing")
     w.set_defaults(func=cmd_sweep)

@@ -16,7 +16,6 @@ over the engines, and :func:`shearzone_graph.testing.engine_bands`) to the oracl
 from __future__ import annotations
 
 import importlib
-import os
 import warnings
 from typing import TYPE_CHECKING, Callable
 
@@ -154,11 +153,10 @@ def engines_for(scene) -> list[str]:
     With ``SHEARZONE_TEST_ENGINE=NAME`` set: the oracle (``scipy``) and ``NAME`` only.
     """
     names = registered()
-    under_test = os.environ.get(TEST_ENGINE_ENV)
+    from ..environment import value
+
+    under_test = value(TEST_ENGINE_ENV)    # a name that is not registered: BadEnvironment
     if under_test:
-        if under_test not in names:
-            raise ValueError(f"{TEST_ENGINE_ENV}={under_test!r} is not a registered engine; "
-                             f"the registered ones: {', '.join(names)}")
         names = sorted({"scipy", under_test})
     return [n for n in names if _unsupported(n, scene) is None]
 
