@@ -69,6 +69,8 @@ def parse_size(text: str) -> int | None:
 def parse_seconds(text: str) -> float:
     """Seconds: a finite number in ``(0, 86400]``."""
     try:
+        if not text.isascii():
+            raise ValueError
         v = float(text)
     except ValueError:
         raise ValueError("not a number of seconds (e.g. 20)") from None
