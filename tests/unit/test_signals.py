@@ -10,6 +10,20 @@ import pytest
 from shearzone_graph._signals import held, interrupt_behind
 
 
+@pytest.fixture(autouse=True)
+def ctrl_c_handled():
+    """Python started with SIGINT ignored (``nohup``, a job started with ``&``) installs no
+    Ctrl-C handler, and these tests send Ctrl-C: each runs with Python's usual handler, and
+    the ignored state comes back after it (tests/integration/test_hangup.py runs this file
+    so)."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    if previous is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def test_a_held_interrupt_acts_after_the_block():
     done = []
     with pytest.raises(KeyboardInterrupt):
@@ -41,6 +55,33 @@ def test_a_ctrl_c_blocked_in_the_mask_arrives_once_unblocked():
             signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)   # pending
             assert seen == []
     assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == set()
+
+
+def test_a_closed_terminal_is_held_and_an_ignored_signal_stays_ignored():
+    """SIGHUP (a closed terminal) is held like SIGTERM, so a run writes its checkpoint first;
+    a signal that is ignored (SIGINT in a background job) was recorded, and ended the held
+    stretch (a run's band loop) for nothing."""
+    got = []
+    previous = signal.signal(signal.SIGHUP, lambda signum, frame: got.append(signum))
+    try:
+        with held() as seen:
+            os.kill(os.getpid(), signal.SIGHUP)
+            for _ in range(1000):
+                pass
+            assert seen == [signal.SIGHUP] and got == []
+        assert got == [signal.SIGHUP]
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with held() as seen:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+            assert seen == []
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_not_wanted_holds_nothing():
@@ -248,6 +289,7 @@ def test_a_kernel_compiles_whole_and_the_interrupt_acts_after():
 
 COLD_COMPILE = r"""
 import os, signal, sys, tempfile, threading, time
+signal.signal(signal.SIGINT, signal.default_int_handler)  # started with it ignored (nohup, &)
 os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp()     # cold: every kernel compiles here
 from shearzone_graph import Scene, minimal_band
 from shearzone_graph.strength import strength_field
