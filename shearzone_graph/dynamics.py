@@ -157,7 +157,7 @@ class Simulation:
             A tqdm bar; None shows it only when stderr is a terminal.
         checkpoint : str, optional
             A path written every ``checkpoint_every`` seconds, at the end, and
-            when the run is interrupted (SIGINT or SIGTERM): the signal is held
+            when the run is interrupted (SIGINT, SIGTERM or SIGHUP): the signal is held
             until the current band is complete, the checkpoint is written, and
             the signal then acts as it would have (``KeyboardInterrupt`` for
             Ctrl-C).

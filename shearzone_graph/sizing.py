@@ -262,17 +262,22 @@ def refuse_if_too_large(scene, engine: str = "scipy", limit: int | None = None,
     dynamics : bool
         Count a run of the dynamics, not one band.
     """
+    source = "the limit asked for"
     if limit is None:
         limit = memory_limit()
         if limit is None:
             return
+        source = _limit_source()
     limit = int(limit)
     e = estimate(scene, engine, dynamics=dynamics)
     if e.total > limit:
+        need, allowed = format_bytes(e.total), format_bytes(limit)
+        if need == allowed:         # close: in bytes, so the two differ
+            need, allowed = f"{int(e.total):,} bytes", f"{limit:,} bytes"
         raise LatticeTooLarge(
             f"lattice of {_count(e.n_sites)} sites ({_count(e.n_arcs)} arcs) needs about "
-            f"{format_bytes(e.total)} for "
+            f"{need} for "
             f"{'a run on ' if dynamics else 'one '}{engine}{'' if dynamics else ' band'}, more "
-            f"than the {format_bytes(limit)} allowed ({_limit_source()}) "
+            f"than the {allowed} allowed ({source}) "
             f"(split_radius={scene.split_radius}, fill_height={scene.fill_height}, "
             f"margin={scene.margin}, outer_radius={scene.outer_radius})")

@@ -307,8 +307,8 @@ def guarded(prog: str, fn: Callable[[], int], errors: tuple = ()) -> int:
         _exit.install_signal_handlers(defer=_started_as_a_tool())
         from .. import environment
 
-        environment.check()      # every variable read, before any work: one line if bad
         environment.prepare()    # matplotlib's folder, when the home cannot be written
+        environment.check()      # every variable read, before any work: one line if bad
         status = int(fn() or 0)
         if sys.stdout is not None:   # None: started with stdout closed (`>&-`)
             sys.stdout.flush()   # here, not at exit: a full disk or a closed stream gets its line

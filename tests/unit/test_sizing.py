@@ -27,7 +27,10 @@ def test_refusal_is_one_line_naming_the_scene():
     with pytest.raises(ValueError) as e:
         refuse_if_too_large(s, limit=need - 1)
     msg = str(e.value)
-    assert "\n" not in msg and "GiB" in msg and "split_radius=300, fill_height=200" in msg
+    assert "\n" not in msg and "split_radius=300, fill_height=200" in msg
+    # a byte short: the two sizes are told apart (they read "28 MiB ... 28 MiB" in MiB)
+    assert f"needs about {need:,} bytes" in msg and f"than the {need - 1:,} bytes allowed" in msg
+    assert "(the limit asked for)" in msg
     assert machine_memory() > GiB
 
 
