@@ -24,7 +24,6 @@ from __future__ import annotations
 import functools
 import importlib
 import logging
-import os
 from typing import TYPE_CHECKING, Callable
 
 from .base import Engine
@@ -298,7 +297,9 @@ def engines_for(scene) -> list[str]:
     A plugin that fails to load or to answer is left out (reported once).
     """
     names = registered()
-    under_test = os.environ.get(TEST_ENGINE_ENV)
+    from ..environment import value
+
+    under_test = value(TEST_ENGINE_ENV)    # a name that is not registered: BadEnvironment
     if under_test:
         if under_test in _BROKEN:
             raise ValueError(f"{TEST_ENGINE_ENV}={under_test!r}: engine {under_test!r} "
