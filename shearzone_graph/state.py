@@ -260,17 +260,18 @@ class BandState:
 
         Raises
         ------
-        ValueError
-            Naming both releases.
+        CheckpointError
+            Naming both releases (a ``ValueError``).
         """
         was = self._identities.get(self.identity.name)
         if was is None or self.identity.own or self.engine_bands.get(self.identity.name, 0) == 0:
             return
         before = EngineIdentity.from_dict(was)
         if not before.same_release(self.identity):
-            raise ValueError(f"{where}: its bands were computed by engine {before.describe()}, "
-                             f"and the installed one is {self.identity.describe()}; continue "
-                             "with that release, or start the run again")
+            raise CheckpointError(f"{where}: its bands were computed by engine "
+                                  f"{before.describe()}, and the installed one is "
+                                  f"{self.identity.describe()}; continue with that release, "
+                                  "or start the run again")
 
     def checkpoint(self) -> tuple[dict, dict]:
         """The complete state as ``(meta, arrays)``: a JSON document and numeric arrays."""

@@ -87,8 +87,12 @@ def test_the_wheels_install_the_package_and_the_plugins_outside_the_checkout(ins
     assert "'heapq'" in probe[1] and "'csweep'" in probe[1], probe[1]
     assert "heapq (shearzone-example-engine 0.1.0)" in probe[2], probe[2]
     assert "csweep (shearzone-example-c-engine 0.1.0)" in probe[2], probe[2]
+    # the checkout is not on sys.path; this environment's site-packages may be (a plain path
+    # for the dependencies, its .pth files not run), even where it lives inside the checkout
+    outer = {Path(sysconfig.get_paths()[k]).resolve() for k in ("purelib", "platlib")}
     for entry in probe[3:]:
-        assert not (entry and Path(entry).resolve().is_relative_to(REPO)), entry
+        if entry and Path(entry).resolve() not in outer:
+            assert not Path(entry).resolve().is_relative_to(REPO), entry
 
 
 @pytest.mark.slow
