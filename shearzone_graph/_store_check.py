@@ -10,10 +10,12 @@ changed. :class:`Reading` does the same for a query that meets damage later.
 
 from __future__ import annotations
 
+import os
 import sqlite3
+import stat
 from pathlib import Path
 
-__all__ = ["StoreError", "inspect_store", "one_line", "Reading"]
+__all__ = ["StoreError", "inspect_store", "store_exists", "one_line", "Reading"]
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -138,3 +140,32 @@ class Reading:
             raise StoreError(f"store {str(self.path)!r} cannot be {self.what}: {one_line(str(exc))} "
                              "(the file is damaged?); left untouched") from None
         return False
+
+
+def store_exists(path: str | os.PathLike) -> bool:
+    """Whether ``path`` holds something to open as a store (not an empty file).
+
+    Parameters
+    ----------
+    path : str or Path
+        Where the store would be.
+
+    Returns
+    -------
+    bool
+        False for nothing there, and for an empty file (a new store is written into it).
+
+    Raises
+    ------
+    StoreError
+        The path cannot be looked at (a name too long, a folder without permission).
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        return False
+    except OSError as exc:
+        raise StoreError(f"store {str(p)!r} cannot be read: {exc.strerror or exc}") \
+            from None
+    return not (stat.S_ISREG(st.st_mode) and st.st_size == 0)

@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._version import __version__
-from ._store_check import StoreError, one_line, Reading, inspect_store
+from ._store_check import StoreError, one_line, Reading, inspect_store, store_exists
 from .analysis import SUMMARY_FIELDS
 from .persist import canonical_json, json_value
 from .scene import SCENE_FIELD_NAMES, SCENE_FIELDS
@@ -297,34 +297,7 @@ class ResultStore:
         migrate(self.conn, self.path, SCHEMA_VERSION)
         self._file_schema = SCHEMA_VERSION
 
-    @staticmethod
-    def exists(path: str | os.PathLike) -> bool:
-        """Whether ``path`` holds something to open as a store (not an empty file).
-
-        Parameters
-        ----------
-        path : str or Path
-            Where the store would be.
-
-        Returns
-        -------
-        bool
-            False for nothing there, and for an empty file (a new store is written into it).
-
-        Raises
-        ------
-        StoreError
-            The path cannot be looked at (a name too long, a folder without permission).
-        """
-        p = Path(path)
-        try:
-            st = p.stat()
-        except (FileNotFoundError, NotADirectoryError):
-            return False
-        except OSError as exc:
-            raise StoreError(f"store {str(p)!r} cannot be read: {exc.strerror or exc}") \
-                from None
-        return not (stat.S_ISREG(st.st_mode) and st.st_size == 0)
+    exists = staticmethod(store_exists)
 
     # --- identification -------------------------------------------------------------
     def _inspect(self) -> None:

@@ -28,7 +28,10 @@ SHARED_UNITS: dict[str, str] = {}
 # The longest units are handed out first, so that the last unit to start is a short one and
 # neither worker is left running a long file alone at the end. Listed by measured duration;
 # files not listed follow in collection order.
-LONGEST_FIRST = ["tests/integration/test_faults.py", "tests/integration/test_wheels.py",
+LONGEST_FIRST = ["tests/integration/test_wheels.py", "tests/integration/test_faults.py",
+                 "tests/integration/test_environment.py", "tests/integration/test_hangup.py",
+                 "tests/integration/test_damaged_tables.py", "tests/integration/test_store_damage.py",
+                 "tests/integration/test_output_paths.py", "tests/unit/test_checkpoints.py",
                  "tests/integration/test_validation.py", "tests/integration/test_plugins.py",
                  "tests/integration/test_cli.py", "tests/integration/test_docs.py",
                  "tests/integration/test_walkthrough.py",

@@ -28,7 +28,6 @@ single run already in the committed table counts as replica 0 and is not rerun.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -36,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from shearzone_graph._signals import interrupt_behind
+from shearzone_graph.persist import atomic_write
 from shearzone_graph.stats import replica_estimate
 from shearzone_graph.store import ResultStore
 from shearzone_graph.sweep import LocalExecutor, run_sweep
@@ -193,9 +193,7 @@ def grid_table(name: str, form: str, runs: pd.DataFrame) -> pd.DataFrame:
 def write_runs(src: Path, name: str, runs: pd.DataFrame) -> None:
     p = runs_path(src, name)
     runs = runs.sort_values(["split_radius", "fill_height", "replica"], kind="stable")
-    tmp = p.with_name(p.name + ".tmp")
-    runs.to_csv(tmp, index=False)
-    os.replace(tmp, p)
+    atomic_write(p, runs.to_csv(index=False))   # a temporary name of its own, then renamed
 
 
 def rebuild(name: str, form: str, src: Path, runs: pd.DataFrame) -> dict:

@@ -15,7 +15,6 @@ claim from the committed CSV alone, as for any entry.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pandas as pd
@@ -76,8 +75,16 @@ def extend(name: str, form: str, store: ResultStore, src: Path = DOCS_DATA,
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.extend",
-                                description=__doc__.split("\n\n")[0])
+    from shearzone_graph.cli.kit import guarded
+
+    prog = "python -m validation.extend"
+    return guarded(prog, lambda: _work(prog, argv))
+
+
+def _work(prog, argv) -> int:
+    from shearzone_graph.cli.kit import Parser
+
+    p = Parser(prog=prog, description=__doc__.split("\n\n")[0])
     p.add_argument("name")
     p.add_argument("--form", choices=["quick", "full"], default="full")
     p.add_argument("--store", default="out/validation/validation.sqlite")

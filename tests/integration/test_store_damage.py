@@ -272,3 +272,23 @@ def test_height_ratio_is_the_runs_own_and_coinciding_points_are_said(tmp_path, c
     with ResultStore(store, readonly=True) as st:
         (key,) = st.keys()
         assert st.get(key)["config"]["values"]["height_ratio"] == 0.001
+
+
+@pytest.mark.parametrize("damage", ["schema version as text", "runs table dropped",
+                                    "schema version newer"])
+def test_the_validation_extend_tool_refuses_a_damaged_store_in_one_line(good, tmp_path, damage):
+    """``python -m validation.extend`` opens its store through the same checks, under the CLI
+    kit: one line, status 2, the store unchanged."""
+    import shutil
+
+    p = tmp_path / "v.sqlite"
+    shutil.copy(good[0], p)
+    _structural(good)[damage](p)
+    before = _sha(p)
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.run([sys.executable, "-m", "validation.extend", "fig5", "--store", str(p),
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                          cwd=repo, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert str(p) in proc.stderr and _sha(p) == before

@@ -95,19 +95,14 @@ def test_the_wheels_install_the_package_and_the_plugins_outside_the_checkout(ins
             assert not Path(entry).resolve().is_relative_to(REPO), entry
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("engine", list(PLUGINS.values()))
-def test_the_engine_suite_passes_from_the_wheels_under_the_variable(installed, engine, full):
+def test_the_engine_suite_passes_from_the_wheels_under_the_variable(installed, engine):
     """``SHEARZONE_TEST_ENGINE=NAME pytest --pyargs shearzone_graph.engine_suite``, from the install:
-    every test of the shipped suite (quick form: the hand-solved lattices, brute force and the
-    real sizes, on csweep)."""
+    every test of the shipped suite, on each example plugin (about 25 s for csweep, 60 s for
+    heapq, the pure-Python one)."""
     py, env, work = installed
-    if not full and engine != "csweep":
-        pytest.skip(f"the quick form runs the suite's subset on csweep alone (about 30 s); "
-                    f"pytest --full runs the whole suite on {engine} and csweep from the wheels")
-    subset = [] if full else ["-k", "hand_solved or real_sizes or brute_force and R2"]
     proc = _run([py, "-m", "pytest", "--pyargs", "shearzone_graph.engine_suite", "-q",
-                 "-p", "no:cacheprovider", *subset],
+                 "-p", "no:cacheprovider"],
                 env={**env, "SHEARZONE_TEST_ENGINE": engine}, cwd=work, timeout=1800)
     last = proc.stdout.strip().splitlines()[-1]
     assert " passed" in last and "failed" not in last and "error" not in last, last
