@@ -116,6 +116,11 @@ numpydoc_validation_checks = set()      # validated by tests/unit/test_api.py, n
 # not as links. A reference that is not listed here and does not resolve fails the build.
 nitpicky = True
 nitpick_ignore = [
+    ("py:class", "shearzone_graph.engines.EngineIdentity"),
+    ("py:data", "RULES"),
+    ("py:data", "TIERS"),
+    ("py:func", "plan_against"),
+    ("py:func", "shearzone_graph.state_schema.check_checkpoint"),
     ("py:attr", "name"),
     ("py:attr", "notes"),
     ("py:attr", "requires"),
